@@ -1,0 +1,10 @@
+"""Analysis layer: estimates, diagnostics, the response and figures.
+
+Dependency rule: may use ``chains`` results and numpy; reads files only
+through ``store``.  Never runs a sampler.
+"""
+
+from .diagnostics import EnsembleSummary, exact_summary, summarize_chains
+from .response import broadening, response
+
+__all__ = ["EnsembleSummary", "broadening", "exact_summary", "response", "summarize_chains"]

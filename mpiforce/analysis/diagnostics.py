@@ -1,0 +1,98 @@
+"""Means, MCSE, ESS and R-hat of ``W`` from per-batch Welford summaries.
+
+One estimator gives ``mcse_W``, ``ess_W`` and hence ``G_err`` (INTERFACE.md):
+batch means over each chain, pooled over chains.  With ``B`` batches of
+sizes ``n_b`` and means ``m_b`` in a chain of mean ``m``, the chain's
+asymptotic variance is estimated as ``sum_b n_b (m_b - m)^2 / (B - 1)``
+(Flegal and Jones 2010, "Batch means and spectral variance estimators in
+Markov chain Monte Carlo", Ann. Stat. 38, 1034); the estimates are averaged
+over chains, and ``mcse^2 = sigma^2 / N`` for ``N`` draws in all.  Then
+``ess = var / mcse^2``.
+
+R-hat here is the classic split R-hat (Gelman et al., Bayesian Data
+Analysis, 3rd ed., eq. 11.4) over half-chains, exact from the Welford
+summaries of each half.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..chains.accumulate import merge_many
+
+
+@dataclass
+class EnsembleSummary:
+    """Estimates for the recorded observables of one ensemble.
+
+    All arrays have shape (n_obs,).  ``exact`` marks a summary that was not
+    sampled (the exact-symmetry baseline, or a single-point ensemble).
+    """
+
+    mean: np.ndarray
+    var: np.ndarray
+    mcse: np.ndarray
+    ess: np.ndarray
+    rhat: np.ndarray
+    draws: int
+    exact: bool = False
+
+
+def summarize_chains(results) -> EnsembleSummary:
+    """Pool chain results (in the given order, which must be chain order)."""
+    n_obs = results[0].batches.mean.shape[1]
+    chain_n, chain_mean, chain_m2 = [], [], []
+    sigma2 = np.zeros(n_obs)
+    halves = []
+    for r in results:
+        bw = r.batches
+        n, mean, m2 = merge_many(bw.count, bw.mean, bw.m2)
+        chain_n.append(n)
+        chain_mean.append(mean)
+        chain_m2.append(m2)
+        B = len(bw.count)
+        if B > 1:
+            sigma2 += (bw.count[:, None] * (bw.mean - mean) ** 2).sum(axis=0) / (B - 1)
+        half = max(1, B // 2)
+        for sl in (slice(0, half), slice(half, B)):
+            if len(bw.count[sl]):
+                halves.append(merge_many(bw.count[sl], bw.mean[sl], bw.m2[sl]))
+    sigma2 /= len(results)
+    N, mean, m2 = merge_many(np.array(chain_n), np.array(chain_mean), np.array(chain_m2))
+    var = m2 / max(N - 1, 1)
+    mcse = np.sqrt(sigma2 / N)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ess = np.where(mcse > 0, var / mcse**2, np.where(var > 0, np.nan, np.inf))
+    return EnsembleSummary(mean=mean, var=var, mcse=mcse, ess=ess, rhat=split_rhat(halves),
+                           draws=int(N))
+
+
+def split_rhat(halves) -> np.ndarray:
+    """Classic R-hat over the given sub-chains ``[(n, mean, M2), ...]``.
+
+    Returns NaN where the within-chain variance is zero (a constant
+    observable) or where there are fewer than two sub-chains.
+    """
+    if len(halves) < 2:
+        n_obs = halves[0][1].shape[0] if halves else 0
+        return np.full(n_obs, np.nan)
+    n = np.array([h[0] for h in halves], dtype=float)
+    means = np.array([h[1] for h in halves])
+    s2 = np.array([h[2] / max(h[0] - 1, 1) for h in halves])
+    nbar = n.mean()
+    between = nbar * means.var(axis=0, ddof=1)
+    within = s2.mean(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var_plus = (nbar - 1) / nbar * within + between / nbar
+        rhat = np.sqrt(var_plus / within)
+    return np.where(within > 0, rhat, np.nan)
+
+
+def exact_summary(values) -> EnsembleSummary:
+    """A summary of exactly known means: zero error, infinite ESS, NaN R-hat."""
+    values = np.asarray(values, dtype=float)
+    z = np.zeros_like(values)
+    return EnsembleSummary(mean=values, var=z, mcse=z.copy(), ess=np.full_like(values, np.inf),
+                           rhat=np.full_like(values, np.nan), draws=0, exact=True)

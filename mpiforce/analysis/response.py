@@ -1,0 +1,63 @@
+"""The mean response ``G(x, z)`` and its broadening (MODEL.md, "W, response")."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def response(loaded, reference, overload: float):
+    """``G = (<W>_{p+F} - <W>_p) / F`` and its one-sigma error.
+
+    Parameters
+    ----------
+    loaded, reference : EnsembleSummary
+        Summaries of the same observables; independent streams, so their
+        errors add in quadrature.
+    overload : float
+        ``F``.
+
+    Returns
+    -------
+    G, G_err : ndarray, shape (n_obs,)
+    """
+    G = (loaded.mean - reference.mean) / overload
+    G_err = np.hypot(loaded.mcse, reference.mcse) / abs(overload)
+    return G, G_err
+
+
+def _with_seam(G_layer, x_layer, width):
+    """Split a grain sitting on the seam ``x = -M/2`` into halves at ``-M/2`` and ``+M/2``."""
+    seam = np.isclose(x_layer, -width / 2)
+    if not seam.any():
+        return G_layer, x_layer
+    g = np.concatenate([np.where(seam, G_layer / 2, G_layer), G_layer[seam] / 2])
+    x = np.concatenate([x_layer, -x_layer[seam]])
+    return g, x
+
+
+def broadening(G, x, half_line: bool = False):
+    """Width ``dx(z) = sqrt(sum x^2 G - (sum x G)^2)`` of every layer.
+
+    Parameters
+    ----------
+    G, x : ndarray, shape (L, M)
+    half_line : bool
+        Use ``G+ = G / sum_{x>0} G`` over ``x > 0`` and its own mean (the
+        paper's choice for ``mu = 0.3``).
+
+    Returns
+    -------
+    ndarray, shape (L,)
+    """
+    G = np.asarray(G, dtype=float)
+    width = G.shape[1]
+    out = np.empty(G.shape[0])
+    for i in range(G.shape[0]):
+        g, xx = _with_seam(G[i], x[i], width)
+        if half_line:
+            keep = xx > 0
+            g, xx = g[keep], xx[keep]
+            g = g / g.sum()
+        mean = np.sum(xx * g)
+        out[i] = np.sqrt(max(np.sum(xx * xx * g) - mean**2, 0.0))
+    return out

@@ -1,0 +1,110 @@
+"""The command line (INTERFACE.md, "Command line").
+
+``mpiforce run | export | report``.  The only place that takes
+``MPI.COMM_WORLD``; every layer below gets the communicator passed in.  A
+user error prints one line and exits with status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import SceneError
+
+DENSE_LIMIT = 5e7
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise SceneError(message)
+
+
+def _parser():
+    p = _Parser(prog="mpiforce", description="Sample force network ensembles; get G(x, z) with error bars.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="sample a scene and write its HDF5 output")
+    r.add_argument("scene")
+    r.add_argument("-o", "--output", help="output file (default: the scene's output.path)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scene key")
+    r.add_argument("--force", action="store_true", help="replace an existing output file")
+    r.add_argument("--resume", action="store_true", help="continue from a checkpoint (not implemented yet)")
+    e = sub.add_parser("export", help="write the loaded ensemble's polytope as .npz")
+    e.add_argument("scene")
+    e.add_argument("-o", "--output", required=True)
+    e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    e.add_argument("--sparse", action="store_true", help="A and D as CSR parts")
+    rep = sub.add_parser("report", help="summary and figures of a run file")
+    rep.add_argument("run")
+    rep.add_argument("-o", "--output", help="directory for the report (default: RUN_report/)")
+    return p
+
+
+def cmd_run(args, comm, stream=sys.stderr):
+    from .job import run_scene
+    from .scene import load_scene
+    if args.resume:
+        raise SceneError("--resume: checkpoint and resume are not implemented yet in this version")
+    scene = load_scene(args.scene, args.set)
+    result = run_scene(scene, comm, out_path=args.output, force=args.force, stream=stream)
+    if comm.rank == 0:
+        a = result["attrs"]
+        print(f"mpiforce: wrote {result['path']} ({a['steps']} steps, {a['wall_seconds']:.2f} s sampling)",
+              file=stream)
+        for w in a["warnings"]:
+            print(f"mpiforce: warning: {w}", file=stream)
+    return 0
+
+
+def cmd_export(args):
+    import numpy as np
+
+    from .job import build_polytope
+    from .scene import load_scene
+    from .store.hdf5 import check_writable
+    scene = load_scene(args.scene, args.set)
+    out = check_writable(args.output, force=True)
+    P = build_polytope(scene)
+    arrays = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0, C=P.C.toarray())
+    m, d = P.A.shape
+    if args.sparse:
+        for name, mat in (("A", P.A.tocsr()), ("D", P.D)):
+            arrays.update({f"{name}_data": mat.data, f"{name}_indices": mat.indices,
+                           f"{name}_indptr": mat.indptr, f"{name}_shape": np.array(mat.shape)})
+    else:
+        if m * d > DENSE_LIMIT:
+            raise SceneError(f"export: m * d = {m * d:.3g} > {DENSE_LIMIT:.0e}; use --sparse")
+        arrays.update(A=P.A.toarray(), D=P.D.toarray())
+    with open(out, "wb") as fh:
+        np.savez(fh, **arrays)
+    return 0
+
+
+def cmd_report(args):
+    from .analysis.report import write_report
+    text, files = write_report(args.run, args.output)
+    sys.stdout.write(text)
+    for f in files:
+        print(f"mpiforce: wrote {f}", file=sys.stderr)
+    return 0
+
+
+def main(argv=None, comm=None) -> int:
+    """Entry point; returns the exit status (0, or 2 for a user error)."""
+    try:
+        args = _parser().parse_args(argv)
+        if args.command == "run":
+            if comm is None:
+                from mpi4py import MPI
+                comm = MPI.COMM_WORLD
+            return cmd_run(args, comm)
+        if args.command == "export":
+            return cmd_export(args)
+        return cmd_report(args)
+    except SceneError as exc:
+        print(f"mpiforce: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _console():  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,81 @@
+"""Coordinate hit-and-run on a sparse H-polytope.
+
+A step picks one coordinate ``k`` and moves ``t_k`` to a uniform point of the
+chord ``{t + lam e_k}`` inside the polytope.  Only the nonzeros of column
+``k`` of ``A`` bound the chord and change the slacks, so a step costs
+O(nnz of the column), not O(m): the light cone of one parameter.
+
+References
+----------
+Smith, R. L. (1984).  Efficient Monte Carlo procedures for generating points
+uniformly distributed over bounded regions.  Operations Research 32, 1296.
+Kaufman, D. E. and Smith, R. L. (1998).  Direction choice for accelerated
+convergence in hit-and-run sampling.  Operations Research 46, 84.
+"""
+
+import numpy as np
+from numba import njit
+
+from .linalg import record_welford
+
+
+@njit(cache=True, nogil=True)
+def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
+    """Run ``len(coords)`` coordinate hit-and-run steps in place.
+
+    Parameters
+    ----------
+    t : ndarray, shape (d,)
+        Current point, updated in place.
+    slack : ndarray, shape (m,)
+        ``A t + b``, updated in place.
+    indptr, indices, data : ndarrays
+        ``A`` in CSC form.
+    coords : int64 ndarray, shape (n,)
+        Coordinate of each step.
+    uniforms : ndarray, shape (n,)
+        ``U(0, 1)`` number of each step: the new point is
+        ``lo + u (hi - lo)`` on the chord ``[lo, hi]``.
+
+    Returns
+    -------
+    int
+        Number of degenerate steps (a chord of zero or negative length, from
+        rounding at a face); the point stays put on those.
+    """
+    degenerate = 0
+    for s in range(coords.shape[0]):
+        k = coords[s]
+        lo = -np.inf
+        hi = np.inf
+        for p in range(indptr[k], indptr[k + 1]):
+            a = data[p]
+            v = -slack[indices[p]] / a
+            if a > 0.0:
+                if v > lo:
+                    lo = v
+            elif v < hi:
+                hi = v
+        if not hi > lo:
+            degenerate += 1
+            continue
+        lam = lo + uniforms[s] * (hi - lo)
+        t[k] += lam
+        for p in range(indptr[k], indptr[k + 1]):
+            slack[indices[p]] += lam * data[p]
+    return degenerate
+
+
+@njit(cache=True, nogil=True)
+def coordinate_sweeps(t, slack, indptr, indices, data, coords, uniforms, n_sweeps,
+                      c_indptr, c_indices, c_data, w0, count, mean, m2, work):
+    """``n_sweeps`` sweeps of ``d`` steps, recording ``W`` after each sweep."""
+    d = t.shape[0]
+    degenerate = 0
+    for sw in range(n_sweeps):
+        degenerate += coordinate_hit_and_run(
+            t, slack, indptr, indices, data,
+            coords[sw * d:(sw + 1) * d], uniforms[sw * d:(sw + 1) * d])
+        if w0.shape[0] > 0:
+            record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work)
+    return degenerate

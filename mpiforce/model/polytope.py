@@ -1,0 +1,167 @@
+"""The force network ensemble as a sparse H-polytope.
+
+Every contact force of a packing is an affine function of the free
+parameters ``t`` (MODEL.md, "Why it is a polytope").  This module holds the
+result of that construction; the packings that build it live in
+``hexagonal.py`` and ``rectangular.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+
+@dataclass(frozen=True)
+class ForcePolytope:
+    """Uniform ensemble ``{t : A t + b >= 0}`` with observables ``W = C t + w0``.
+
+    Attributes
+    ----------
+    A : scipy.sparse.csc_array, shape (m, d)
+        Constraint matrix, column-major so a coordinate move reads one column.
+    b : ndarray, shape (m,)
+    C : scipy.sparse.csr_array, shape (L*M, d)
+        ``W`` of every grain, flat over ``(i, j)`` in row-major order.
+    w0 : ndarray, shape (L*M,)
+    D : scipy.sparse.csr_array, shape (n_forces, d)
+        Every contact force ``f = D t + d0``, grain by grain in row-major
+        order (``h, a, b`` or ``Na, Ta, Nb, Tb`` per grain).
+    d0 : ndarray, shape (n_forces,)
+    t0 : ndarray, shape (d,)
+        A strictly interior point.
+    layers, width : int
+        ``L`` and ``M``.
+    x : ndarray, shape (L, M)
+        Horizontal position of each grain relative to the loaded one.
+    force_names : tuple of str
+        Names of the forces owned by one grain, in the order of ``D``.
+    params : dict
+        The physical parameters the polytope was built from.
+    exact_point : bool
+        True where the ensemble is a single point (``mu = 0``): ``t0`` is then
+        the whole ensemble and nothing needs sampling.
+    """
+
+    A: sp.csc_array
+    b: np.ndarray
+    C: sp.csr_array
+    w0: np.ndarray
+    D: sp.csr_array
+    d0: np.ndarray
+    t0: np.ndarray
+    layers: int
+    width: int
+    x: np.ndarray
+    force_names: tuple
+    params: dict = field(default_factory=dict)
+    exact_point: bool = False
+
+    @property
+    def dim(self) -> int:
+        """Number of free parameters ``d``."""
+        return self.A.shape[1]
+
+    @property
+    def n_constraints(self) -> int:
+        """Number of inequalities ``m``."""
+        return self.A.shape[0]
+
+    def slack(self, t: np.ndarray) -> np.ndarray:
+        """``A t + b``, shape (m,)."""
+        return self.A @ t + self.b
+
+    def W(self, t: np.ndarray) -> np.ndarray:
+        """Vertical load on every grain, shape (L, M)."""
+        return (self.C @ t + self.w0).reshape(self.layers, self.width)
+
+    def forces(self, t: np.ndarray) -> np.ndarray:
+        """Contact forces, shape (L, M, len(force_names))."""
+        return (self.D @ t + self.d0).reshape(self.layers, self.width, len(self.force_names))
+
+    def row_scale(self, t: np.ndarray) -> np.ndarray:
+        """Scale of each constraint at ``t``: ``|b| + |A| |t|``, shape (m,).
+
+        A slack is a sum of terms of this size, so its rounding error is a
+        small multiple of ``eps`` times it.  Tolerances are relative to it.
+        """
+        return np.abs(self.b) + abs(self.A) @ np.abs(t)
+
+    def max_violation(self, t: np.ndarray) -> float:
+        """Worst ``-(A t + b) / scale`` over all rows (negative when inside)."""
+        return float(np.max(-self.slack(t) / np.maximum(self.row_scale(t), 1e-300)))
+
+
+def grain_positions(layers: int, width: int) -> np.ndarray:
+    """``x`` of grain ``(i, j)``, wrapped into ``[-M/2, M/2)``; shape (L, M)."""
+    i = np.arange(layers)[:, None]
+    j = np.arange(width)[None, :]
+    x = j - (width - 1) / 2 + i / 2
+    return (x + width / 2) % width - width / 2
+
+
+class AffineLayer:
+    """Affine functions of ``t`` for the ``M`` grains of one layer.
+
+    A sparse matrix of shape (M, d + 1): column ``d`` holds the constant.
+    Only sums, scalings and periodic shifts are needed to propagate the
+    balance equations down the packing, and each keeps the matrix sparse.
+    """
+
+    __slots__ = ("mat",)
+
+    def __init__(self, mat):
+        self.mat = sp.csr_array(mat)
+
+    @classmethod
+    def constant(cls, values, d: int) -> "AffineLayer":
+        values = np.asarray(values, dtype=float)
+        m = len(values)
+        return cls(sp.csr_array((values, (np.arange(m), np.full(m, d))), shape=(m, d + 1)))
+
+    def __add__(self, other):
+        return AffineLayer(self.mat + other.mat)
+
+    def __sub__(self, other):
+        return AffineLayer(self.mat - other.mat)
+
+    def __mul__(self, scalar: float):
+        return AffineLayer(self.mat * float(scalar))
+
+    __rmul__ = __mul__
+
+    def __neg__(self):
+        return AffineLayer(-self.mat)
+
+    def shift(self, k: int) -> "AffineLayer":
+        """Row ``j`` of the result is row ``(j + k) mod M`` of this one."""
+        m = self.mat.shape[0]
+        return AffineLayer(self.mat[(np.arange(m) + k) % m])
+
+
+def assemble(per_grain: list[list[AffineLayer]], d: int):
+    """Stack per-layer affine blocks into one ``(D, d0)`` pair.
+
+    ``per_grain[i][q]`` is quantity ``q`` of layer ``i``.  Rows come out grain
+    by grain: layer-major, then ``j``, then quantity.
+    """
+    n_q = len(per_grain[0])
+    blocks = []
+    for layer in per_grain:
+        m = layer[0].mat.shape[0]
+        stacked = sp.vstack([q.mat for q in layer], format="csr")  # q-major
+        order = (np.arange(n_q)[None, :] * m + np.arange(m)[:, None]).ravel()
+        blocks.append(stacked[order])
+    full = sp.vstack(blocks, format="csr")
+    full.eliminate_zeros()
+    D = sp.csr_array(full[:, :d])
+    d0 = full[:, [d]].toarray().ravel()
+    return D, d0
+
+
+def split_affine(mat, d: int):
+    """Split a sparse affine block (rows, d + 1) into ``(linear, constant)``."""
+    mat = sp.csr_array(mat)
+    return sp.csr_array(mat[:, :d]), mat[:, [d]].toarray().ravel()

@@ -1,0 +1,240 @@
+"""Scene files (TOML): parsing, validation and defaults (INTERFACE.md).
+
+A scene is one packing under one load with one sampler set-up.  Unknown keys,
+keys of the other packing, wrong types and out-of-range values are
+:class:`~mpiforce.errors.SceneError` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import SceneError
+
+# section -> key -> (types, default); a default of REQUIRED must be given.
+REQUIRED = object()
+_NUM = (int, float)
+SCHEMA = {
+    "": {"name": ((str,), None)},
+    "packing": {
+        "kind": ((str,), REQUIRED),
+        "layers": ((int,), REQUIRED),
+        "width": ((int,), None),
+        "lateral": (_NUM, 1.0),
+        "mu": (_NUM, 0.5),
+        "angle": (_NUM, 45.0),
+    },
+    "load": {
+        "pressure": (_NUM, 1.0),
+        "overload": (_NUM, REQUIRED),
+        "gravity": (_NUM, 0.0),
+    },
+    "sampler": {
+        "method": ((str,), "coordinate-hit-and-run"),
+        "chains": ((int,), 4),
+        "sweeps": ((int,), 2000),
+        "burn_in": ((int,), 200),
+        "seed": ((int,), 1),
+        "baseline": ((str,), "auto"),
+        "layers": ((list,), None),
+        "batches": ((int,), 32),
+        "refresh_every": ((int,), 50),
+    },
+    "output": {"path": ((str,), None)},
+}
+ONLY_FOR = {"lateral": "hexagonal", "mu": "rectangular", "angle": "rectangular"}
+# Keys of INTERFACE.md that this version does not implement yet: an error,
+# never silently ignored.
+NOT_YET = {
+    "sampler.target_G_err": "stopping by precision is not implemented yet",
+    "sampler.max_sweeps": "stopping by precision is not implemented yet",
+    "sampler.checkpoint_every": "checkpointing is not implemented yet",
+}
+KINDS = ("hexagonal", "rectangular")
+BASELINES = ("auto", "sampled")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene with every default filled in.
+
+    ``values`` maps dotted keys (``"packing.layers"``) to values; top-level
+    keys have no section (``"name"``).
+    """
+
+    values: dict
+
+    def __getitem__(self, key):
+        return self.values[key]
+
+    @property
+    def kind(self) -> str:
+        return self.values["packing.kind"]
+
+    def packing_kwargs(self) -> dict:
+        """Keyword arguments of :func:`hexagonal_packing` or :func:`rectangular_packing`."""
+        v = self.values
+        kw = dict(layers=v["packing.layers"], width=v["packing.width"],
+                  pressure=float(v["load.pressure"]), overload=float(v["load.overload"]),
+                  gravity=float(v["load.gravity"]))
+        if self.kind == "hexagonal":
+            kw["lateral"] = float(v["packing.lateral"])
+        else:
+            kw.update(mu=float(v["packing.mu"]), angle=float(v["packing.angle"]))
+        return kw
+
+    def recorded_depths(self) -> list[int]:
+        """Depths ``z`` (1..L) whose ``W`` are recorded."""
+        layers = self.values["sampler.layers"]
+        return list(range(1, self.values["packing.layers"] + 1)) if layers is None else list(layers)
+
+    def to_toml(self) -> str:
+        """The scene as TOML text, with every default filled in."""
+        lines = []
+        for section, keys in SCHEMA.items():
+            items = [(k, self.values[f"{section}.{k}" if section else k]) for k in keys
+                     if (f"{section}.{k}" if section else k) in self.values]
+            if not items:
+                continue
+            if section:
+                lines.append(f"\n[{section}]")
+            lines.extend(f"{k} = {_toml_value(v)}" for k, v in items)
+        return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return str(v)
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``"sampler.sweeps=500"`` -> ``("sampler.sweeps", 500)``; the value is TOML."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise SceneError(f"--set {text!r}: expected KEY=VALUE, for example sampler.sweeps=500")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word is a string: --set sampler.method=ball-walk
+    return key, value
+
+
+def load_scene(path, overrides=()) -> Scene:
+    """Read, override and validate a scene file.
+
+    Parameters
+    ----------
+    path : str or Path
+    overrides : iterable of str
+        ``KEY=VALUE`` strings, as given to ``--set``.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except IsADirectoryError:
+        raise SceneError(f"{path}: is a directory, not a scene file") from None
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read scene file: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise SceneError(f"{path}: not a text file (scene files are TOML)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    flat = _flatten(data)
+    for text in overrides:
+        key, value = parse_override(text)
+        flat[key] = value
+    return validate(flat, default_name=path.stem)
+
+
+def _flatten(data: dict) -> dict:
+    flat = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            if key not in SCHEMA or not key:
+                raise SceneError(f"unknown section [{key}]; known: " + ", ".join(s for s in SCHEMA if s))
+            for sub, v in value.items():
+                if isinstance(v, dict):
+                    raise SceneError(f"unknown section [{key}.{sub}]")
+                flat[f"{key}.{sub}"] = v
+        else:
+            flat[key] = value
+    return flat
+
+
+def validate(flat: dict, default_name: str = "scene") -> Scene:
+    """Check a flat ``{dotted key: value}`` mapping and fill in defaults."""
+    known = {(f"{s}.{k}" if s else k): spec for s, keys in SCHEMA.items() for k, spec in keys.items()}
+    for key in flat:
+        if key in NOT_YET:
+            raise SceneError(f"{key}: {NOT_YET[key]} in this version of mpiforce")
+        if key not in known:
+            raise SceneError(f"unknown key {key!r}")
+    values = {}
+    for key, (types, default) in known.items():
+        if key in flat:
+            v = flat[key]
+            if isinstance(v, bool) or not isinstance(v, types):
+                want = " or ".join(t.__name__ for t in types)
+                raise SceneError(f"{key} must be {want}, got {v!r}")
+            values[key] = v
+        elif default is REQUIRED:
+            raise SceneError(f"missing required key {key!r}")
+        else:
+            values[key] = default
+    kind = values["packing.kind"]
+    if kind not in KINDS:
+        raise SceneError(f"packing.kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    for short, owner in ONLY_FOR.items():
+        key = f"packing.{short}"
+        if owner != kind:
+            if key in flat:
+                raise SceneError(f"{key} does not apply to a {kind} packing")
+            values.pop(key)
+    L = values["packing.layers"]
+    if L > 2000:
+        raise SceneError(f"packing.layers = {L} is beyond what this version can hold in memory (at most 2000)")
+    if values["packing.width"] is None:
+        values["packing.width"] = 2 * L + 1
+    if values["load.overload"] == 0:
+        raise SceneError("load.overload must not be 0: the response G needs F != 0")
+    # The physics checks (mu < tan(angle), F > -p, ...) are the model's own.
+    from .model._checks import check_friction, check_lateral, check_lattice_and_load
+    kw = Scene(values).packing_kwargs()
+    check_lattice_and_load(kw["layers"], kw["width"], kw["pressure"], kw["overload"], kw["gravity"])
+    if kind == "hexagonal":
+        check_lateral(kw["lateral"])
+    else:
+        check_friction(kw["mu"], kw["angle"])
+    for key, low in (("sampler.chains", 1), ("sampler.sweeps", 1), ("sampler.burn_in", 0),
+                     ("sampler.batches", 2), ("sampler.refresh_every", 1), ("sampler.seed", 0)):
+        if values[key] < low:
+            raise SceneError(f"{key} must be >= {low}, got {values[key]}")
+    from .chains.samplers import METHODS
+    if values["sampler.method"] not in METHODS:
+        raise SceneError(f"sampler.method must be one of {', '.join(METHODS)}, got {values['sampler.method']!r}")
+    if values["sampler.baseline"] not in BASELINES:
+        raise SceneError(f"sampler.baseline must be one of {', '.join(BASELINES)}, got {values['sampler.baseline']!r}")
+    depths = values["sampler.layers"]
+    if depths is not None:
+        if not depths or not all(isinstance(z, int) and not isinstance(z, bool) and 1 <= z <= L for z in depths):
+            raise SceneError(f"sampler.layers must be a non-empty list of depths between 1 and {L}, got {depths!r}")
+        values["sampler.layers"] = sorted(set(depths))
+    if values["name"] is None:
+        values["name"] = default_name
+    if values["output.path"] is None:
+        values["output.path"] = f"runs/{values['name']}.h5"
+    return Scene(values)

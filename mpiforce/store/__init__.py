@@ -1,0 +1,11 @@
+"""Store layer: the HDF5 output file (INTERFACE.md, "Output file").
+
+Dependency rule: h5py and numpy only; knows the file layout, nothing about
+sampling.  A file is written to ``PATH.partial`` and renamed over ``PATH``
+only when complete, so a crash never leaves a half-written result where a
+good one was.
+"""
+
+from .hdf5 import OutputFileError, read_run, write_run
+
+__all__ = ["OutputFileError", "read_run", "write_run"]
