@@ -1,0 +1,30 @@
+"""Exact answers computed independently of the samplers (test helpers)."""
+
+from math import factorial
+
+import numpy as np
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+
+def exact_centroid(A, b, t0):
+    """Centroid of ``{t : A t + b >= 0}`` by exact cone decomposition.
+
+    The vertices come from qhull's halfspace intersection; the hull's
+    triangulated facets, each coned to the interior point ``t0``, tile the
+    polytope, so the volume-weighted simplex centroids give the exact
+    centroid (no Delaunay of degenerate vertex sets).
+    """
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    d = A.shape[1]
+    hs = np.hstack([-A, -b[:, None]])  # qhull wants H x + h <= 0
+    V = HalfspaceIntersection(hs, np.asarray(t0, float)).intersections
+    V = np.unique(np.round(V, 11), axis=0)
+    hull = ConvexHull(V, qhull_options="QJ")  # joggle: vertices of these polytopes are degenerate
+    total, moment = 0.0, np.zeros(d)
+    for simplex in hull.simplices:
+        P = V[simplex]
+        vol = abs(np.linalg.det(P - t0)) / factorial(d)
+        total += vol
+        moment += vol * (t0 + P.sum(axis=0)) / (d + 1)
+    return moment / total, total

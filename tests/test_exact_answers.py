@@ -1,0 +1,89 @@
+"""Sampled means against exact centroids, within 4 sigma; and negative controls.
+
+The observables are every contact force ``f = D t + d0`` (``W`` of the second
+rectangular layer is constant, so forces test more): their exact mean is
+``D c + d0`` for the polytope's centroid ``c``, computed by exact cone
+decomposition (tests/exact.py).  ``sigma`` is the run's own batch-means MCSE.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from exact import exact_centroid
+
+from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.analysis import summarize_chains
+from mpiforce.chains import ChainSettings, run_chains
+from mpiforce.chains import samplers as samplers_mod
+
+K_SIGMA = 4.0
+SWEEPS = {"coordinate-hit-and-run": 20000, "hit-and-run": 8000, "ball-walk": 20000}
+POLYTOPES = {
+    "hex-L3-M3": lambda: hexagonal_packing(3, 3, overload=4.0, lateral=1.0),
+    "rect-L2-M3": lambda: rectangular_packing(2, 3, mu=0.5, overload=2.0),
+    "hex-L2-M3-F-0.7": lambda: hexagonal_packing(2, 3, overload=-0.7, lateral=2.0),
+}
+
+
+@pytest.fixture(scope="module", params=list(POLYTOPES))
+def case(request):
+    P = POLYTOPES[request.param]()
+    c, _ = exact_centroid(P.A.toarray(), P.b, P.t0)
+    return request.param, with_force_observables(P), P.D @ c + P.d0
+
+
+def with_force_observables(P):
+    """The same polytope, recording every contact force in place of W."""
+    return dataclasses.replace(P, C=P.D, w0=P.d0)
+
+
+def z_scores(P, exact, method, seed, sweeps):
+    rows = np.arange(P.C.shape[0])
+    res = run_chains(P, ChainSettings(method, sweeps, 500, seed), range(4), 0, rows)
+    s = summarize_chains(res)
+    varying = s.mcse > 0
+    return (s.mean[varying] - exact[varying]) / s.mcse[varying], s
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+@pytest.mark.parametrize("method", list(SWEEPS))
+def test_sampled_mean_W_matches_exact_centroid(case, method, seed):
+    name, P, exact = case
+    z, s = z_scores(P, exact, method, seed, SWEEPS[method])
+    assert z.size > 0
+    assert np.max(np.abs(z)) < K_SIGMA, f"{name} {method}: worst |z| = {np.max(np.abs(z)):.2f}"
+
+
+class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
+    """Negative control: never uses the top 3% of each chord (a one-sided safety margin)."""
+
+    def step(self, state, n_sweeps, record=None):
+        n = n_sweeps * self.d
+        state_rng = state.rng
+        coords = state_rng.integers(0, self.d, size=n)
+        uniforms = 0.97 * state_rng.random(n)
+        rec = record or self._idle
+        from mpiforce.kernels.coordinate import coordinate_sweeps
+        coordinate_sweeps(state.t, state.slack, self.indptr, self.indices, self.data, coords, uniforms,
+                          n_sweeps, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count, rec.mean,
+                          rec.m2, rec.work)
+        return {"steps": n, "degenerate": 0, "accepted": n}
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_negative_control_biased_sampler_is_caught(case, seed, monkeypatch):
+    name, P, exact = case
+    monkeypatch.setitem(samplers_mod._SAMPLERS, "coordinate-hit-and-run", _BiasedCoordinate)
+    z, _ = z_scores(P, exact, "coordinate-hit-and-run", seed, 20000)
+    assert np.max(np.abs(z)) > K_SIGMA, f"{name}: a biased sampler passed the 4-sigma test"
+
+
+def test_negative_control_wrong_model_is_caught(case):
+    """A model whose free parameters have the wrong range gives the wrong mean."""
+    name, P, exact = case
+    wrong = POLYTOPES[name]()
+    wrong = (hexagonal_packing(wrong.layers, 3, overload=wrong.params["overload"], lateral=1.05 * wrong.params["lateral"])
+             if name.startswith("hex") else rectangular_packing(2, 3, mu=0.48, overload=2.0))
+    z, _ = z_scores(with_force_observables(wrong), exact, "coordinate-hit-and-run", 11, 20000)
+    assert np.max(np.abs(z)) > K_SIGMA

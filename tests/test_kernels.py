@@ -1,0 +1,107 @@
+"""Kernels under injected random numbers (blackjax style: known chords, known rejections)."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.kernels import ball_walk, coordinate_hit_and_run, hit_and_run, refresh_slack
+
+
+def box(d=2):
+    """The square 0 <= t <= 1 as A t + b >= 0, in CSC parts."""
+    A = sp.csc_array(np.vstack([np.eye(d), -np.eye(d)]))
+    b = np.concatenate([np.zeros(d), np.ones(d)])
+    return A, b
+
+
+def parts(A):
+    return A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(float)
+
+
+def test_coordinate_step_lands_on_the_known_chord_point():
+    A, b = box()
+    t = np.array([0.5, 0.5])
+    slack = A @ t + b
+    deg = coordinate_hit_and_run(t, slack, *parts(A), np.array([0, 1]), np.array([0.25, 1.0]))
+    # chord along e0 is lam in [-0.5, 0.5]: u = 0.25 gives t0 = 0.25; along e1, u = 1 the top face.
+    np.testing.assert_allclose(t, [0.25, 1.0])
+    np.testing.assert_allclose(slack, A @ t + b)
+    assert deg == 0
+
+
+def test_coordinate_step_touches_only_its_column():
+    P = hexagonal_packing(6)
+    A = P.A
+    t = P.t0.copy()
+    slack = P.slack(t)
+    before = slack.copy()
+    k = 3 * (P.width - 1) + 2
+    coordinate_hit_and_run(t, slack, *parts(A), np.array([k]), np.array([0.9]))
+    changed = np.flatnonzero(slack != before)
+    column = A.indices[A.indptr[k]:A.indptr[k + 1]]
+    assert set(changed) <= set(column) and len(changed) > 0
+
+
+def test_degenerate_chord_leaves_the_point():
+    A = sp.csc_array(np.array([[1.0], [-1.0]]))
+    b = np.array([0.0, 0.0])  # 0 <= t <= 0
+    t = np.zeros(1)
+    slack = np.zeros(2)
+    deg = coordinate_hit_and_run(t, slack, *parts(A), np.array([0, 0]), np.array([0.3, 0.7]))
+    assert deg == 2 and t[0] == 0.0
+
+
+def test_hit_and_run_step_lands_on_the_known_chord_point():
+    A, b = box()
+    t = np.array([0.5, 0.5])
+    slack = A @ t + b
+    work = np.zeros(4)
+    # Direction (1, 1) through the centre: chord from (0, 0) to (1, 1).
+    deg = hit_and_run(t, slack, *parts(A), np.array([[2.0, 2.0]]), np.array([0.75]), work)
+    np.testing.assert_allclose(t, [0.75, 0.75])
+    np.testing.assert_allclose(slack, A @ t + b)
+    assert deg == 0
+
+
+def test_ball_walk_rejects_a_move_outside_and_accepts_one_inside():
+    A, b = box()
+    t = np.array([0.5, 0.5])
+    slack = A @ t + b
+    work = np.zeros(4)
+    acc = ball_walk(t, slack, *parts(A), np.array([[1.0, 0.0]]), np.array([1.0]), 0.8, work)
+    assert acc == 0
+    np.testing.assert_array_equal(t, [0.5, 0.5])
+    # radial u = 0.25 in d = 2 gives length 0.8 * 0.5 = 0.4 along (0, -1).
+    acc = ball_walk(t, slack, *parts(A), np.array([[0.0, -3.0]]), np.array([0.25]), 0.8, work)
+    assert acc == 1
+    np.testing.assert_allclose(t, [0.5, 0.1])
+    np.testing.assert_allclose(slack, A @ t + b)
+
+
+def test_refresh_reports_the_drift_it_removes():
+    A, b = box()
+    t = np.array([0.5, 0.5])
+    slack = A @ t + b
+    slack[1] += 1e-9
+    drift, violation = refresh_slack(t, slack, *parts(A), b, np.abs(A.data))
+    assert drift == pytest.approx(1e-9 / 0.5)
+    assert violation == pytest.approx(-0.5 / 1.5)  # row 1 - t0: slack 0.5, scale 1 + 0.5
+    np.testing.assert_allclose(slack, A @ t + b)
+
+
+@pytest.mark.parametrize("method", ["coordinate-hit-and-run", "hit-and-run", "ball-walk"])
+@pytest.mark.parametrize("P", [hexagonal_packing(4, overload=100.0), rectangular_packing(4, mu=0.05, overload=3.0)],
+                         ids=["hex-F100", "rect-mu0.05"])
+def test_no_accepted_point_leaves_the_polytope(method, P):
+    """Every point, checked after every sweep, is inside up to 1e-12 of its rows' scale."""
+    from mpiforce.chains.samplers import make_sampler
+    sampler = make_sampler(method, P)
+    state = sampler.init(P.t0, np.random.default_rng(5))
+    worst_violation, worst_drift = -np.inf, 0.0
+    for _ in range(200):
+        sampler.step(state, 1)
+        worst_violation = max(worst_violation, P.max_violation(state.t))
+        worst_drift = max(worst_drift, np.max(np.abs(state.slack - P.slack(state.t)) / P.row_scale(state.t)))
+    assert worst_violation <= 1e-12
+    assert worst_drift <= 1e-12
