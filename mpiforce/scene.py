@@ -96,7 +96,7 @@ class Scene:
         lines = []
         for section, keys in SCHEMA.items():
             items = [(k, self.values[f"{section}.{k}" if section else k]) for k in keys
-                     if (f"{section}.{k}" if section else k) in self.values]
+                     if self.values.get(f"{section}.{k}" if section else k) is not None]
             if not items:
                 continue
             if section:

@@ -154,14 +154,22 @@ def assemble(per_grain: list[list[AffineLayer]], d: int):
         stacked = sp.vstack([q.mat for q in layer], format="csr")  # q-major
         order = (np.arange(n_q)[None, :] * m + np.arange(m)[:, None]).ravel()
         blocks.append(stacked[order])
-    full = sp.vstack(blocks, format="csr")
-    full.eliminate_zeros()
-    D = sp.csr_array(full[:, :d])
-    d0 = full[:, [d]].toarray().ravel()
-    return D, d0
+    return split_affine(sp.vstack(blocks, format="csr"), d)
 
 
-def split_affine(mat, d: int):
-    """Split a sparse affine block (rows, d + 1) into ``(linear, constant)``."""
+def split_affine(mat, d: int, rel: float = 1e-15):
+    """Split a sparse affine block (rows, d + 1) into ``(linear, constant)``.
+
+    Coefficients below ``rel`` times their row's largest coefficient are rounding
+    residue of cancellations (the second rectangular layer's ``W`` is exactly
+    constant, for example) and are dropped, so constant observables are
+    structurally constant.
+    """
     mat = sp.csr_array(mat)
+    rows = np.repeat(np.arange(mat.shape[0]), np.diff(mat.indptr))
+    linear = mat.indices < d
+    row_max = np.zeros(mat.shape[0])
+    np.maximum.at(row_max, rows[linear], np.abs(mat.data[linear]))
+    mat.data[linear & (np.abs(mat.data) <= rel * row_max[rows])] = 0.0
+    mat.eliminate_zeros()
     return sp.csr_array(mat[:, :d]), mat[:, [d]].toarray().ravel()

@@ -1,0 +1,180 @@
+"""The command line, in process (INTERFACE.md, "Command line" and "Output file")."""
+
+import h5py
+import numpy as np
+import pytest
+
+from mpiforce.cli import main
+
+SCENE = """
+name = "tiny"
+[packing]
+kind = "{kind}"
+layers = 4
+{extra}
+[load]
+overload = 5.0
+[sampler]
+method = "{method}"
+chains = 2
+sweeps = 400
+burn_in = 50
+seed = 7
+{sampler}
+[output]
+path = "{out}"
+"""
+
+
+def scene_file(tmp_path, kind="hexagonal", extra="", method="coordinate-hit-and-run", sampler=""):
+    out = tmp_path / "out.h5"
+    p = tmp_path / "scene.toml"
+    p.write_text(SCENE.format(kind=kind, extra=extra, method=method, sampler=sampler, out=out))
+    return p, out
+
+
+def run(argv, comm):
+    return main(argv, comm=comm)
+
+
+@pytest.mark.parametrize("kind,extra", [("hexagonal", "lateral = 1.0"), ("rectangular", "mu = 0.5")])
+@pytest.mark.parametrize("method", ["coordinate-hit-and-run", "hit-and-run", "ball-walk"])
+def test_run_writes_the_interface_layout(tmp_path, comm, kind, extra, method):
+    scene, out = scene_file(tmp_path, kind, extra, method)
+    assert run(["run", str(scene)], comm) == 0
+    with h5py.File(out) as f:
+        L, M = 4, 9
+        for name in ["/geometry/x", "/response/G", "/response/G_err", "/ensembles/loaded/mean_W",
+                     "/ensembles/reference/mean_W", "/ensembles/loaded/mcse_W", "/ensembles/loaded/ess_W",
+                     "/ensembles/loaded/rhat_W", "/ensembles/reference/ess_W"]:
+            assert f[name].shape == (L, M), name
+        assert f["/geometry/z"][()].tolist() == [1, 2, 3, 4]
+        G = f["/response/G"][()]
+        np.testing.assert_allclose(G.sum(axis=1), 1.0, atol=1e-10)
+        # z = 2 of the rectangular packing is exactly constant (MODEL.md balance, F split evenly).
+        first_random = 1 if kind == "hexagonal" else 2
+        assert np.all(f["/response/G_err"][first_random:] > 0)
+        assert np.all(f["/response/G_err"][:first_random] == 0)
+        assert np.all(np.isnan(f["/ensembles/loaded/rhat_W"][:first_random]))
+        a = f.attrs
+        for key in ["scene", "version", "ranks", "wall_seconds", "steps", "baseline", "writer", "estimator",
+                    "stop_reason", "warnings"]:
+            assert key in a, key
+        assert a["baseline"] == "exact-symmetry" and a["writer"] == "gather" and a["stop_reason"] == "sweeps"
+        assert a["steps"] == 2 * (400 + 50) * (4 * (9 - 1) if kind == "hexagonal" else 4 * 9)
+        assert 'method = "%s"' % method in a["scene"] and "seed = 7" in a["scene"]
+        assert np.all(f["/ensembles/reference/mcse_W"][()] == 0)
+        assert np.all(np.isinf(f["/ensembles/reference/ess_W"][()]))
+        assert np.all(np.isnan(f["/ensembles/reference/rhat_W"][()]))
+        assert np.all(np.isnan(f["/ensembles/loaded/rhat_W"][0]))  # layer 0 is constant
+        assert f["/ensembles/loaded"].attrs["max_violation"] <= 1e-12
+
+
+def test_sampled_baseline_agrees_with_exact_symmetry(tmp_path, comm):
+    scene, out = scene_file(tmp_path, sampler='baseline = "sampled"')
+    assert run(["run", str(scene), "--set", "sampler.sweeps=3000"], comm) == 0
+    with h5py.File(out) as f:
+        assert f.attrs["baseline"] == "sampled"
+        mean, mcse = f["/ensembles/reference/mean_W"][1:], f["/ensembles/reference/mcse_W"][1:]
+        z = (mean - 1.0) / mcse
+        assert np.abs(z).max() < 4.5  # 27 observables, 4 sigma each, plus slack for the max
+        assert np.all(f["/response/G_err"][1:] > 0)
+
+
+def test_mu_zero_is_exact_without_sampling(tmp_path, comm):
+    scene, out = scene_file(tmp_path, "rectangular", "mu = 0.0")
+    assert run(["run", str(scene)], comm) == 0
+    with h5py.File(out) as f:
+        G, x = f["/response/G"][()], f["/geometry/x"][()]
+        assert f.attrs["steps"] == 0 and f.attrs["estimator"] == "exact"
+        for i in range(4):
+            line = np.isclose(np.abs(x[i]), i / 2)
+            np.testing.assert_allclose(G[i][line], 1.0 if i == 0 else 0.5, atol=1e-12)
+            np.testing.assert_allclose(G[i][~line], 0.0, atol=1e-12)
+        assert any("single point" in w for w in f.attrs["warnings"])
+
+
+def test_recorded_layers_only(tmp_path, comm):
+    scene, out = scene_file(tmp_path, sampler="layers = [2, 4]")
+    assert run(["run", str(scene)], comm) == 0
+    with h5py.File(out) as f:
+        G = f["/response/G"][()]
+        assert np.all(np.isnan(G[[0, 2]])) and np.all(np.isfinite(G[[1, 3]]))
+
+
+def test_same_seed_same_result_other_seed_other_result(tmp_path, comm):
+    scene, out = scene_file(tmp_path)
+    assert run(["run", str(scene)], comm) == 0
+    with h5py.File(out) as f:
+        G1 = f["/response/G"][()]
+    assert run(["run", str(scene), "--force"], comm) == 0
+    with h5py.File(out) as f:
+        np.testing.assert_array_equal(f["/response/G"][()], G1)
+    assert run(["run", str(scene), "--force", "--set", "sampler.seed=8"], comm) == 0
+    with h5py.File(out) as f:
+        assert not np.array_equal(f["/response/G"][()], G1)
+
+
+def test_existing_output_is_not_overwritten(tmp_path, comm, capsys):
+    scene, out = scene_file(tmp_path)
+    out.write_bytes(b"precious")
+    assert run(["run", str(scene)], comm) == 2
+    assert out.read_bytes() == b"precious"
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--force" in err[0] and "Traceback" not in err[0]
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["run", "nope.toml"], "cannot read"),
+    (["run"], "required"),
+    (["frobnicate"], "invalid choice"),
+    (["report", "nope.h5"], "not a readable HDF5"),
+])
+def test_errors_are_one_line_exit_2(tmp_path, comm, capsys, argv, match):
+    assert run(argv, comm) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0]
+
+
+def test_report_writes_summary_and_png(tmp_path, comm, capsys):
+    scene, out = scene_file(tmp_path)
+    assert run(["run", str(scene)], comm) == 0
+    capsys.readouterr()
+    assert run(["report", str(out), "-o", str(tmp_path / "rep")], comm) == 0
+    text = capsys.readouterr().out
+    assert "worst rhat" in text and "sum G" in text
+    assert (tmp_path / "rep" / "summary.txt").read_text() == text
+    png = (tmp_path / "rep" / "G_profiles.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_report_refuses_a_foreign_hdf5(tmp_path, comm, capsys):
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["x"] = 1
+    assert run(["report", str(foreign)], comm) == 2
+    assert "not an mpiforce run file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind,extra", [("hexagonal", ""), ("rectangular", "mu = 0.4")])
+def test_export_dense_and_sparse_agree(tmp_path, comm, kind, extra):
+    import scipy.sparse as sp
+    scene, _ = scene_file(tmp_path, kind, extra)
+    assert run(["export", str(scene), "-o", str(tmp_path / "d.npz")], comm) == 0
+    assert run(["export", str(scene), "-o", str(tmp_path / "s.npz"), "--sparse"], comm) == 0
+    d = np.load(tmp_path / "d.npz")
+    s = np.load(tmp_path / "s.npz")
+    A = sp.csr_array((s["A_data"], s["A_indices"], s["A_indptr"]), shape=tuple(s["A_shape"]))
+    D = sp.csr_array((s["D_data"], s["D_indices"], s["D_indptr"]), shape=tuple(s["D_shape"]))
+    np.testing.assert_array_equal(A.toarray(), d["A"])
+    np.testing.assert_array_equal(D.toarray(), d["D"])
+    assert np.min(d["A"] @ d["t0"] + d["b"]) > 0
+    W = d["C"] @ d["t0"] + d["w0"]
+    np.testing.assert_allclose(W.reshape(4, 9).sum(axis=1), 9 + 5.0)
+    names = 3 if kind == "hexagonal" else 4
+    assert d["D"].shape[0] == 4 * 9 * names
+
+
+def test_export_reference_ensemble_with_set(tmp_path, comm):
+    scene, _ = scene_file(tmp_path)
+    assert run(["export", str(scene), "-o", str(tmp_path / "r.npz"), "--set", "load.overload=0"], comm) == 2
