@@ -1,0 +1,92 @@
+"""Steps per second of each kernel, and the sparsity of A, at several sizes.
+
+Usage: .venv/bin/python analysis/bench_kernels.py [--layers 10 20 40] [--seconds 2]
+
+Every kernel runs on the same machine in the same process, from the
+interior point after a short warm-up, for about ``--seconds`` each.  The
+output is a markdown table (stdout and analysis/results/bench_kernels.md)
+and the same numbers as JSON.  No test asserts on these times.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.kernels import ball_walk, coordinate_hit_and_run, hit_and_run
+
+
+def rate(fn, seconds):
+    """Calls ``fn() -> steps`` until ``seconds`` pass; returns steps per second."""
+    fn()  # compile / warm caches
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        steps += fn()
+    return steps / (time.perf_counter() - start)
+
+
+def bench(P, seconds, rng):
+    A = P.A
+    parts = (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(float))
+    d, m = P.dim, P.n_constraints
+    t = P.t0.copy()
+    slack = P.slack(t)
+    out = {}
+    n_coord = 50 * d
+    coords = rng.integers(0, d, n_coord)
+    u = rng.random(n_coord)
+
+    def coord():
+        coordinate_hit_and_run(t, slack, *parts, coords, u)
+        return n_coord
+    out["coordinate-hit-and-run"] = rate(coord, seconds)
+    n_dir = max(4, min(400, 2_000_000 // max(A.nnz, 1)))
+    g = rng.standard_normal((n_dir, d))
+    u2 = rng.random(n_dir)
+    work = np.zeros(m)
+
+    def har():
+        hit_and_run(t, slack, *parts, g, u2, work)
+        return n_dir
+    out["hit-and-run"] = rate(har, seconds)
+    delta = 0.01 * float(np.min(slack)) / np.sqrt(d)
+
+    def bw():
+        ball_walk(t, slack, *parts, g, u2, delta, work)
+        return n_dir
+    out["ball-walk"] = rate(bw, seconds)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--layers", type=int, nargs="+", default=[10, 20, 40])
+    ap.add_argument("--seconds", type=float, default=2.0)
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    rows, records = [], []
+    for L in args.layers:
+        for name, P in (("hexagonal F=10", hexagonal_packing(L, overload=10.0)),
+                        ("rectangular F=3 mu=0.5", rectangular_packing(L, overload=3.0, mu=0.5))):
+            r = bench(P, args.seconds, rng)
+            nnz = np.diff(P.A.indptr).mean()
+            rec = dict(packing=name, L=L, d=P.dim, m=P.n_constraints, nnz_per_column=nnz, steps_per_second=r)
+            records.append(rec)
+            rows.append(f"| {name} | {L} | {P.dim} | {P.n_constraints} | {nnz:.1f} | "
+                        + " | ".join(f"{r[k]:.3g}" for k in ("coordinate-hit-and-run", "hit-and-run", "ball-walk"))
+                        + f" | {1e9 / r['coordinate-hit-and-run'] / nnz:.2f} |")
+    head = ("| packing | L | d | m | nnz/col | CHRR steps/s | HAR steps/s | ball-walk steps/s | CHRR ns per nonzero |\n"
+            "|---|---|---|---|---|---|---|---|---|")
+    table = head + "\n" + "\n".join(rows)
+    print(table)
+    out = Path(__file__).parent / "results"
+    out.mkdir(exist_ok=True)
+    (out / "bench_kernels.md").write_text(table + "\n")
+    (out / "bench_kernels.json").write_text(json.dumps(records, indent=1))
+
+
+if __name__ == "__main__":
+    main()
