@@ -28,7 +28,7 @@ def load_scene(path, overrides=()):
     return _load(path, overrides)
 
 
-def run_scene(scene, comm, out_path=None, force=False):
+def run_scene(scene, comm, out_path=None, **options):
     """Run a scene on ``comm`` and write its file; see :func:`mpiforce.job.run_scene`."""
     from .job import run_scene as _run
-    return _run(scene, comm, out_path=out_path, force=force)
+    return _run(scene, comm, out_path=out_path, **options)

@@ -28,7 +28,8 @@ def _parser():
     r.add_argument("-o", "--output", help="output file (default: the scene's output.path)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scene key")
     r.add_argument("--force", action="store_true", help="replace an existing output file")
-    r.add_argument("--resume", action="store_true", help="continue from a checkpoint (not implemented yet)")
+    r.add_argument("--resume", action="store_true",
+                   help="continue from the checkpoint beside the output (a finished output is left as it is)")
     e = sub.add_parser("export", help="write the loaded ensemble's polytope as .npz")
     e.add_argument("scene")
     e.add_argument("-o", "--output", required=True)
@@ -40,20 +41,59 @@ def _parser():
     return p
 
 
-def cmd_run(args, comm, stream=sys.stderr):
-    from .job import run_scene
+class StopFlag:
+    """Set by SIGTERM or SIGUSR1; polled by the chains between blocks of sweeps."""
+
+    SIGNALS = ("SIGTERM", "SIGUSR1")
+
+    def __init__(self):
+        self.signum = None
+
+    def __call__(self) -> bool:
+        return self.signum is not None
+
+    def _handle(self, signum, frame):
+        self.signum = signum
+
+    def install(self):
+        import signal
+        previous = {}
+        for name in self.SIGNALS:
+            sig = getattr(signal, name)
+            previous[sig] = signal.signal(sig, self._handle)
+        return previous
+
+
+def cmd_run(args, comm, stream=sys.stderr, should_stop=None):
+    import signal
+
+    from .job import EXIT_STOPPED, run_scene
     from .scene import load_scene
-    if args.resume:
-        raise SceneError("--resume: checkpoint and resume are not implemented yet in this version")
     scene = load_scene(args.scene, args.set)
-    result = run_scene(scene, comm, out_path=args.output, force=args.force, stream=stream)
+    flag = None
+    previous = {}
+    if should_stop is None:
+        flag = StopFlag()
+        previous = flag.install()
+        should_stop = flag
+    try:
+        result = run_scene(scene, comm, out_path=args.output, force=args.force, resume=args.resume,
+                           stream=stream, should_stop=should_stop)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if result["status"] == "already-complete":
+        if comm.rank == 0:
+            print(f"mpiforce: {result['path']} is already complete; nothing to do", file=stream)
+        return 0
+    a = result["attrs"]
     if comm.rank == 0:
-        a = result["attrs"]
-        print(f"mpiforce: wrote {result['path']} ({a['steps']} steps, {a['wall_seconds']:.2f} s sampling)",
+        verb = "wrote" if result["status"] == "complete" else "stopped by a signal; checkpointed and wrote partial"
+        print(f"mpiforce: {verb} {result['path']} ({a['steps']} steps, {a['wall_seconds']:.2f} s sampling)",
               file=stream)
         for w in a["warnings"]:
             print(f"mpiforce: warning: {w}", file=stream)
-    return 0
+    return EXIT_STOPPED if result["status"] == "stopped" else 0
 
 
 def cmd_export(args):

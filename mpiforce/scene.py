@@ -42,8 +42,10 @@ SCHEMA = {
         "layers": ((list,), None),
         "batches": ((int,), 32),
         "refresh_every": ((int,), 50),
+        "trace_draws": ((int,), 512),
+        "checkpoint_every": ((int,), 1000),
     },
-    "output": {"path": ((str,), None)},
+    "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
 ONLY_FOR = {"lateral": "hexagonal", "mu": "rectangular", "angle": "rectangular"}
 # Keys of INTERFACE.md that this version does not implement yet: an error,
@@ -51,10 +53,10 @@ ONLY_FOR = {"lateral": "hexagonal", "mu": "rectangular", "angle": "rectangular"}
 NOT_YET = {
     "sampler.target_G_err": "stopping by precision is not implemented yet",
     "sampler.max_sweeps": "stopping by precision is not implemented yet",
-    "sampler.checkpoint_every": "checkpointing is not implemented yet",
 }
 KINDS = ("hexagonal", "rectangular")
 BASELINES = ("auto", "sampled")
+WRITERS = ("auto", "gather", "mpio")
 
 
 @dataclass(frozen=True)
@@ -220,7 +222,8 @@ def validate(flat: dict, default_name: str = "scene") -> Scene:
     else:
         check_friction(kw["mu"], kw["angle"])
     for key, low in (("sampler.chains", 1), ("sampler.sweeps", 1), ("sampler.burn_in", 0),
-                     ("sampler.batches", 2), ("sampler.refresh_every", 1), ("sampler.seed", 0)):
+                     ("sampler.batches", 2), ("sampler.refresh_every", 1), ("sampler.seed", 0),
+                     ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1)):
         if values[key] < low:
             raise SceneError(f"{key} must be >= {low}, got {values[key]}")
     from .chains.samplers import METHODS
@@ -228,6 +231,11 @@ def validate(flat: dict, default_name: str = "scene") -> Scene:
         raise SceneError(f"sampler.method must be one of {', '.join(METHODS)}, got {values['sampler.method']!r}")
     if values["sampler.baseline"] not in BASELINES:
         raise SceneError(f"sampler.baseline must be one of {', '.join(BASELINES)}, got {values['sampler.baseline']!r}")
+    if values["output.writer"] not in WRITERS:
+        raise SceneError(f"output.writer must be one of {', '.join(WRITERS)}, got {values['output.writer']!r}")
+    for key in ("sampler.trace_draws",):
+        if values[key] % 2:
+            raise SceneError(f"{key} must be even, got {values[key]}")
     depths = values["sampler.layers"]
     if depths is not None:
         if not depths or not all(isinstance(z, int) and not isinstance(z, bool) and 1 <= z <= L for z in depths):

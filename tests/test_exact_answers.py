@@ -67,7 +67,7 @@ class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
         from mpiforce.kernels.coordinate import coordinate_sweeps
         coordinate_sweeps(state.t, state.slack, self.indptr, self.indices, self.data, coords, uniforms,
                           n_sweeps, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count, rec.mean,
-                          rec.m2, rec.work)
+                          rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
         return {"steps": n, "degenerate": 0, "accepted": n}
 
 

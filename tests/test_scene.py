@@ -72,7 +72,9 @@ def test_bad_packing_keys_name_the_key(tmp_path, kind, extra, match):
     ("sampler.layers=[0, 2]", "sampler.layers"),
     ("sampler.layers=[]", "sampler.layers"),
     ("sampler.target_G_err=0.01", "not implemented yet"),
-    ("sampler.checkpoint_every=100", "not implemented yet"),
+    ("sampler.checkpoint_every=0", "sampler.checkpoint_every must be >= 1"),
+    ("sampler.trace_draws=3", "must be even"),
+    ("output.writer=fast", "output.writer must be one of"),
     ("banana=1", "unknown key 'banana'"),
     ("sampler", "expected KEY=VALUE"),
 ])

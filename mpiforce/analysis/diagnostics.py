@@ -47,18 +47,18 @@ def summarize_chains(results) -> EnsembleSummary:
     sigma2 = np.zeros(n_obs)
     halves = []
     for r in results:
-        bw = r.batches
-        n, mean, m2 = merge_many(bw.count, bw.mean, bw.m2)
+        count, bmean, bm2 = r.batches.used()
+        n, mean, m2 = merge_many(count, bmean, bm2)
         chain_n.append(n)
         chain_mean.append(mean)
         chain_m2.append(m2)
-        B = len(bw.count)
+        B = len(count)
         if B > 1:
-            sigma2 += (bw.count[:, None] * (bw.mean - mean) ** 2).sum(axis=0) / (B - 1)
+            sigma2 += (count[:, None] * (bmean - mean) ** 2).sum(axis=0) / (B - 1)
         half = max(1, B // 2)
         for sl in (slice(0, half), slice(half, B)):
-            if len(bw.count[sl]):
-                halves.append(merge_many(bw.count[sl], bw.mean[sl], bw.m2[sl]))
+            if len(count[sl]):
+                halves.append(merge_many(count[sl], bmean[sl], bm2[sl]))
     sigma2 /= len(results)
     N, mean, m2 = merge_many(np.array(chain_n), np.array(chain_mean), np.array(chain_m2))
     var = m2 / max(N - 1, 1)

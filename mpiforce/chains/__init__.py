@@ -5,11 +5,11 @@ MPI communicator is always passed in (anything with ``rank``, ``size`` and
 mpi4py's lower-case collectives), never taken from ``MPI.COMM_WORLD`` here.
 """
 
-from .accumulate import BatchWelford, merge_welford
-from .run import ChainResult, ChainSettings, chain_seed, chains_of_rank, gather_chain_results, run_chains
+from .accumulate import BatchWelford, ThinnedTrace, merge_welford
+from .run import Chain, ChainRunner, ChainSettings, chain_seed, chains_of_rank, gather_chains, run_chains
 from .samplers import METHODS, ChainState, make_sampler
 
 __all__ = [
-    "BatchWelford", "ChainResult", "ChainSettings", "ChainState", "gather_chain_results", "METHODS", "chain_seed",
-    "chains_of_rank", "make_sampler", "merge_welford", "run_chains",
+    "BatchWelford", "Chain", "ChainRunner", "ChainSettings", "ChainState", "METHODS", "ThinnedTrace",
+    "chain_seed", "chains_of_rank", "gather_chains", "make_sampler", "merge_welford", "run_chains",
 ]

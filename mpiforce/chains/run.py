@@ -1,22 +1,26 @@
-"""Run seeded chains of one ensemble, and gather them across ranks.
+"""Seeded chains of one ensemble: advance, snapshot, gather across ranks.
 
 Every chain has a *global* index ``c``; its random stream is
-``SeedSequence(seed, spawn_key=(ensemble, c))``, the ``c``-th child of the
-ensemble's child of the scene seed.  A chain's result therefore does not
-depend on which rank ran it, and merging in order of ``c`` makes the merged
-result independent of the number of ranks.
+``SeedSequence(seed, spawn_key=(ensemble, c))``.  A chain's trajectory
+depends only on its seed and on its own sweep counter: blocks of sweeps end
+at boundaries that are functions of the sweep index alone (the end of
+burn-in, slack refreshes, batch and trace boundaries, the random-number
+budget).  So a chain gives the same numbers whichever rank runs it, however
+often it is stopped at a block boundary and resumed, and merging chains in
+order of ``c`` makes results independent of the number of ranks.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from .accumulate import BatchWelford
-from .samplers import Recorder, make_sampler
+from .accumulate import BatchWelford, ThinnedTrace
+from .samplers import ChainState, Recorder, make_sampler
 
 ENSEMBLES = ("loaded", "reference")
 
@@ -36,43 +40,6 @@ def chains_of_rank(n_chains: int, rank: int, size: int) -> range:
     return range(start, start + base + (1 if rank < extra else 0))
 
 
-@dataclass
-class ChainResult:
-    """What one finished chain reports.
-
-    Attributes
-    ----------
-    chain : int
-        Global chain index.
-    batches : BatchWelford
-        Welford summaries of the recorded ``W``, batch by batch.
-    steps : int
-        Markov steps taken, burn-in included.
-    max_drift : float
-        Largest relative slack drift seen at a recomputation.
-    max_violation : float
-        Largest relative constraint violation ``-s / scale`` of any point
-        checked (negative: strictly inside).
-    degenerate, accepted : int
-        Degenerate chords (hit-and-run) or accepted proposals (ball walk),
-        over the recorded sweeps.
-    radius : float
-        Frozen ball-walk radius (NaN for other methods).
-    t : ndarray, shape (d,)
-        Final point.
-    """
-
-    chain: int
-    batches: BatchWelford
-    steps: int
-    max_drift: float
-    max_violation: float
-    degenerate: int
-    accepted: int
-    radius: float
-    t: np.ndarray = field(repr=False)
-
-
 @dataclass(frozen=True)
 class ChainSettings:
     """Sampler settings of a scene, as the chains need them."""
@@ -83,101 +50,191 @@ class ChainSettings:
     seed: int
     n_batches: int = 32
     refresh_every: int = 50
+    trace_draws: int = 512
 
 
-def run_chains(polytope, settings: ChainSettings, chain_ids, ensemble: int, record_rows,
-               progress=None) -> list[ChainResult]:
-    """Run the chains ``chain_ids`` of one ensemble on this process.
+class Chain:
+    """One Markov chain: the sampler state, its accumulators and counters.
+
+    Attributes
+    ----------
+    index, ensemble : int
+        Global chain index; 0 for the loaded ensemble, 1 for the reference.
+    state : ChainState
+    batches : BatchWelford
+        Welford summaries of the recorded ``W``, batch by batch.
+    trace : ThinnedTrace
+        Thinned draws of the recorded ``W``.
+    done : int
+        Sweeps done, burn-in included.
+    steps : int
+        Markov steps taken, burn-in included.
+    max_drift : float
+        Largest relative slack drift seen at a recomputation.
+    max_violation : float
+        Largest relative violation ``-s / scale`` of any point checked
+        (negative: strictly inside).
+    degenerate, accepted : int
+        Degenerate chords, and accepted moves, over the recorded sweeps.
+    adapt_round : int
+        Ball-walk radius adaptations made (burn-in only).
+    """
+
+    def __init__(self, index, ensemble, state, n_obs, settings):
+        self.index, self.ensemble, self.state = index, ensemble, state
+        self.batches = BatchWelford(n_obs, 2 * settings.n_batches)
+        self.trace = ThinnedTrace(n_obs, settings.trace_draws)
+        self.done = self.steps = self.degenerate = self.accepted = self.adapt_round = 0
+        self.max_drift, self.max_violation = 0.0, -math.inf
+
+    _COUNTERS = ("index", "ensemble", "done", "steps", "degenerate", "accepted", "adapt_round",
+                 "max_drift", "max_violation")
+
+    def to_arrays(self) -> dict:
+        """Everything needed to continue the chain bit for bit, as named arrays."""
+        meta = {k: getattr(self, k) for k in self._COUNTERS}
+        meta["radius"] = self.state.radius
+        meta["rng"] = self.state.rng.bit_generator.state
+        arrays = {"t": self.state.t, "slack": self.state.slack,
+                  "meta": np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)}
+        arrays.update(self.batches.to_arrays("batch_"))
+        arrays.update(self.trace.to_arrays("trace_"))
+        return arrays
+
+    @classmethod
+    def from_arrays(cls, arrays: dict) -> "Chain":
+        meta = json.loads(bytes(np.asarray(arrays["meta"], dtype=np.uint8)).decode())
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = meta["rng"]
+        chain = cls.__new__(cls)
+        chain.state = ChainState(t=np.array(arrays["t"], dtype=float), slack=np.array(arrays["slack"], dtype=float),
+                                 rng=rng, radius=float(meta["radius"]))
+        for k in cls._COUNTERS:
+            setattr(chain, k, meta[k])
+        chain.batches = BatchWelford.from_arrays(arrays, "batch_")
+        chain.trace = ThinnedTrace.from_arrays(arrays, "trace_")
+        return chain
+
+
+class ChainRunner:
+    """Advances chains of one ensemble of one polytope.
 
     Parameters
     ----------
     polytope : ForcePolytope
     settings : ChainSettings
-    chain_ids : iterable of int
-        Global chain indices.
     ensemble : int
         0 for the loaded ensemble, 1 for the reference one.
     record_rows : ndarray of int, shape (n_obs,)
         Rows of ``C`` (flat grain indices) to record.
-    progress : callable, optional
-        Called with ``(chain, sweeps_done, sweeps_total)`` after every block.
-
-    Returns
-    -------
-    list of ChainResult
     """
-    sampler = make_sampler(settings.method, polytope)
-    C = polytope.C[record_rows]
-    c_indptr = np.ascontiguousarray(C.indptr, dtype=np.int64)
-    c_indices = np.ascontiguousarray(C.indices, dtype=np.int64)
-    c_data = np.ascontiguousarray(C.data, dtype=np.float64)
-    w0 = np.ascontiguousarray(polytope.w0[record_rows], dtype=np.float64)
-    work = np.zeros(len(record_rows))
-    total = settings.burn_in + settings.sweeps
-    results = []
-    for c in chain_ids:
-        rng = np.random.Generator(np.random.PCG64(chain_seed(settings.seed, ensemble, c)))
-        state = sampler.init(polytope.t0, rng)
-        batches = BatchWelford.empty(settings.sweeps, len(record_rows), settings.n_batches)
-        done = steps = degenerate = accepted = 0
-        max_drift, max_violation = 0.0, -math.inf
-        adapt_round = 0
+
+    def __init__(self, polytope, settings: ChainSettings, ensemble: int, record_rows):
+        self.polytope, self.settings, self.ensemble = polytope, settings, ensemble
+        self.sampler = make_sampler(settings.method, polytope)
+        C = polytope.C[np.asarray(record_rows)]
+        self.c_parts = (np.ascontiguousarray(C.indptr, dtype=np.int64),
+                        np.ascontiguousarray(C.indices, dtype=np.int64),
+                        np.ascontiguousarray(C.data, dtype=np.float64))
+        self.w0 = np.ascontiguousarray(polytope.w0[np.asarray(record_rows)], dtype=np.float64)
+        self.work = np.zeros(len(self.w0))
+
+    def new_chain(self, index: int) -> Chain:
+        s = self.settings
+        rng = np.random.Generator(np.random.PCG64(chain_seed(s.seed, self.ensemble, index)))
+        return Chain(index, self.ensemble, self.sampler.init(self.polytope.t0, rng), len(self.w0), s)
+
+    def total(self) -> int:
+        return self.settings.burn_in + self.settings.sweeps
+
+    def advance(self, chain: Chain, until: int | None = None, should_stop=None, on_block=None) -> bool:
+        """Run ``chain`` to ``until`` sweeps (default: burn-in plus sweeps).
+
+        Parameters
+        ----------
+        should_stop : callable, optional
+            Checked before every block; when it returns True the chain stops
+            at that block boundary.
+        on_block : callable, optional
+            Called with the chain after every block (progress, checkpoints).
+
+        Returns
+        -------
+        bool
+            True if the chain reached ``until``.
+        """
+        s = self.settings
+        until = self.total() if until is None else until
+        sampler = self.sampler
         adaptive = hasattr(sampler, "adapt")
-        while done < total:
-            recording = done >= settings.burn_in
+        while chain.done < until:
+            if should_stop is not None and should_stop():
+                return False
+            recording = chain.done >= s.burn_in
+            record = None
             if recording:
-                k = done - settings.burn_in
-                batch = batches.batch_of(k)
-                stop = settings.burn_in + batches.batch_end(batch, settings.sweeps)
+                k = chain.done - s.burn_in
+                batch, batch_end = chain.batches.open_batch()
+                trace_end = chain.trace.open_rows()
+                stop = s.burn_in + min(batch_end, trace_end)
+                record = Recorder(*self.c_parts, self.w0, chain.batches.count[batch:batch + 1],
+                                  chain.batches.mean[batch], chain.batches.m2[batch], self.work,
+                                  chain.trace.values, chain.trace.thin, k)
             else:
-                stop = settings.burn_in
-            next_refresh = (done // settings.refresh_every + 1) * settings.refresh_every
-            block = min(stop, next_refresh) - done
+                stop = s.burn_in
+            next_refresh = (chain.done // s.refresh_every + 1) * s.refresh_every
+            block = min(stop, next_refresh, until) - chain.done
             block = min(block, sampler.max_block())
             if adaptive and not recording:
                 block = 1
-            record = None
+            info = sampler.step(chain.state, block, record)
+            chain.steps += info["steps"]
             if recording:
-                record = Recorder(c_indptr, c_indices, c_data, w0,
-                                  batches.count[batch:batch + 1], batches.mean[batch],
-                                  batches.m2[batch], work)
-            info = sampler.step(state, block, record)
-            steps += info["steps"]
-            if recording:
-                degenerate += info["degenerate"]
-                accepted += info["accepted"]
+                chain.degenerate += info["degenerate"]
+                chain.accepted += info["accepted"]
+                chain.batches.recorded += block
+                chain.trace.recorded += block
             elif adaptive:
-                sampler.adapt(state, info["accepted"] / info["steps"], adapt_round)
-                adapt_round += 1
-            done += block
-            if done % settings.refresh_every == 0 or done == total:
-                drift, violation = sampler.refresh(state)
-                max_drift = max(max_drift, drift)
-                max_violation = max(max_violation, violation)
-            if progress is not None:
-                progress(c, done, total)
-        results.append(ChainResult(c, batches, steps, max_drift, max_violation, degenerate,
-                                   accepted, state.radius, state.t.copy()))
-    return results
+                sampler.adapt(chain.state, info["accepted"] / info["steps"], chain.adapt_round)
+                chain.adapt_round += 1
+            chain.done += block
+            if chain.done % s.refresh_every == 0 or chain.done == self.total():
+                drift, violation = sampler.refresh(chain.state)
+                chain.max_drift = max(chain.max_drift, drift)
+                chain.max_violation = max(chain.max_violation, violation)
+            if on_block is not None:
+                on_block(chain)
+        return True
 
 
-def gather_chain_results(comm, local: list[ChainResult]) -> list[ChainResult]:
+def run_chains(polytope, settings: ChainSettings, chain_ids, ensemble: int, record_rows,
+               progress=None) -> list[Chain]:
+    """Run the chains ``chain_ids`` of one ensemble to the end, on this process."""
+    runner = ChainRunner(polytope, settings, ensemble, record_rows)
+    out = []
+    for c in chain_ids:
+        chain = runner.new_chain(c)
+        runner.advance(chain, on_block=progress)
+        out.append(chain)
+    return out
+
+
+def gather_chains(comm, local: list[Chain]) -> list[Chain]:
     """All chains of all ranks, on every rank, in order of global chain index."""
     everything = comm.allgather(local) if comm.size > 1 else [local]
-    merged = [r for part in everything for r in part]
-    return sorted(merged, key=lambda r: r.chain)
+    return sorted((c for part in everything for c in part), key=lambda c: c.index)
 
 
 class ProgressLine:
     """Prints one progress line to ``stream`` at most every ``every`` seconds."""
 
-    def __init__(self, label: str, n_chains: int, stream, every: float = 10.0):
-        self.label, self.n_chains, self.stream, self.every = label, n_chains, stream, every
+    def __init__(self, label: str, n_chains: int, total: int, stream, every: float = 10.0):
+        self.label, self.n_chains, self.total, self.stream, self.every = label, n_chains, total, stream, every
         self.start = self.last = time.monotonic()
 
-    def __call__(self, chain, done, total):
+    def __call__(self, chain):
         now = time.monotonic()
         if now - self.last >= self.every:
             self.last = now
-            print(f"mpiforce: {self.label} chain {chain + 1}/{self.n_chains}: "
-                  f"sweep {done}/{total} ({now - self.start:.0f} s)", file=self.stream, flush=True)
+            print(f"mpiforce: {self.label} chain {chain.index + 1}/{self.n_chains}: "
+                  f"sweep {chain.done}/{self.total} ({now - self.start:.0f} s)", file=self.stream, flush=True)

@@ -54,6 +54,9 @@ class Recorder:
     mean: np.ndarray
     m2: np.ndarray
     work: np.ndarray
+    trace: np.ndarray  # (max_draws, n_obs)
+    thin: int
+    k0: int  # recorded-sweep index of the block's first sweep
 
 
 class _Sampler:
@@ -72,7 +75,8 @@ class _Sampler:
         self.d = polytope.dim
         self.m = polytope.n_constraints
         self._idle = Recorder(np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0),
-                              np.zeros(0), np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0))
+                              np.zeros(0), np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0),
+                              np.zeros((0, 0)), 1, 0)
 
     def init(self, t0, rng) -> ChainState:
         t = np.array(t0, dtype=np.float64)
@@ -109,7 +113,7 @@ class CoordinateHitAndRun(_Sampler):
         degenerate = coordinate_sweeps(
             state.t, state.slack, self.indptr, self.indices, self.data, coords, uniforms,
             n_sweeps, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count, rec.mean,
-            rec.m2, rec.work)
+            rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
         return {"steps": n, "degenerate": int(degenerate), "accepted": n - int(degenerate)}
 
 
@@ -133,7 +137,7 @@ class HitAndRun(_Sampler):
         degenerate = hit_and_run_sweeps(
             state.t, state.slack, self.indptr, self.indices, self.data, directions, uniforms,
             n_sweeps, self.work, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count,
-            rec.mean, rec.m2, rec.work)
+            rec.mean, rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
         return {"steps": n, "degenerate": int(degenerate), "accepted": n - int(degenerate)}
 
 
@@ -168,7 +172,7 @@ class BallWalk(_Sampler):
         accepted = ball_walk_sweeps(
             state.t, state.slack, self.indptr, self.indices, self.data, directions, radial,
             state.radius, n_sweeps, self.work, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0,
-            rec.count, rec.mean, rec.m2, rec.work)
+            rec.count, rec.mean, rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
         return {"steps": n, "degenerate": 0, "accepted": int(accepted)}
 
     def adapt(self, state, acceptance: float, round_: int) -> None:

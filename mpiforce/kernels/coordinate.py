@@ -68,8 +68,11 @@ def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
 
 @njit(cache=True, nogil=True)
 def coordinate_sweeps(t, slack, indptr, indices, data, coords, uniforms, n_sweeps,
-                      c_indptr, c_indices, c_data, w0, count, mean, m2, work):
-    """``n_sweeps`` sweeps of ``d`` steps, recording ``W`` after each sweep."""
+                      c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0):
+    """``n_sweeps`` sweeps of ``d`` steps, recording ``W`` after each sweep.
+
+    ``k0`` is the recorded-sweep index of the first sweep (see ``record_welford``).
+    """
     d = t.shape[0]
     degenerate = 0
     for sw in range(n_sweeps):
@@ -77,5 +80,5 @@ def coordinate_sweeps(t, slack, indptr, indices, data, coords, uniforms, n_sweep
             t, slack, indptr, indices, data,
             coords[sw * d:(sw + 1) * d], uniforms[sw * d:(sw + 1) * d])
         if w0.shape[0] > 0:
-            record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work)
+            record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0 + sw)
     return degenerate

@@ -58,13 +58,16 @@ def hit_and_run(t, slack, indptr, indices, data, directions, uniforms, Au):
 
 @njit(cache=True, nogil=True)
 def hit_and_run_sweeps(t, slack, indptr, indices, data, directions, uniforms, n_sweeps, Au,
-                       c_indptr, c_indices, c_data, w0, count, mean, m2, work):
-    """``n_sweeps`` sweeps of ``d`` steps, recording ``W`` after each sweep."""
+                       c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0):
+    """``n_sweeps`` sweeps of ``d`` steps, recording ``W`` after each sweep.
+
+    ``k0`` is the recorded-sweep index of the first sweep (see ``record_welford``).
+    """
     d = t.shape[0]
     degenerate = 0
     for sw in range(n_sweeps):
         degenerate += hit_and_run(t, slack, indptr, indices, data,
                                   directions[sw * d:(sw + 1) * d], uniforms[sw * d:(sw + 1) * d], Au)
         if w0.shape[0] > 0:
-            record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work)
+            record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0 + sw)
     return degenerate

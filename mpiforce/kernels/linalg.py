@@ -84,11 +84,13 @@ def refresh_slack(t, slack, indptr, indices, data, b, absdata):
 
 
 @njit(cache=True, nogil=True)
-def record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work):
-    """Add ``W = C t + w0`` to a Welford accumulator (Welford 1962).
+def record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k):
+    """Add ``W = C t + w0`` to a Welford accumulator (Welford 1962), and to a trace.
 
     ``C`` is in CSR form, one row per recorded observable.  ``count`` is an
-    array of shape (1,) so it can be updated in place.
+    array of shape (1,) so it can be updated in place.  ``k`` is the chain's
+    recorded-sweep index; when ``(k + 1) % thin == 0`` the values also go to
+    row ``(k + 1) // thin - 1`` of ``trace``.
     """
     n = count[0] + 1.0
     count[0] = n
@@ -100,3 +102,7 @@ def record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work):
         delta = v - mean[r]
         mean[r] += delta / n
         m2[r] += delta * (v - mean[r])
+    if (k + 1) % thin == 0:
+        row = (k + 1) // thin - 1
+        for r in range(w0.shape[0]):
+            trace[row, r] = work[r]

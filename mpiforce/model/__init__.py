@@ -4,8 +4,12 @@ Dependency rule: numpy and scipy.sparse only.  Nothing here knows about
 sampling, MPI, files or the command line.
 """
 
-from .hexagonal import hexagonal_packing
-from .polytope import ForcePolytope
-from .rectangular import rectangular_packing
+# Bumped whenever a packing's parametrisation or constraints change, so that
+# a checkpoint of the old model is refused.
+MODEL_VERSION = 1
 
-__all__ = ["ForcePolytope", "hexagonal_packing", "rectangular_packing"]
+from .hexagonal import hexagonal_packing  # noqa: E402
+from .polytope import ForcePolytope  # noqa: E402
+from .rectangular import rectangular_packing  # noqa: E402
+
+__all__ = ["MODEL_VERSION", "ForcePolytope", "hexagonal_packing", "rectangular_packing"]

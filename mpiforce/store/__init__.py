@@ -6,6 +6,8 @@ only when complete, so a crash never leaves a half-written result where a
 good one was.
 """
 
-from .hdf5 import OutputFileError, read_run, write_run
+from .checkpoint import Checkpoint, CheckpointError, checkpoint_dir
+from .hdf5 import OutputFileError, read_run, write_run, write_run_mpio
 
-__all__ = ["OutputFileError", "read_run", "write_run"]
+__all__ = ["Checkpoint", "CheckpointError", "OutputFileError", "checkpoint_dir", "read_run", "write_run",
+           "write_run_mpio"]
