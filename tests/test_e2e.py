@@ -2,8 +2,10 @@
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 import h5py
 import numpy as np
@@ -36,13 +38,44 @@ def mpi_env():
     return env
 
 
-def run_mpi(n, scene, out):
-    cmd = ["mpirun", "-n", str(n), "--oversubscribe", sys.executable, "-m", "mpi4py", "-m", "mpiforce",
-           "run", str(scene), "-o", str(out)]
-    return subprocess.run(cmd, env=mpi_env(), capture_output=True, text=True, timeout=300)
+def mpi_cmd(n, scene, out, *extra):
+    return ["mpirun", "-n", str(n), "--oversubscribe", sys.executable, "-m", "mpi4py", "-m", "mpiforce",
+            "run", str(scene), "-o", str(out), *extra]
 
 
-@pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
+def run_mpi(n, scene, out, *extra):
+    return subprocess.run(mpi_cmd(n, scene, out, *extra), env=mpi_env(), capture_output=True, text=True,
+                          timeout=300)
+
+
+needs_mpirun = pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
+
+LONG_SCENE = SCENE.replace("chains = 3", "chains = 4").replace("sweeps = 300", "sweeps = 80000") \
+    .replace("layers = 4", "layers = 6") + "checkpoint_every = 1500\ntrace_draws = 64\n"
+COMPARED = ["/response/G", "/response/G_err", "/ensembles/loaded/rhat_W", "/ensembles/reference/ess_W",
+            "/chains/loaded/trace", "/chains/reference/final_t"]
+
+
+def read(path):
+    with h5py.File(path) as f:
+        return {k: f[k][()] for k in COMPARED}, dict(f.attrs)
+
+
+def wait_for_first_checkpoint(out, job, timeout=60.0):
+    """Block until sampling has written a chain checkpoint (so a signal now lands mid-run)."""
+    ckpt = out.with_name(out.name + ".ckpt")
+    deadline = time.monotonic() + timeout
+    while not list(ckpt.glob("0-*.npz")):
+        assert job.poll() is None and time.monotonic() < deadline, "run ended or stalled before its first checkpoint"
+        time.sleep(0.05)
+
+
+def assert_same(a, b):
+    for k in COMPARED:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+@needs_mpirun
 def test_result_does_not_depend_on_the_number_of_ranks(tmp_path):
     scene = tmp_path / "s.toml"
     scene.write_text(SCENE)
@@ -67,3 +100,104 @@ def test_cli_process_bad_scene_is_one_line_exit_2(tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "packing.mu" in lines[0] and "Traceback" not in proc.stderr
+
+
+@needs_mpirun
+def test_mpio_and_gather_writers_give_the_same_file(tmp_path):
+    import h5py as h5
+    if not h5.get_config().mpi:
+        pytest.skip("h5py without MPI: only the gather writer exists")
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE)
+    files = {}
+    for writer in ("mpio", "gather"):
+        out = tmp_path / f"{writer}.h5"
+        proc = run_mpi(2, scene, out, "--set", f"output.writer={writer}")
+        assert proc.returncode == 0, proc.stderr
+        files[writer] = out
+    with h5py.File(files["mpio"]) as a, h5py.File(files["gather"]) as b:
+        assert a.attrs["writer"] == "mpio" and b.attrs["writer"] == "gather"
+        names_a, names_b = [], []
+        a.visit(names_a.append)
+        b.visit(names_b.append)
+        assert names_a == names_b
+        for name in names_a:
+            if isinstance(a[name], h5py.Dataset):
+                np.testing.assert_array_equal(a[name][()], b[name][()], err_msg=name)
+        for key in a.attrs:
+            if key not in ("writer", "wall_seconds"):
+                strip = (lambda v: str(v).replace('writer = "mpio"', "").replace('writer = "gather"', ""))
+                assert strip(a.attrs[key]) == strip(b.attrs[key]), key
+
+
+@needs_mpirun
+def test_kill_9_at_random_moments_then_resume_on_other_rank_counts(tmp_path):
+    """kill -9 the whole job at seeded random moments; resume (on 1, 3, 2 ranks); same result."""
+    scene = tmp_path / "s.toml"
+    scene.write_text(LONG_SCENE)
+    ref = tmp_path / "ref.h5"
+    proc = run_mpi(2, scene, ref)
+    assert proc.returncode == 0, proc.stderr
+    want, attrs = read(ref)
+    out = tmp_path / "out.h5"
+    rng = np.random.default_rng(2026)
+    ranks = [2, 1, 3]
+    for k, delay in enumerate(rng.uniform(1.5, 4.0, size=3)):
+        extra = ["--resume"] if k else []
+        job = subprocess.Popen(mpi_cmd(ranks[k], scene, out, *extra), env=mpi_env(), start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        os.killpg(job.pid, signal.SIGKILL)
+        job.wait(timeout=60)
+        assert not out.exists(), "the kill landed after the run had finished"
+    assert len(list(out.with_name(out.name + ".ckpt").glob("*.npz"))) > 0
+    proc = run_mpi(3, scene, out, "--resume")
+    assert proc.returncode == 0, proc.stderr
+    got, got_attrs = read(out)
+    assert_same(got, want)
+    assert got_attrs["steps"] == attrs["steps"] and got_attrs["stop_reason"] == "sweeps"
+
+
+@needs_mpirun
+def test_sigusr1_checkpoints_exits_3_and_resume_finishes_identically(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(LONG_SCENE)
+    ref = tmp_path / "ref.h5"
+    assert run_mpi(1, scene, ref).returncode == 0
+    want, _ = read(ref)
+    out = tmp_path / "out.h5"
+    job = subprocess.Popen(mpi_cmd(2, scene, out), env=mpi_env(), stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    wait_for_first_checkpoint(out, job)
+    job.send_signal(signal.SIGUSR1)  # mpirun forwards SIGUSR1 to every rank
+    _, err = job.communicate(timeout=120)
+    assert job.returncode == 3, err
+    with h5py.File(out) as f:
+        assert f.attrs["stop_reason"] == "signal"
+    proc = run_mpi(2, scene, out, "--resume")
+    assert proc.returncode == 0, proc.stderr
+    got, _ = read(out)
+    assert_same(got, want)
+
+
+@needs_mpirun
+def test_kill_9_of_one_rank_ends_the_job(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(LONG_SCENE)
+    out = tmp_path / "out.h5"
+    job = subprocess.Popen(mpi_cmd(2, scene, out), env=mpi_env(), stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, start_new_session=True)
+    time.sleep(2.5)
+    ranks = subprocess.run(["pgrep", "-f", "-P", str(job.pid), "mpiforce"], capture_output=True, text=True)
+    pids = [int(p) for p in ranks.stdout.split()]
+    assert pids, "no rank processes found"
+    os.kill(pids[-1], signal.SIGKILL)
+    try:
+        job.wait(timeout=60)
+    finally:
+        if job.poll() is None:
+            os.killpg(job.pid, signal.SIGKILL)
+    assert job.returncode != 0
+    # The last checkpoint is valid: resume finishes the run.
+    proc = run_mpi(2, scene, out, "--resume")
+    assert proc.returncode == 0, proc.stderr
