@@ -35,6 +35,12 @@ def _parser():
     e.add_argument("-o", "--output", required=True)
     e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     e.add_argument("--sparse", action="store_true", help="A and D as CSR parts")
+    sl = sub.add_parser("slurm", help="print an sbatch script that runs the scenes to the end")
+    sl.add_argument("scenes", nargs="+")
+    sl.add_argument("--ntasks", type=int, default=1)
+    sl.add_argument("--time", default="01:00:00")
+    sl.add_argument("--partition")
+    sl.add_argument("-o", "--output", help="output file (one scene only)")
     rep = sub.add_parser("report", help="summary and figures of a run file")
     rep.add_argument("run")
     rep.add_argument("-o", "--output", help="directory for the report (default: RUN_report/)")
@@ -64,11 +70,12 @@ class StopFlag:
         return previous
 
 
-def cmd_run(args, comm, stream=sys.stderr, should_stop=None):
+def cmd_run(args, comm, stream=None, should_stop=None):
     import signal
 
     from .job import EXIT_STOPPED, run_scene
     from .scene import load_scene
+    stream = stream or sys.stderr
     scene = load_scene(args.scene, args.set)
     flag = None
     previous = {}
@@ -120,6 +127,29 @@ def cmd_export(args):
     return 0
 
 
+def cmd_slurm(args, stream=None):
+    import os
+    import shutil
+    from pathlib import Path
+
+    from . import __version__
+    from .scene import load_scene
+    from .slurm import render_sbatch
+    if args.output and len(args.scenes) > 1:
+        raise SceneError("slurm: -o names one output; a job array writes each scene's own output.path")
+    names = []
+    for path in args.scenes:
+        names.append(load_scene(path)["name"])  # refuse a bad scene now, not on the cluster
+    outputs = [str(Path(args.output).resolve())] if args.output else None
+    text = render_sbatch(
+        [str(Path(p).resolve()) for p in args.scenes], outputs, ntasks=args.ntasks, time=args.time,
+        partition=args.partition, job_name=names[0] if len(names) == 1 else "mpiforce-array",
+        workdir=str(Path.cwd()), python=sys.executable, mpirun=shutil.which("mpirun") or "mpirun",
+        version=__version__, run_as_root=(os.geteuid() == 0))
+    (stream or sys.stdout).write(text)
+    return 0
+
+
 def cmd_report(args):
     from .analysis.report import write_report
     text, files = write_report(args.run, args.output)
@@ -140,6 +170,8 @@ def main(argv=None, comm=None) -> int:
             return cmd_run(args, comm)
         if args.command == "export":
             return cmd_export(args)
+        if args.command == "slurm":
+            return cmd_slurm(args)
         return cmd_report(args)
     except SceneError as exc:
         print(f"mpiforce: error: {exc}", file=sys.stderr)

@@ -218,6 +218,7 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
                     if comm.rank == 0 else None)
         ens.run(ckpt, resuming, scene["sampler.checkpoint_every"], should_stop, progress)
     wall = comm.allreduce(time.perf_counter() - start, op=_max_op())
+    earlier = _on_root(comm, ckpt.segments) if resuming else []
 
     gathered = [ens.gather() for ens in ensembles]
     summaries = [_summary(g, ens.polytope, rows) for g, ens in zip(gathered, ensembles)]
@@ -286,7 +287,8 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
         "identity": hdf5.identity_text(identity(scene)),
         "version": __version__,
         "ranks": comm.size,
-        "wall_seconds": wall,
+        "wall_seconds": wall + sum(earlier),
+        "segments": len(earlier) + 1,
         "steps": int(steps),
         "baseline": "sampled" if sampled_reference else "exact-symmetry",
         "writer": writer,
@@ -302,8 +304,11 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
         if comm.rank == 0:
             hdf5.write_run(out_path, datasets, attrs, group_attrs, gathered_rows)
     comm.barrier()
-    if not stopped and comm.rank == 0:
-        ckpt.remove()
+    if comm.rank == 0:
+        if stopped:
+            ckpt.add_segment(wall)
+        else:
+            ckpt.remove()
     return {"status": "stopped" if stopped else "complete", "datasets": datasets, "attrs": attrs,
             "path": out_path}
 

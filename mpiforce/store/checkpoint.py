@@ -102,6 +102,17 @@ class Checkpoint:
             raise CheckpointError(f"{self.directory}: checkpoint belongs to another scene "
                                   f"(differs in {', '.join(differ)}); it cannot be resumed")
 
+    def segments(self) -> list[float]:
+        """Sampling seconds of the earlier segments of this run (each ended by a signal)."""
+        try:
+            return json.loads((self.directory / "segments.json").read_text())
+        except (OSError, ValueError):
+            return []
+
+    def add_segment(self, seconds: float) -> None:
+        done = self.segments() + [float(seconds)]
+        _atomic_write(self.directory / "segments.json", lambda fh: fh.write(json.dumps(done).encode()))
+
     def chain_path(self, ensemble: int, index: int) -> Path:
         return self.directory / f"{ensemble}-{index:06d}.npz"
 

@@ -1,0 +1,42 @@
+#!/bin/bash
+# mpiforce 0.1.0: one scene per job (or per array task), checkpointed on a signal
+# before the wall time and requeued until the scene is done.  Rendered by `mpiforce slurm`; edit the scene, not this file.
+#SBATCH --job-name=mpiforce-array
+#SBATCH --ntasks=2
+#SBATCH --time=02:00:00
+#SBATCH --partition=long
+#SBATCH --array=0-1
+#SBATCH --signal=B:USR1@120
+#SBATCH --requeue
+#SBATCH --open-mode=append
+#SBATCH --chdir=/home/user/project
+#SBATCH --output=mpiforce-%A_%a.log
+
+SCENES=(/home/user/project/scenes/a.toml '/home/user/project/scenes/b c.toml')
+OUTPUTS=("" "")
+TASK=${SLURM_ARRAY_TASK_ID:-0}
+SCENE=${SCENES[$TASK]}
+OUT=${OUTPUTS[$TASK]}
+
+# Slurm signals this batch shell; pass the signal on to mpirun, which
+# forwards it to every rank.  mpiforce then checkpoints and exits with 3.
+child=""
+forward() { [ -n "$child" ] && kill -USR1 "$child" 2>/dev/null; }
+trap forward USR1 TERM
+
+echo "mpiforce: job ${SLURM_JOB_ID:-?} task $TASK (restart ${SLURM_RESTART_COUNT:-0}): $SCENE" >&2
+/usr/bin/mpirun -n "${SLURM_NTASKS:-2}" /opt/venv/bin/python -m mpi4py -m mpiforce run "$SCENE" ${OUT:+-o "$OUT"} --resume &
+child=$!
+rc=0
+wait "$child" || rc=$?
+# A trapped signal interrupts `wait`; wait again until mpirun itself is done.
+while kill -0 "$child" 2>/dev/null; do
+    rc=0
+    wait "$child" || rc=$?
+done
+if [ "$rc" -eq 3 ]; then
+    echo "mpiforce: checkpointed; requeueing job ${SLURM_JOB_ID}" >&2
+    scontrol requeue "${SLURM_JOB_ID}"
+    exit 0
+fi
+exit "$rc"
