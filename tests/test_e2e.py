@@ -201,3 +201,13 @@ def test_kill_9_of_one_rank_ends_the_job(tmp_path):
     # The last checkpoint is valid: resume finishes the run.
     proc = run_mpi(2, scene, out, "--resume")
     assert proc.returncode == 0, proc.stderr
+
+
+@needs_mpirun
+def test_library_tests_pass_under_mpirun_pytest(tmp_path):
+    here = os.path.dirname(__file__)
+    cmd = ["mpirun", "-n", "2", sys.executable, "-m", "mpi4py", "-m", "pytest", "-q", "-p", "no:cacheprovider",
+           os.path.join(here, "test_mpi_inprocess.py")]
+    proc = subprocess.run(cmd, env=mpi_env(), capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert proc.stdout.count("3 passed") == 2, proc.stdout[-3000:]
