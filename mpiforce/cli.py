@@ -1,6 +1,6 @@
 """The command line (INTERFACE.md, "Command line").
 
-``mpiforce run | export | report``.  The only place that takes
+``mpiforce run | export | export-arviz | report | slurm``.  The only place that takes
 ``MPI.COMM_WORLD``; every layer below gets the communicator passed in.  A
 user error prints one line and exits with status 2, never a traceback.
 """
@@ -41,6 +41,9 @@ def _parser():
     sl.add_argument("--time", default="01:00:00")
     sl.add_argument("--partition")
     sl.add_argument("-o", "--output", help="output file (one scene only)")
+    ea = sub.add_parser("export-arviz", help="write the stored traces as an arviz InferenceData (netCDF)")
+    ea.add_argument("run")
+    ea.add_argument("-o", "--output", required=True)
     rep = sub.add_parser("report", help="summary and figures of a run file")
     rep.add_argument("run")
     rep.add_argument("-o", "--output", help="directory for the report (default: RUN_report/)")
@@ -172,6 +175,12 @@ def main(argv=None, comm=None) -> int:
             return cmd_export(args)
         if args.command == "slurm":
             return cmd_slurm(args)
+        if args.command == "export-arviz":
+            from .analysis.interop import export_arviz
+            from .store.hdf5 import check_writable
+            check_writable(args.output, force=True)
+            print(f"mpiforce: wrote {export_arviz(args.run, args.output)}", file=sys.stderr)
+            return 0
         return cmd_report(args)
     except SceneError as exc:
         print(f"mpiforce: error: {exc}", file=sys.stderr)

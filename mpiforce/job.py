@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from . import __version__
+from .analysis.convergence import autocorrelation_times, rank_diagnostics
 from .analysis.diagnostics import EnsembleSummary, exact_summary, summarize_chains
 from .analysis.response import response
 from .chains.run import ChainRunner, ChainSettings, ProgressLine, chains_of_rank, gather_chains
@@ -24,6 +25,7 @@ from .store import hdf5
 from .store.checkpoint import Checkpoint, checkpoint_dir
 
 RHAT_LIMIT = 1.01
+ESS_TARGET = 400
 CHECKPOINT_FORMAT = 1
 EXIT_STOPPED = 3  # stopped by a signal; resume to continue
 
@@ -38,7 +40,10 @@ def build_polytope(scene, overload=None):
 
 
 def chain_settings(scene) -> ChainSettings:
-    return ChainSettings(method=scene["sampler.method"], sweeps=scene["sampler.sweeps"],
+    """A target run's chains may go to ``max_sweeps``; rounds stop them earlier."""
+    target_run = scene["sampler.target_G_err"] is not None
+    return ChainSettings(method=scene["sampler.method"],
+                         sweeps=scene["sampler.max_sweeps"] if target_run else scene["sampler.sweeps"],
                          burn_in=scene["sampler.burn_in"], seed=scene["sampler.seed"],
                          n_batches=scene["sampler.batches"],
                          refresh_every=scene["sampler.refresh_every"],
@@ -98,52 +103,55 @@ def _warm_up(polytope, scene, rows):
 class _Ensemble:
     """The chains of one ensemble on this rank, and what they report."""
 
-    def __init__(self, polytope, scene, ensemble, rows, comm):
-        self.polytope, self.ensemble, self.comm = polytope, ensemble, comm
+    def __init__(self, polytope, scene, ensemble, rows, comm, ckpt, resume):
+        self.polytope, self.ensemble, self.comm, self.ckpt = polytope, ensemble, comm, ckpt
         self.runner = ChainRunner(polytope, chain_settings(scene), ensemble, rows)
-        self.mine = chains_of_rank(scene["sampler.chains"], comm.rank, comm.size)
         self.n_chains = scene["sampler.chains"]
-        self.local = []
+        self.every = scene["sampler.checkpoint_every"]
+        mine = chains_of_rank(self.n_chains, comm.rank, comm.size)
+        self.local = [(ckpt.load(ensemble, c) if resume else None) or self.runner.new_chain(c) for c in mine]
+        self.saved = {c.index: c.done for c in self.local}
 
-    def run(self, ckpt, resume, every, should_stop, progress):
-        last_saved = {}
+    @property
+    def sampled(self) -> bool:
+        return not self.polytope.exact_point
 
+    def furthest(self) -> int:
+        """Most sweeps done by any chain of this ensemble, over all ranks."""
+        return self.comm.allreduce(max((c.done for c in self.local), default=0), op=_max_op())
+
+    def run(self, until, should_stop, progress) -> None:
+        """Advance every local chain to ``until`` sweeps, checkpointing as it goes."""
         def on_block(chain):
             if progress is not None:
                 progress(chain)
-            if chain.done // every > last_saved[chain.index] // every:
-                ckpt.save(chain)
-                last_saved[chain.index] = chain.done
+            if chain.done // self.every > self.saved[chain.index] // self.every:
+                self.save(chain)
 
-        for c in self.mine:
-            chain = ckpt.load(self.ensemble, c) if resume else None
-            chain = chain or self.runner.new_chain(c)
-            self.local.append(chain)
-            last_saved[c] = chain.done
-            if chain.done >= self.runner.total():
-                continue
-            finished = self.runner.advance(chain, should_stop=should_stop, on_block=on_block)
-            if last_saved[c] != chain.done:
-                ckpt.save(chain)
-            if not finished:
-                break
-        # Chains this rank never reached still belong in the result, as they were.
-        started = {c.index for c in self.local}
-        for c in self.mine:
-            if c not in started:
-                self.local.append((ckpt.load(self.ensemble, c) if resume else None) or self.runner.new_chain(c))
+        for chain in self.local:
+            if chain.done < until:
+                reached = self.runner.advance(chain, until=until, should_stop=should_stop, on_block=on_block)
+                chain.max_violation = max(chain.max_violation, self.polytope.max_violation(chain.state.t))
+                self.save(chain)
+                if not reached:
+                    return
 
-    def gather(self):
-        """Light copies of every rank's chains (no traces), in chain order, on every rank."""
-        light = [_light(c) for c in self.local]
-        return gather_chains(self.comm, light)
+    def save(self, chain):
+        if self.saved[chain.index] != chain.done:
+            self.ckpt.save(chain)
+            self.saved[chain.index] = chain.done
+
+    def gather(self, traces=False):
+        """Copies of every rank's chains in chain order, on every rank; without traces unless asked."""
+        return gather_chains(self.comm, [_light(c, traces) for c in self.local])
 
 
-def _light(chain):
+def _light(chain, keep_trace):
     import copy
     c = copy.copy(chain)
     c.radius = chain.state.radius
-    c.trace = None
+    if not keep_trace:
+        c.trace = None
     c.state = None
     return c
 
@@ -157,6 +165,20 @@ def _summary(chains, polytope, rows):
         nan = np.full(n, np.nan)
         return EnsembleSummary(nan, nan.copy(), nan.copy(), np.zeros(n), nan.copy(), 0)
     return summarize_chains(recorded)
+
+
+def _trace_diagnostics(chains, n_obs) -> dict:
+    """arviz's rank R-hat and bulk/tail ESS, and tau in sweeps, from the chains' traces."""
+    draws = min(c.trace.n_draws for c in chains)
+    thin = {c.trace.thin for c in chains}
+    out = {k: np.full(n_obs, np.nan) for k in ("rhat", "ess_bulk", "ess_tail", "tau")}
+    out["tau_status"] = ["no trace"] * n_obs
+    if draws < 4 or len(thin) != 1:
+        return out
+    traces = np.stack([c.trace.values[:draws] for c in chains])
+    out.update(rank_diagnostics(traces))
+    out["tau"], out["tau_status"] = autocorrelation_times(traces, thin.pop())
+    return out
 
 
 def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.stderr,
@@ -186,6 +208,16 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
     dict
         ``status`` (``"complete"``, ``"stopped"`` or ``"already-complete"``),
         ``path``, and the ``attrs`` and ``datasets`` written.
+
+    Notes
+    -----
+    With ``sampler.target_G_err`` the chains run in rounds of ``sweeps``
+    recorded sweeps, up to ``max_sweeps``; after each round the ranks pool
+    their chains and stop once every recorded ``G_err`` (depth 2 and below)
+    is at or below the target, the worst R-hat (classic split and rank
+    normalised) is at or below 1.01 and the smallest bulk ESS is at least
+    400.  Round ends are fixed sweep counts, so the decision, and the result,
+    do not depend on the ranks or on interruptions.
     """
     out_path = str(out_path or scene["output.path"])
     status = _on_root(comm, lambda: _prepare_output(scene, out_path, force, resume))
@@ -202,35 +234,58 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
     rows = np.concatenate([(z - 1) * M + np.arange(M) for z in depths])
     method = scene["sampler.method"]
     sampled_reference = scene["sampler.baseline"] == "sampled"
+    target = scene["sampler.target_G_err"]
 
     polytopes = [build_polytope(scene)]
     if sampled_reference:
         polytopes.append(build_polytope(scene, overload=0.0))
     _warm_up(polytopes[0], scene, rows)
-    ensembles = [_Ensemble(P, scene, e, rows, comm) for e, P in enumerate(polytopes)]
+    ensembles = [_Ensemble(P, scene, e, rows, comm, ckpt, resuming) for e, P in enumerate(polytopes)]
+    sampled = [ens for ens in ensembles if ens.sampled]
+    burn_in, total = scene["sampler.burn_in"], ensembles[0].runner.total()
+    if target is None:
+        ends = [total]
+    else:
+        step = scene["sampler.sweeps"]
+        ends = [burn_in + min(k * step, scene["sampler.max_sweeps"]) for k in range(1, 1 + -(-scene["sampler.max_sweeps"] // step))]
+        furthest = max([ens.furthest() for ens in sampled], default=0)
+        ends = [e for e in ends if e >= furthest] or ends[-1:]
 
     comm.barrier()
     start = time.perf_counter()
-    for ens, label in zip(ensembles, ("loaded", "reference")):
-        if ens.polytope.exact_point:
-            continue
-        progress = (ProgressLine(label, ens.n_chains, ens.runner.total(), stream)
-                    if comm.rank == 0 else None)
-        ens.run(ckpt, resuming, scene["sampler.checkpoint_every"], should_stop, progress)
+    stop_reason = "sweeps"
+    for until in ends:
+        for ens, label in zip(ensembles, ("loaded", "reference")):
+            if ens.sampled:
+                progress = ProgressLine(label, ens.n_chains, until, stream) if comm.rank == 0 else None
+                ens.run(until, should_stop, progress)
+        signalled = comm.allreduce(any(c.done < until for ens in sampled for c in ens.local), op=_max_op())
+        if signalled:
+            stop_reason = "signal"
+            break
+        if target is not None:
+            state = _pool(ensembles, rows, p, w, depths, M, traces=True)
+            reached, line = _target_reached(state, F, target, scene, L, M, rows)
+            if comm.rank == 0:
+                print(f"mpiforce: round at {until - burn_in} sweeps: {line}", file=stream, flush=True)
+            if reached:
+                stop_reason = "target"
+                break
+            if until == ends[-1]:
+                stop_reason = "max_sweeps"
     wall = comm.allreduce(time.perf_counter() - start, op=_max_op())
     earlier = _on_root(comm, ckpt.segments) if resuming else []
 
-    gathered = [ens.gather() for ens in ensembles]
-    summaries = [_summary(g, ens.polytope, rows) for g, ens in zip(gathered, ensembles)]
-    loaded = summaries[0]
-    reference = summaries[1] if sampled_reference else exact_summary(np.repeat(p + (np.asarray(depths) - 1) * w, M))
-    total = ensembles[0].runner.total()
-    stopped = any(c.done < total for g, ens in zip(gathered, ensembles) if not ens.polytope.exact_point for c in g)
-
+    state = _pool(ensembles, rows, p, w, depths, M, traces=True)
+    loaded, reference = state["summaries"]
     G, G_err = response(loaded, reference, F)
-    warnings = _warnings(loaded, reference, polytopes[0])
+    diagnostics = state["diagnostics"]
+    stopped = stop_reason == "signal"
+    warnings = _warnings(loaded, reference, polytopes[0], diagnostics)
     if stopped:
         warnings.insert(0, "stopped by a signal before the end: partial result; resume to finish")
+    if stop_reason == "max_sweeps":
+        warnings.insert(0, f"target_G_err = {target} not reached within max_sweeps = {scene['sampler.max_sweeps']}")
 
     def grid(values, fill=np.nan):
         out = np.full(L * M, fill)
@@ -244,9 +299,7 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
         "/response/G": grid(G),
         "/response/G_err": grid(G_err),
     }
-    group_attrs = {}
-    per_chain = {}
-    steps = 0
+    group_attrs, per_chain, steps = {}, {}, 0
     for e, name in enumerate(("loaded", "reference")):
         summary = loaded if e == 0 else reference
         g = f"/ensembles/{name}"
@@ -256,8 +309,10 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
         datasets[f"{g}/rhat_W"] = grid(summary.rhat)
         datasets[f"{g}/var_W"] = grid(summary.var)
         attrs_g = {"sampled": not summary.exact, "draws": summary.draws}
-        if e < len(ensembles) and not ensembles[e].polytope.exact_point:
-            chains, ens = gathered[e], ensembles[e]
+        if e < len(ensembles) and ensembles[e].sampled:
+            ens, chains, diag = ensembles[e], state["chains"][e], diagnostics[e]
+            for key in ("rhat", "ess_bulk", "ess_tail", "tau"):
+                datasets[f"{g}/{key}_rank_W" if key == "rhat" else f"{g}/{key}_W"] = grid(diag[key])
             steps += sum(c.steps for c in chains)
             c_dir = f"/chains/{name}"
             datasets[f"{c_dir}/sweeps_done"] = np.array([c.done for c in chains])
@@ -265,21 +320,22 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
             datasets[f"{c_dir}/batch_mean"] = np.array([c.batches.mean for c in chains])
             datasets[f"{c_dir}/batch_m2"] = np.array([c.batches.m2 for c in chains])
             datasets[f"{c_dir}/batch_size"] = np.array([c.batches.batch_size for c in chains])
+            datasets[f"{c_dir}/trace_thin"] = np.array([c.trace.thin for c in chains])
+            datasets[f"{c_dir}/trace_draws"] = np.array([c.trace.n_draws for c in chains])
             datasets[f"{c_dir}/recorded_grains"] = rows
             if method == "ball-walk":
                 datasets[f"{c_dir}/radius"] = np.array([c.radius for c in chains])
-            n_obs = len(rows)
             draws = ens.runner.settings.trace_draws
-            per_chain[f"{c_dir}/trace"] = ((ens.n_chains, draws, n_obs),
+            per_chain[f"{c_dir}/trace"] = ((ens.n_chains, draws, len(rows)),
                                            {c.index: _trace_rows(c.trace, draws) for c in ens.local})
-            per_chain[f"{c_dir}/trace_thin"] = ((ens.n_chains,), {c.index: c.trace.thin for c in ens.local})
             per_chain[f"{c_dir}/final_t"] = ((ens.n_chains, ens.polytope.dim),
                                              {c.index: c.state.t for c in ens.local})
             attrs_g.update(max_slack_drift=max(c.max_drift for c in chains),
                            max_violation=max(c.max_violation for c in chains),
                            degenerate_chords=sum(c.degenerate for c in chains),
                            acceptance=sum(c.accepted for c in chains)
-                           / max(1, sum(c.batches.recorded for c in chains) * ens.polytope.dim))
+                           / max(1, sum(c.batches.recorded for c in chains) * ens.polytope.dim),
+                           tau_status=diag["tau_status"])
         group_attrs[g] = attrs_g
 
     attrs = {
@@ -293,7 +349,7 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
         "baseline": "sampled" if sampled_reference else "exact-symmetry",
         "writer": writer,
         "estimator": "exact" if polytopes[0].exact_point else "point",
-        "stop_reason": "signal" if stopped else "sweeps",
+        "stop_reason": stop_reason,
         "warnings": warnings,
         "method": method,
     }
@@ -311,6 +367,37 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
             ckpt.remove()
     return {"status": "stopped" if stopped else "complete", "datasets": datasets, "attrs": attrs,
             "path": out_path}
+
+
+def _pool(ensembles, rows, p, w, depths, M, traces):
+    """Pool all ranks' chains: summaries of both ensembles, trace diagnostics, the chains."""
+    chains = [ens.gather(traces=traces) if ens.sampled else [] for ens in ensembles]
+    summaries = [_summary(c, ens.polytope, rows) for c, ens in zip(chains, ensembles)]
+    if len(summaries) == 1:
+        summaries.append(exact_summary(np.repeat(p + (np.asarray(depths) - 1) * w, M)))
+    diagnostics = [_trace_diagnostics(c, len(rows)) if ens.sampled and traces else None
+                   for c, ens in zip(chains, ensembles)]
+    return {"chains": chains, "summaries": summaries, "diagnostics": diagnostics}
+
+
+def _target_reached(state, F, target, scene, L, M, rows):
+    """Whether a target run may stop, and a one-line account of why not."""
+    loaded, reference = state["summaries"]
+    _, G_err = response(loaded, reference, F)
+    deep = rows >= M  # depth 1 is the load itself
+    worst_err = float(np.nanmax(G_err[deep])) if deep.any() else 0.0
+    rhats, ess = [], []
+    for summary, diag in zip(state["summaries"], state["diagnostics"]):
+        if summary.exact or diag is None:
+            continue
+        rhats += [summary.rhat, diag["rhat"]]
+        ess.append(diag["ess_bulk"])
+    worst_rhat = max((float(np.nanmax(r)) for r in rhats if np.isfinite(r).any()), default=1.0)
+    min_ess = min((float(np.nanmin(e)) for e in ess if np.isfinite(e).any()), default=np.inf)
+    ok = worst_err <= target and worst_rhat <= RHAT_LIMIT and min_ess >= ESS_TARGET
+    line = (f"worst G_err {worst_err:.3g} (target {target}), worst R-hat {worst_rhat:.4f}, "
+            f"smallest bulk ESS {min_ess:.0f}")
+    return ok, line
 
 
 def _trace_rows(trace, draws):
@@ -346,16 +433,17 @@ def _max_op():
     return MPI.MAX
 
 
-def _warnings(loaded, reference, polytope) -> list[str]:
+def _warnings(loaded, reference, polytope, diagnostics) -> list[str]:
     out = []
     if polytope.exact_point:
         out.append("mu = 0: the ensemble is a single point; it was computed exactly, nothing sampled")
-    for name, s in (("loaded", loaded), ("reference", reference)):
+    for name, s, diag in zip(("loaded", "reference"), (loaded, reference), diagnostics + [None]):
         if s.exact:
             continue
-        finite = s.rhat[np.isfinite(s.rhat)]
-        if finite.size and finite.max() > RHAT_LIMIT:
-            out.append(f"{name}: worst R-hat {finite.max():.3f} > {RHAT_LIMIT}: not converged, "
+        worst = [r[np.isfinite(r)].max() for r in (s.rhat, diag["rhat"] if diag else np.array([]))
+                 if np.isfinite(r).any()]
+        if worst and max(worst) > RHAT_LIMIT:
+            out.append(f"{name}: worst R-hat {max(worst):.3f} > {RHAT_LIMIT}: not converged, "
                        "error bars are not to be trusted")
         ess = s.ess[np.isfinite(s.ess)]
         if ess.size and ess.min() < 100:

@@ -44,16 +44,12 @@ SCHEMA = {
         "refresh_every": ((int,), 50),
         "trace_draws": ((int,), 512),
         "checkpoint_every": ((int,), 1000),
+        "target_G_err": (_NUM, None),
+        "max_sweeps": ((int,), None),
     },
     "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
 ONLY_FOR = {"lateral": "hexagonal", "mu": "rectangular", "angle": "rectangular"}
-# Keys of INTERFACE.md that this version does not implement yet: an error,
-# never silently ignored.
-NOT_YET = {
-    "sampler.target_G_err": "stopping by precision is not implemented yet",
-    "sampler.max_sweeps": "stopping by precision is not implemented yet",
-}
 KINDS = ("hexagonal", "rectangular")
 BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
@@ -181,8 +177,6 @@ def validate(flat: dict, default_name: str = "scene") -> Scene:
     """Check a flat ``{dotted key: value}`` mapping and fill in defaults."""
     known = {(f"{s}.{k}" if s else k): spec for s, keys in SCHEMA.items() for k, spec in keys.items()}
     for key in flat:
-        if key in NOT_YET:
-            raise SceneError(f"{key}: {NOT_YET[key]} in this version of mpiforce")
         if key not in known:
             raise SceneError(f"unknown key {key!r}")
     values = {}
@@ -236,6 +230,17 @@ def validate(flat: dict, default_name: str = "scene") -> Scene:
     for key in ("sampler.trace_draws",):
         if values[key] % 2:
             raise SceneError(f"{key} must be even, got {values[key]}")
+    target = values["sampler.target_G_err"]
+    if target is not None:
+        if not math.isfinite(target) or target <= 0:
+            raise SceneError(f"sampler.target_G_err must be a positive number, got {target!r}")
+        if values["sampler.max_sweeps"] is None:
+            values["sampler.max_sweeps"] = 20 * values["sampler.sweeps"]
+        if values["sampler.max_sweeps"] < values["sampler.sweeps"]:
+            raise SceneError(f"sampler.max_sweeps = {values['sampler.max_sweeps']} must be >= sampler.sweeps = "
+                             f"{values['sampler.sweeps']} (a target run checks every sweeps)")
+    elif values["sampler.max_sweeps"] is not None:
+        raise SceneError("sampler.max_sweeps needs sampler.target_G_err (it caps a target run)")
     depths = values["sampler.layers"]
     if depths is not None:
         if not depths or not all(isinstance(z, int) and not isinstance(z, bool) and 1 <= z <= L for z in depths):

@@ -136,16 +136,52 @@ def test_errors_are_one_line_exit_2(tmp_path, comm, capsys, argv, match):
     assert len(err) == 1 and match in err[0]
 
 
-def test_report_writes_summary_and_png(tmp_path, comm, capsys):
+def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, capsys):
+    import h5py as h5
+    scene, out = scene_file(tmp_path, sampler="trace_draws = 64")
+    assert run(["run", str(scene), "--set", "sampler.sweeps=3000"], comm) == 0
+    capsys.readouterr()
+    rep = tmp_path / "rep"
+    assert run(["report", str(out), "-o", str(rep)], comm) == 0
+    text = capsys.readouterr().out
+    assert "worst rhat" in text and "sum G" in text and "bulk ess" in text
+    assert (rep / "summary.txt").read_text() == text
+    for name in ("G_profiles", "convergence_maps", "traces_and_ranks", "autocorrelation"):
+        assert (rep / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    assert (rep / "report.pdf").read_bytes()[:5] == b"%PDF-"
+    page = (rep / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 4 and "http" not in page.replace("http-equiv", "")
+    with h5.File(out) as f:
+        worst = np.nanmax(f["/ensembles/loaded/rhat_W"][()])
+        stop = f.attrs["stop_reason"]
+    assert f"{worst:.4f}" in page and stop in page
+    # The per-layer table has a row per recorded depth.
+    assert page.count("<tr><td>") == 4
+
+
+def test_report_shouts_when_not_converged(tmp_path, comm, capsys):
     scene, out = scene_file(tmp_path)
-    assert run(["run", str(scene)], comm) == 0
+    assert run(["run", str(scene), "--set", "sampler.sweeps=40", "--set", "sampler.burn_in=0"], comm) == 0
     capsys.readouterr()
     assert run(["report", str(out), "-o", str(tmp_path / "rep")], comm) == 0
-    text = capsys.readouterr().out
-    assert "worst rhat" in text and "sum G" in text
-    assert (tmp_path / "rep" / "summary.txt").read_text() == text
-    png = (tmp_path / "rep" / "G_profiles.png").read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert "class='warn'" in page and "not converged" in page and "class='bad'" in page
+    assert "WARNING: loaded: worst R-hat" in capsys.readouterr().out
+
+
+def test_export_arviz_round_trips(tmp_path, comm):
+    import arviz as az
+    scene, out = scene_file(tmp_path, sampler='baseline = "sampled"\ntrace_draws = 32')
+    assert run(["run", str(scene)], comm) == 0
+    nc = tmp_path / "t.nc"
+    assert run(["export-arviz", str(out), "-o", str(nc)], comm) == 0
+    idata = az.from_netcdf(nc)
+    with h5py.File(out) as f:
+        trace = f["/chains/loaded/trace"][()]
+        draws = int(f["/chains/loaded/trace_draws"][0])
+    np.testing.assert_array_equal(idata.posterior["W_loaded"].values, trace[:, :draws])
+    assert "W_reference" in idata.posterior and idata.posterior["W_loaded"].shape[:2] == (2, draws)
+    assert set(idata.posterior["grain_z"].values) == {1, 2, 3, 4}
 
 
 def test_report_refuses_a_foreign_hdf5(tmp_path, comm, capsys):

@@ -1,45 +1,82 @@
-"""A first report: a text summary and a PNG of ``G(x, z)`` at several depths."""
+"""The convergence report: a summary table, figures, HTML (self-contained) and PDF.
+
+Reads only the run file (through ``store``); computes nothing that the run
+did not store except the autocorrelation functions drawn.
+"""
 
 from __future__ import annotations
 
+import base64
+import html
+import io
 from pathlib import Path
 
 import numpy as np
 
 from ..store.hdf5 import read_run
+from .convergence import autocorrelation, integrated_time
 from .response import broadening
+
+N_SLOWEST = 3
+
+
+def _warnings(run):
+    w = run["attrs"].get("warnings", [])
+    return [w] if isinstance(w, str) else list(w)
+
+
+def layer_table(run) -> list[dict]:
+    """Per recorded depth: sum G, worst G_err, worst R-hats, smallest ESS, broadening."""
+    G, G_err, x = run["/response/G"], run["/response/G_err"], run["/geometry/x"]
+    z = run["/geometry/z"]
+    rec = run.get("/geometry/recorded", np.ones(len(z), bool))
+    dx = broadening(np.where(np.isfinite(G), G, 0.0), x)
+
+    def worst(name, i, fn):
+        a = run.get(name)
+        if a is None:
+            return np.nan
+        v = a[i][np.isfinite(a[i])]
+        return float(fn(v)) if v.size else np.nan
+
+    rows = []
+    for i, depth in enumerate(z):
+        if not rec[i]:
+            continue
+        rows.append(dict(
+            z=int(depth), sum_G=float(np.nansum(G[i])), max_G_err=float(np.nanmax(G_err[i])),
+            rhat=worst("/ensembles/loaded/rhat_W", i, np.max),
+            rhat_rank=worst("/ensembles/loaded/rhat_rank_W", i, np.max),
+            ess=worst("/ensembles/loaded/ess_W", i, np.min),
+            ess_bulk=worst("/ensembles/loaded/ess_bulk_W", i, np.min),
+            tau=worst("/ensembles/loaded/tau_W", i, np.max), dx=float(dx[i])))
+    return rows
+
+
+def _fmt(v, spec):
+    return "n/a" if v is None or not np.isfinite(v) else format(v, spec)
 
 
 def summary_text(run: dict) -> str:
     """Plain-text convergence and response summary of a run file's contents."""
     a = run["attrs"]
-    G, G_err = run["/response/G"], run["/response/G_err"]
-    z = run["/geometry/z"]
-    x = run["/geometry/x"]
-    rec = run.get("/geometry/recorded", np.ones(len(z), bool))
     lines = [
         f"mpiforce {a['version']} run: method {a.get('method', '?')}, baseline {a['baseline']}, "
-        f"estimator {a['estimator']}, stop {a['stop_reason']}",
+        f"estimator {a['estimator']}, stop {a['stop_reason']}, writer {a.get('writer', '?')}",
         f"ranks {a['ranks']}, steps {a['steps']}, sampling {a['wall_seconds']:.2f} s",
         "",
-        f"{'z':>4} {'sum G':>10} {'max G_err':>10} {'worst rhat':>10} {'min ess':>10} {'dx':>8}",
+        f"{'z':>4} {'sum G':>9} {'max G_err':>10} {'worst rhat':>10} {'rank rhat':>10} "
+        f"{'min ess':>8} {'bulk ess':>9} {'max tau':>8} {'dx':>7}",
     ]
-    rhat = run["/ensembles/loaded/rhat_W"]
-    ess = run["/ensembles/loaded/ess_W"]
-    dx = broadening(np.where(np.isfinite(G), G, 0.0), x)
-    for i, depth in enumerate(z):
-        if not rec[i]:
-            continue
-        r = rhat[i][np.isfinite(rhat[i])]
-        e = ess[i][np.isfinite(ess[i])]
-        lines.append(f"{depth:>4d} {np.nansum(G[i]):>10.5f} {np.nanmax(G_err[i]):>10.2e} "
-                     f"{(f'{r.max():.4f}' if r.size else 'n/a'):>10} "
-                     f"{(f'{e.min():.0f}' if e.size else 'exact'):>10} {dx[i]:>8.3f}")
-    warnings = a.get("warnings", [])
-    if isinstance(warnings, str):
-        warnings = [warnings]
+    for r in layer_table(run):
+        lines.append(f"{r['z']:>4d} {r['sum_G']:>9.5f} {r['max_G_err']:>10.2e} {_fmt(r['rhat'], '.4f'):>10} "
+                     f"{_fmt(r['rhat_rank'], '.4f'):>10} {_fmt(r['ess'], '.0f'):>8} {_fmt(r['ess_bulk'], '.0f'):>9} "
+                     f"{_fmt(r['tau'], '.1f'):>8} {r['dx']:>7.3f}")
     lines.append("")
-    lines.extend([f"WARNING: {w}" for w in warnings] or ["no warnings"])
+    lines.append("rhat: split R-hat from the Welford batches; rank rhat, bulk ess: arviz on the thinned traces;")
+    lines.append("ess: batch means (the estimator behind G_err); tau: sweeps, n/a where the trace cannot support it.")
+    lines.append("")
+    lines.extend([f"WARNING: {w}" for w in _warnings(run)] or ["no warnings"])
     return "\n".join(lines) + "\n"
 
 
@@ -51,16 +88,19 @@ def profile_depths(z, recorded, n=4):
     return zs[idx]
 
 
-def plot_profiles(run: dict, path) -> Path:
-    """PNG of ``G(x, z)`` with one-sigma error bands at several depths."""
+def _plt():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    return plt
 
+
+def fig_profiles(run):
+    plt = _plt()
     G, G_err, x = run["/response/G"], run["/response/G_err"], run["/geometry/x"]
     z = run["/geometry/z"]
     rec = run.get("/geometry/recorded", np.ones(len(z), bool))
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(6.5, 4))
     for depth in profile_depths(z, rec):
         i = depth - 1
         order = np.argsort(x[i])
@@ -70,21 +110,180 @@ def plot_profiles(run: dict, path) -> Path:
     ax.set_xlabel("x - x0")
     ax.set_ylabel("G(x, z)")
     ax.legend()
-    ax.set_title(f"mean response ({run['attrs'].get('method', '')}), bands: 1 sigma")
+    ax.set_title("mean response; bands: one sigma")
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
+
+
+def fig_maps(run):
+    plt = _plt()
+    x, z = run["/geometry/x"], run["/geometry/z"]
+    panels = [(k, t) for k, t in (("/ensembles/loaded/rhat_W", "split R-hat (Welford)"),
+                                  ("/ensembles/loaded/rhat_rank_W", "rank R-hat (arviz)"),
+                                  ("/ensembles/loaded/ess_W", "ESS (batch means)"),
+                                  ("/ensembles/loaded/ess_bulk_W", "bulk ESS (arviz)")) if k in run]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
+    zz = np.repeat(z[:, None], x.shape[1], axis=1)
+    for ax, (key, title) in zip(axes[0], panels):
+        v = run[key]
+        ok = np.isfinite(v)
+        sc = ax.scatter(x[ok], zz[ok], c=v[ok], s=18, cmap="viridis_r" if "R-hat" in title else "viridis")
+        fig.colorbar(sc, ax=ax)
+        ax.invert_yaxis()
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("x - x0")
+        ax.set_ylabel("z")
+    fig.tight_layout()
+    return fig
+
+
+def slowest(run, n=N_SLOWEST):
+    """Flat grain indices of the ``n`` observables with the smallest ESS, and their trace columns."""
+    ess = run.get("/ensembles/loaded/ess_bulk_W", run["/ensembles/loaded/ess_W"]).ravel()
+    rec = run.get("/chains/loaded/recorded_grains")
+    if rec is None:
+        return []
+    order = [g for g in np.argsort(np.where(np.isfinite(ess), ess, np.inf)) if np.isfinite(ess[g])][:n]
+    column = {g: k for k, g in enumerate(rec)}
+    return [(int(g), column[g]) for g in order if g in column]
+
+
+def _trace(run):
+    tr = run.get("/chains/loaded/trace")
+    if tr is None:
+        return None, 1
+    draws = int(np.min(run["/chains/loaded/trace_draws"]))
+    return tr[:, :draws], int(run["/chains/loaded/trace_thin"][0])
+
+
+def _label(run, g):
+    M = run["/geometry/x"].shape[1]
+    return f"W at z = {g // M + 1}, x = {run['/geometry/x'].ravel()[g]:+.1f}"
+
+
+def fig_traces(run):
+    plt = _plt()
+    tr, thin = _trace(run)
+    picks = slowest(run)
+    if tr is None or not picks or tr.shape[1] < 4:
+        return None
+    fig, axes = plt.subplots(len(picks), 2, figsize=(10, 2.6 * len(picks)), squeeze=False)
+    for row, (g, k) in zip(axes, picks):
+        data = tr[:, :, k]
+        sweeps = (np.arange(data.shape[1]) + 1) * thin
+        for c in range(data.shape[0]):
+            row[0].plot(sweeps, data[c], lw=0.7, label=f"chain {c}")
+        row[0].set_title(f"trace: {_label(run, g)}", fontsize=9)
+        row[0].set_xlabel("recorded sweep")
+        ranks = np.argsort(np.argsort(data.ravel())).reshape(data.shape)
+        bins = np.linspace(0, data.size, 21)
+        for c in range(data.shape[0]):
+            row[1].hist(ranks[c], bins=bins, histtype="step", label=f"chain {c}")
+        row[1].axhline(data.shape[1] / 20, color="k", lw=0.8, ls="--")
+        row[1].set_title("rank plot (flat if the chains agree)", fontsize=9)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def fig_autocorrelation(run):
+    plt = _plt()
+    tr, thin = _trace(run)
+    picks = slowest(run)
+    if tr is None or not picks or tr.shape[1] < 4:
+        return None, []
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    notes = []
+    for g, k in picks:
+        rho = autocorrelation(tr[:, :, k])
+        r = integrated_time(tr[:, :, k])
+        lags = np.arange(len(rho)) * thin
+        text = f"tau = {r.tau * thin:.0f} sweeps" if r.status == "ok" else f"tau: {r.status}"
+        ax.plot(lags[: max(10, 4 * r.window)], rho[: max(10, 4 * r.window)], label=f"{_label(run, g)}; {text}")
+        notes.append(f"{_label(run, g)}: {text} (thinning {thin}, window {r.window} draws)")
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xlabel("lag (sweeps)")
+    ax.set_ylabel("autocorrelation")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig, notes
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return buf.getvalue()
 
 
 def write_report(run_path, out_dir=None) -> tuple[str, list[Path]]:
-    """Summary text and figures of a run file; returns ``(text, [files])``."""
+    """Summary text, PNGs, a self-contained ``report.html`` and ``report.pdf``.
+
+    Returns ``(summary text, [files written])``.
+    """
+    from matplotlib.backends.backend_pdf import PdfPages
+    plt = _plt()
     run = read_run(run_path)
     run_path = Path(run_path)
     out_dir = Path(out_dir) if out_dir else run_path.with_name(run_path.stem + "_report")
     out_dir.mkdir(parents=True, exist_ok=True)
     text = summary_text(run)
-    (out_dir / "summary.txt").write_text(text)
-    png = plot_profiles(run, out_dir / "G_profiles.png")
-    return text, [out_dir / "summary.txt", png]
+    files = [out_dir / "summary.txt"]
+    files[0].write_text(text)
+    acf_fig, acf_notes = fig_autocorrelation(run)
+    figures = [("G_profiles", "G(x, z) at several depths", fig_profiles(run)),
+               ("convergence_maps", "R-hat and ESS over the packing", fig_maps(run)),
+               ("traces_and_ranks", "Traces and rank plots of the slowest observables", fig_traces(run)),
+               ("autocorrelation", "Autocorrelation of the slowest observables", acf_fig)]
+    figures = [f for f in figures if f[2] is not None]
+    images = {}
+    with PdfPages(out_dir / "report.pdf") as pdf:
+        for name, _, fig in figures:
+            images[name] = _png(fig)
+            (out_dir / f"{name}.png").write_bytes(images[name])
+            files.append(out_dir / f"{name}.png")
+            pdf.savefig(fig)
+            plt.close(fig)
+    files.append(out_dir / "report.pdf")
+    (out_dir / "report.html").write_text(_html(run, text, figures, images, acf_notes))
+    files.append(out_dir / "report.html")
+    return text, files
+
+
+def _html(run, text, figures, images, acf_notes) -> str:
+    a = run["attrs"]
+    warn = _warnings(run)
+    rows = layer_table(run)
+    head = ("<tr><th>z</th><th>sum G</th><th>max G_err</th><th>worst R-hat</th><th>worst rank R-hat</th>"
+            "<th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th><th>dx</th></tr>")
+    body = "".join(
+        f"<tr><td>{r['z']}</td><td>{r['sum_G']:.5f}</td><td>{r['max_G_err']:.2e}</td>"
+        f"<td class='{'bad' if np.isfinite(r['rhat']) and r['rhat'] > 1.01 else ''}'>{_fmt(r['rhat'], '.4f')}</td>"
+        f"<td class='{'bad' if np.isfinite(r['rhat_rank']) and r['rhat_rank'] > 1.01 else ''}'>"
+        f"{_fmt(r['rhat_rank'], '.4f')}</td><td>{_fmt(r['ess'], '.0f')}</td><td>{_fmt(r['ess_bulk'], '.0f')}</td>"
+        f"<td>{_fmt(r['tau'], '.1f')}</td><td>{r['dx']:.3f}</td></tr>" for r in rows)
+    banner = ("<div class='warn'><b>Warnings</b><ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warn)
+              + "</ul></div>") if warn else "<p class='ok'>No warnings: R-hat at most 1.01 everywhere.</p>"
+    figs = "".join(
+        f"<h2>{html.escape(title)}</h2><img alt='{name}' src='data:image/png;base64,"
+        f"{base64.b64encode(images[name]).decode()}'>" for name, title, _ in figures)
+    notes = "".join(f"<li>{html.escape(n)}</li>" for n in acf_notes)
+    return f"""<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>mpiforce report</title>
+<style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}} table{{border-collapse:collapse}}
+td,th{{border:1px solid #999;padding:2px 8px;text-align:right}} .bad{{background:#f99}}
+.warn{{background:#fdd;border:2px solid #c00;padding:0.5em}} .ok{{color:#060}} img{{max-width:100%}}
+pre{{background:#f4f4f4;padding:0.5em}}</style></head><body>
+<h1>mpiforce report</h1>
+<p>mpiforce {html.escape(str(a['version']))}; method {html.escape(str(a.get('method', '?')))};
+stop reason <b>{html.escape(str(a['stop_reason']))}</b>; baseline {html.escape(str(a['baseline']))};
+{a['ranks']} ranks; {a['steps']} steps; {a['wall_seconds']:.2f} s sampling.</p>
+{banner}
+<h2>Per layer</h2><table>{head}{body}</table>
+<p>R-hat: split, from the Welford batches; rank R-hat and bulk ESS: arviz on the thinned traces; ESS: batch
+means, the estimator behind G_err; tau: integrated autocorrelation time with Sokal's window, n/a where the
+trace is too short or too thinned to support it.</p>
+<ul>{notes}</ul>
+{figs}
+<h2>Scene</h2><pre>{html.escape(str(a['scene']))}</pre>
+</body></html>
+"""

@@ -1,0 +1,132 @@
+"""Convergence diagnostics from the stored thinned traces.
+
+arviz computes everything it can: the rank-normalised split R-hat and the
+bulk and tail ESS of Vehtari, Gelman, Simpson, Carpenter and Buerkner (2021),
+"Rank-normalization, folding, and localization: an improved R-hat",
+Bayesian Analysis 16, 667.  The integrated autocorrelation time uses
+Sokal's automatic window, as emcee's ``integrated_time`` does (Sokal 1997,
+"Monte Carlo methods in statistical mechanics"; Foreman-Mackey et al. 2013,
+PASP 125, 306): ``tau(M) = 1 + 2 sum_{t=1}^{M} rho(t)`` with the smallest
+window ``M >= c tau(M)``, on the autocorrelation function averaged over
+chains.
+
+Dependency rule: numpy and arviz; inputs are plain arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SOKAL_C = 5.0
+MIN_LENGTH_IN_TAU = 50.0
+
+
+def rank_diagnostics(traces) -> dict:
+    """Rank-normalised split R-hat and bulk and tail ESS of every observable.
+
+    Parameters
+    ----------
+    traces : ndarray, shape (chain, draw, n_obs)
+
+    Returns
+    -------
+    dict of ndarray, shape (n_obs,)
+        ``rhat``, ``ess_bulk``, ``ess_tail``; NaN for constant observables.
+        ESS counts thinned draws.
+    """
+    import arviz as az
+    traces = np.asarray(traces, dtype=float)
+    n_obs = traces.shape[2]
+    out = {k: np.full(n_obs, np.nan) for k in ("rhat", "ess_bulk", "ess_tail")}
+    varying = np.ptp(traces.reshape(-1, n_obs), axis=0) > 0
+    if traces.shape[1] < 4 or not varying.any():
+        return out
+    ds = az.convert_to_dataset({"W": traces[:, :, varying]})
+    out["rhat"][varying] = az.rhat(ds)["W"].values
+    out["ess_bulk"][varying] = az.ess(ds, method="bulk")["W"].values
+    out["ess_tail"][varying] = az.ess(ds, method="tail")["W"].values
+    return out
+
+
+def autocorrelation(x) -> np.ndarray:
+    """Normalised autocorrelation function, averaged over chains.
+
+    Parameters
+    ----------
+    x : ndarray, shape (chain, draw)
+
+    Returns
+    -------
+    ndarray, shape (draw,)
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    n = x.shape[1]
+    size = 1 << (2 * n - 1).bit_length()
+    centred = x - x.mean(axis=1, keepdims=True)
+    f = np.fft.rfft(centred, n=size, axis=1)
+    acf = np.fft.irfft(f * np.conj(f), axis=1)[:, :n]
+    acf = acf.mean(axis=0)
+    return acf / acf[0] if acf[0] > 0 else np.full(n, np.nan)
+
+
+@dataclass
+class AutocorrelationTime:
+    """``tau`` in draws of the trace, and whether the trace supports it.
+
+    ``status`` is ``"ok"``, ``"too short"`` (fewer than 50 tau of draws: the
+    number is not supported and is not reported), ``"below thinning"``
+    (``tau < 1.5`` draws: the draws are nearly independent, so ``tau`` in
+    sweeps is below about the thinning interval and is not reported) or
+    ``"constant"``.
+    """
+
+    tau: float
+    window: int
+    status: str
+
+
+def integrated_time(x, c: float = SOKAL_C, min_length: float = MIN_LENGTH_IN_TAU) -> AutocorrelationTime:
+    """Integrated autocorrelation time with Sokal's automatic window.
+
+    Parameters
+    ----------
+    x : ndarray, shape (chain, draw)
+    c : float
+        Window constant: the smallest ``M`` with ``M >= c tau(M)``.
+    min_length : float
+        Draws per chain needed, in units of ``tau``, to trust the estimate.
+    """
+    rho = autocorrelation(x)
+    if not np.isfinite(rho[0]):
+        return AutocorrelationTime(np.nan, 0, "constant")
+    taus = 2.0 * np.cumsum(rho) - 1.0
+    m = np.arange(len(taus))
+    ok = m >= c * taus
+    window = int(np.argmax(ok)) if ok.any() else len(taus) - 1
+    tau = float(taus[window])
+    n = np.atleast_2d(x).shape[1]
+    if not ok.any() or n < min_length * tau:
+        return AutocorrelationTime(np.nan, window, "too short")
+    if tau < 1.5:
+        return AutocorrelationTime(np.nan, window, "below thinning")
+    return AutocorrelationTime(tau, window, "ok")
+
+
+def autocorrelation_times(traces, thin: int) -> tuple[np.ndarray, list[str]]:
+    """``tau`` in sweeps of every observable, NaN where unsupported; and the statuses.
+
+    Parameters
+    ----------
+    traces : ndarray, shape (chain, draw, n_obs)
+    thin : int
+        Sweeps between stored draws.
+    """
+    traces = np.asarray(traces, dtype=float)
+    taus, status = np.full(traces.shape[2], np.nan), []
+    for k in range(traces.shape[2]):
+        r = integrated_time(traces[:, :, k])
+        taus[k] = r.tau * thin
+        status.append(r.status)
+    return taus, status

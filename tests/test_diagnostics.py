@@ -1,0 +1,133 @@
+"""Diagnostics: Welford R-hat against arviz, tau against known AR(1) chains, target runs."""
+
+import arviz as az
+import h5py
+import numpy as np
+import pytest
+
+from mpiforce import load_scene, run_scene
+from mpiforce.analysis.convergence import integrated_time, rank_diagnostics
+from mpiforce.analysis.diagnostics import split_rhat
+from mpiforce.chains.accumulate import BatchWelford, merge_many
+
+
+def welford_of(x, max_batches=8):
+    """Feed a 1-d series through a BatchWelford one value at a time."""
+    bw = BatchWelford(1, max_batches)
+    for v in x:
+        b, _ = bw.open_batch()
+        n = bw.count[b] + 1
+        bw.count[b] = n
+        d = v - bw.mean[b, 0]
+        bw.mean[b, 0] += d / n
+        bw.m2[b, 0] += d * (v - bw.mean[b, 0])
+        bw.recorded += 1
+    return bw
+
+
+def summary(bw, sl=slice(None)):
+    count, mean, m2 = bw.used()
+    return merge_many(count[sl], mean[sl], m2[sl])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_classic_and_split_rhat_from_welford_match_arviz(seed):
+    rng = np.random.default_rng(seed)
+    draws = 256  # a power of two: the batch halves are exactly the half-chains
+    x = rng.normal(size=(4, draws)) + rng.normal(scale=0.3, size=(4, 1))
+    bws = [welford_of(chain) for chain in x]
+    whole = [summary(bw) for bw in bws]
+    halves = []
+    for bw in bws:
+        B = bw.n_batches
+        halves += [summary(bw, slice(0, B // 2)), summary(bw, slice(B // 2, B))]
+    np.testing.assert_allclose(split_rhat(whole), az.rhat(x, method="identity"), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(split_rhat(halves), az.rhat(x, method="split"), rtol=0, atol=1e-12)
+
+
+def test_welford_batches_match_numpy():
+    x = np.random.default_rng(3).normal(size=1000) * 3 + 7
+    bw = welford_of(x, max_batches=16)
+    n, mean, m2 = summary(bw)
+    assert n == 1000 and 8 <= bw.n_batches <= 16
+    np.testing.assert_allclose(mean, x.mean(), rtol=1e-13)
+    np.testing.assert_allclose(m2 / (n - 1), x.var(ddof=1), rtol=1e-12)
+
+
+def ar1(phi, n, chains, seed):
+    rng = np.random.default_rng(seed)
+    e = rng.normal(size=(chains, n))
+    x = np.zeros((chains, n))
+    for t in range(1, n):
+        x[:, t] = phi * x[:, t - 1] + e[:, t]
+    return x
+
+
+@pytest.mark.parametrize("phi", [0.5, 0.9])
+@pytest.mark.parametrize("seed", [4, 5])
+def test_integrated_time_of_ar1_within_its_error(phi, seed):
+    x = ar1(phi, 20000, 4, seed)
+    exact = (1 + phi) / (1 - phi)
+    r = integrated_time(x)
+    # Sokal: var(tau)/tau^2 ~ 2 (2M + 1) / N for window M and N draws in all.
+    sigma = exact * np.sqrt(2 * (2 * r.window + 1) / x.size)
+    assert r.status == "ok" and abs(r.tau - exact) < 4 * sigma + 0.05 * exact
+
+
+def test_too_short_chain_gives_no_number():
+    r = integrated_time(ar1(0.99, 500, 2, 6))
+    assert r.status == "too short" and np.isnan(r.tau)
+
+
+def test_rank_diagnostics_flag_a_chain_stuck_elsewhere():
+    x = np.random.default_rng(7).normal(size=(4, 400, 2))
+    x[0, :, 1] += 3.0  # negative control: one chain in another place
+    d = rank_diagnostics(x)
+    assert d["rhat"][0] < 1.01 and d["rhat"][1] > 1.1
+    assert d["ess_bulk"][0] > 800
+
+
+SCENE = """
+[packing]
+kind = "hexagonal"
+layers = 3
+[load]
+overload = 5.0
+[sampler]
+chains = 4
+sweeps = 500
+burn_in = 100
+seed = 3
+target_G_err = {target}
+max_sweeps = {cap}
+trace_draws = 256
+"""
+
+
+def target_scene(tmp_path, target, cap):
+    p = tmp_path / "t.toml"
+    p.write_text(SCENE.format(target=target, cap=cap))
+    return load_scene(p)
+
+
+def test_target_run_stops_when_reached(tmp_path, comm):
+    out = tmp_path / "t.h5"
+    res = run_scene(target_scene(tmp_path, 0.01, 50000), comm, out_path=out)
+    with h5py.File(out) as f:
+        assert f.attrs["stop_reason"] == "target"
+        G_err = f["/response/G_err"][1:]
+        assert np.nanmax(G_err) <= 0.01
+        assert np.nanmax(f["/ensembles/loaded/rhat_rank_W"][()]) <= 1.01
+        assert np.nanmin(f["/ensembles/loaded/ess_bulk_W"][()]) >= 400
+        done = f["/chains/loaded/sweeps_done"][()]
+        assert np.all(done < 100 + 50000) and np.all(done % 500 == 100)
+    assert res["status"] == "complete"
+
+
+def test_target_run_hits_the_cap_and_says_so(tmp_path, comm):
+    out = tmp_path / "t.h5"
+    run_scene(target_scene(tmp_path, 1e-6, 1000), comm, out_path=out)
+    with h5py.File(out) as f:
+        assert f.attrs["stop_reason"] == "max_sweeps"
+        assert any("not reached" in w for w in f.attrs["warnings"])
+        assert np.all(f["/chains/loaded/sweeps_done"][()] == 1100)
