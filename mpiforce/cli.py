@@ -170,7 +170,14 @@ def main(argv=None, comm=None) -> int:
             if comm is None:
                 from mpi4py import MPI
                 comm = MPI.COMM_WORLD
-            return cmd_run(args, comm)
+            try:
+                return cmd_run(args, comm)
+            except SceneError as exc:
+                if comm.size > 1 and not exc.collective:
+                    # Only this rank failed: the others would wait for it forever.
+                    print(f"mpiforce: error on rank {comm.rank}: {exc}", file=sys.stderr, flush=True)
+                    comm.Abort(2)
+                raise
         if args.command == "export":
             return cmd_export(args)
         if args.command == "slurm":

@@ -9,6 +9,8 @@ instead of leaving the others waiting in a collective.
 
 from __future__ import annotations
 
+import os
+import socket
 import sys
 import time
 
@@ -66,12 +68,51 @@ def _on_root(comm, fn):
             error = str(exc)
     value, error = comm.bcast((value, error), root=0)
     if error is not None:
-        raise SceneError(error)
+        exc = SceneError(error)
+        exc.collective = True
+        raise exc
     return value
 
 
-def _prepare_output(scene, out_path, force, resume):
-    """Rank 0: check the output and the checkpoint; returns ``"fresh"``, ``"resume"`` or ``"complete"``."""
+class OutputLock:
+    """An exclusive ``flock`` on ``OUT.h5.lock``, held by rank 0 for the whole run.
+
+    The kernel releases it when the process ends, however it ends, so a
+    killed run never leaves a stale lock; a second run aimed at the same
+    output is refused while the first is alive.
+    """
+
+    def __init__(self, out_path):
+        self.path = hdf5.Path(str(out_path) + ".lock")
+        self.fh = None
+
+    def acquire(self):
+        import fcntl
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(self.path, "a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "another process"
+            fh.close()
+            raise SceneError(f"{self.path.with_suffix('')}: another mpiforce run ({holder}) is writing this output")
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()} on {socket.gethostname()}")
+        fh.flush()
+        self.fh = fh
+        return self
+
+    def release(self):
+        if self.fh is not None:
+            self.fh.close()
+            self.fh = None
+
+
+def _prepare_output(scene, out_path, force, resume, lock):
+    """Rank 0: lock, check the output and the checkpoint; ``"fresh"``, ``"resume"`` or ``"complete"``."""
+    lock.acquire()
     ckpt = Checkpoint(checkpoint_dir(out_path), identity(scene))
     existing = hdf5.run_status(out_path) if hdf5.Path(out_path).exists() else None
     if resume:
@@ -220,10 +261,18 @@ def run_scene(scene, comm, out_path=None, force=False, resume=False, stream=sys.
     do not depend on the ranks or on interruptions.
     """
     out_path = str(out_path or scene["output.path"])
-    status = _on_root(comm, lambda: _prepare_output(scene, out_path, force, resume))
-    if status == "complete":
-        return {"status": "already-complete", "path": out_path, "attrs": {}, "datasets": {}}
-    resuming = status == "resume"
+    lock = OutputLock(out_path)
+    try:
+        status = _on_root(comm, lambda: _prepare_output(scene, out_path, force, resume, lock))
+        if status == "complete":
+            return {"status": "already-complete", "path": out_path, "attrs": {}, "datasets": {}}
+        return _run(scene, comm, out_path, status == "resume", stream, should_stop)
+    finally:
+        lock.release()
+
+
+def _run(scene, comm, out_path, resuming, stream, should_stop):
+    """The body of :func:`run_scene`, once the output is locked and checked."""
     ckpt = Checkpoint(checkpoint_dir(out_path), identity(scene))
     writer = _choose_writer(scene, comm)
 

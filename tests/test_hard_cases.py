@@ -1,0 +1,116 @@
+"""The hard cases of MODEL.md at CI size (larger versions: analysis/hard_cases.py).
+
+For each case: no point outside the polytope beyond 1e-12 of its rows'
+scale, slack drift below 1e-12, the sum rule and mirror symmetry in the
+estimates, and the known answers where they are known.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.analysis import exact_summary, response, summarize_chains
+from mpiforce.chains import ChainSettings, run_chains
+
+VIOLATION_TOL = 1e-12
+DRIFT_TOL = 1e-12
+K = 4.0
+
+
+def sample(P, method="coordinate-hit-and-run", sweeps=4000, seed=3, chains=4):
+    rows = np.arange(P.layers * P.width)
+    out = run_chains(P, ChainSettings(method, sweeps, sweeps // 10, seed, refresh_every=25), range(chains), 0, rows)
+    s = summarize_chains(out)
+    F = P.params["overload"]
+    ref = exact_summary(np.repeat(P.params["pressure"] + np.arange(P.layers) * P.params["gravity"], P.width))
+    G, G_err = response(s, ref, F)
+    return out, s, G.reshape(P.layers, P.width), G_err.reshape(P.layers, P.width)
+
+
+def check_common(P, out, s, G, G_err):
+    assert max(c.max_violation for c in out) <= VIOLATION_TOL
+    assert max(c.max_drift for c in out) <= DRIFT_TOL
+    for c in out:
+        assert P.max_violation(c.state.t) <= VIOLATION_TOL
+    np.testing.assert_allclose(G.sum(axis=1), 1.0, atol=1e-9)
+    # Mirror symmetry G(x) = G(-x), within K sigma of the difference.
+    for i in range(P.layers):
+        x = P.x[i]
+        for j in range(P.width):
+            k = int(np.argmin(np.abs(x + x[j]) % P.width))
+            err = math.hypot(G_err[i, j], G_err[i, k])
+            if err > 0:
+                assert abs(G[i, j] - G[i, k]) <= K * err + 1e-12
+
+
+def lattice_lines(P):
+    """The response where the overload runs only down the two lattice lines."""
+    G = np.zeros((P.layers, P.width))
+    for i in range(P.layers):
+        line = np.isclose(np.abs(P.x[i]), i / 2)
+        G[i][line] = 1.0 if i == 0 else 0.5
+    return G
+
+
+@pytest.mark.parametrize("mu", [1e-6, 1e-3, 0.95, 0.99])
+def test_friction_extremes(mu):
+    P = rectangular_packing(4, mu=mu, angle=45.0, overload=3.0)
+    out, s, G, G_err = sample(P)
+    check_common(P, out, s, G, G_err)
+    if mu <= 1e-3:
+        # mu -> 0: the lattice-line response, up to O(mu) and the sampling error.
+        dev = np.abs(G - lattice_lines(P))
+        assert np.all(dev <= K * G_err + 20 * mu)
+
+
+@pytest.mark.parametrize("F", [100.0, 1000.0, -0.9, -0.999])
+def test_overload_extremes(F):
+    P = hexagonal_packing(4, overload=F)
+    out, s, G, G_err = sample(P)
+    check_common(P, out, s, G, G_err)
+    if F < 0:
+        # F -> -p: the loaded grain carries p + F, and its two lower forces vanish with it.
+        j0 = (P.width - 1) // 2
+        for c in out:
+            f = P.forces(c.state.t)[0, j0]
+            assert -1e-15 <= f[1] <= 2 * (1 + F) / math.sqrt(3) + 1e-15
+            assert -1e-15 <= f[2] <= 2 * (1 + F) / math.sqrt(3) + 1e-15
+
+
+@pytest.mark.parametrize("k", [0.01, 100.0])
+def test_lateral_far_from_one(k):
+    P = hexagonal_packing(4, lateral=k, overload=10.0)
+    out, s, G, G_err = sample(P)
+    check_common(P, out, s, G, G_err)
+
+
+def test_rectangular_large_F_and_gravity():
+    P = rectangular_packing(4, mu=0.5, overload=100.0, gravity=0.5)
+    out, s, G, G_err = sample(P, "hit-and-run", sweeps=600)
+    check_common(P, out, s, G, G_err)
+
+
+@pytest.mark.parametrize("build", [hexagonal_packing, rectangular_packing])
+def test_L60_stays_sparse_and_samples(build):
+    P = build(60)
+    assert P.dim > 3000
+    nnz = np.diff(P.A.indptr)
+    assert nnz.mean() < 0.05 * P.n_constraints  # a column is a light cone, not all m rows
+    assert P.A.nnz * 12 < 0.1 * 8 * P.A.shape[0] * P.A.shape[1]  # CSC is well under a tenth of dense
+    out, s, G, G_err = sample(P, sweeps=20, chains=2)
+    assert max(c.max_violation for c in out) <= VIOLATION_TOL
+    assert max(c.max_drift for c in out) <= DRIFT_TOL
+    np.testing.assert_allclose(G.sum(axis=1), 1.0, atol=1e-9)
+
+
+def test_a_long_chain_stays_inside_and_does_not_drift():
+    """1e7 coordinate steps on the F = 1000 hexagonal packing (1e8: analysis/hard_cases.py)."""
+    P = hexagonal_packing(4, overload=1000.0)
+    sweeps = int(1e7 // P.dim)
+    out = run_chains(P, ChainSettings("coordinate-hit-and-run", sweeps, 0, 9, refresh_every=1000), [0], 0,
+                     np.arange(P.width, 2 * P.width))
+    c = out[0]
+    assert c.steps >= 1e7 - P.dim
+    assert c.max_violation <= VIOLATION_TOL and c.max_drift <= DRIFT_TOL
