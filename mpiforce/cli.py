@@ -175,7 +175,7 @@ def main(argv=None, comm=None) -> int:
             except SceneError as exc:
                 if comm.size > 1 and not exc.collective:
                     # Only this rank failed: the others would wait for it forever.
-                    print(f"mpiforce: error on rank {comm.rank}: {exc}", file=sys.stderr, flush=True)
+                    print(f"mpiforce: error on rank {comm.rank}: {one_line(str(exc))}", file=sys.stderr, flush=True)
                     comm.Abort(2)
                 raise
         if args.command == "export":
@@ -190,8 +190,15 @@ def main(argv=None, comm=None) -> int:
             return 0
         return cmd_report(args)
     except SceneError as exc:
-        print(f"mpiforce: error: {exc}", file=sys.stderr)
+        print(f"mpiforce: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
+
+
+def one_line(text: str) -> str:
+    """The message with control characters (newlines in a file name, say) escaped."""
+    import unicodedata
+    return "".join(ch if unicodedata.category(ch)[0] != "C" else ch.encode("unicode_escape").decode()
+                   for ch in text)
 
 
 def _console():  # pragma: no cover

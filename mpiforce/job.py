@@ -88,8 +88,12 @@ class OutputLock:
 
     def acquire(self):
         import fcntl
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fh = open(self.path, "a+")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fh = open(self.path, "a+")
+        except OSError as exc:
+            raise SceneError(f"{self.path.with_suffix('')}: cannot create the output's lock file "
+                             f"({exc.strerror or exc})") from None
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -112,6 +116,8 @@ class OutputLock:
 
 def _prepare_output(scene, out_path, force, resume, lock):
     """Rank 0: lock, check the output and the checkpoint; ``"fresh"``, ``"resume"`` or ``"complete"``."""
+    if hdf5.Path(out_path).is_dir():
+        raise SceneError(f"{out_path}: output path is a directory")
     lock.acquire()
     ckpt = Checkpoint(checkpoint_dir(out_path), identity(scene))
     existing = hdf5.run_status(out_path) if hdf5.Path(out_path).exists() else None
