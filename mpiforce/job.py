@@ -49,7 +49,7 @@ def chain_settings(scene) -> ChainSettings:
                          burn_in=scene["sampler.burn_in"], seed=scene["sampler.seed"],
                          n_batches=scene["sampler.batches"],
                          refresh_every=scene["sampler.refresh_every"],
-                         trace_draws=scene["sampler.trace_draws"])
+                         trace_draws=scene["sampler.trace_draws"], scan=scene["sampler.scan"])
 
 
 def identity(scene) -> dict:

@@ -38,9 +38,9 @@ def with_force_observables(P):
     return dataclasses.replace(P, C=P.D, w0=P.d0)
 
 
-def z_scores(P, exact, method, seed, sweeps):
+def z_scores(P, exact, method, seed, sweeps, scan="random"):
     rows = np.arange(P.C.shape[0])
-    res = run_chains(P, ChainSettings(method, sweeps, 500, seed), range(4), 0, rows)
+    res = run_chains(P, ChainSettings(method, sweeps, 500, seed, scan=scan), range(4), 0, rows)
     s = summarize_chains(res)
     varying = s.mcse > 0
     return (s.mean[varying] - exact[varying]) / s.mcse[varying], s
@@ -55,8 +55,18 @@ def test_sampled_mean_W_matches_exact_centroid(case, method, seed):
     assert np.max(np.abs(z)) < K_SIGMA, f"{name} {method}: worst |z| = {np.max(np.abs(z)):.2f}"
 
 
+@pytest.mark.parametrize("seed", [11, 12])
+def test_systematic_scan_matches_exact_centroid(case, seed):
+    name, P, exact = case
+    z, _ = z_scores(P, exact, "coordinate-hit-and-run", seed, 20000, scan="systematic")
+    assert np.max(np.abs(z)) < K_SIGMA, f"{name}: worst |z| = {np.max(np.abs(z)):.2f}"
+
+
 class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
     """Negative control: never uses the top 3% of each chord (a one-sided safety margin)."""
+
+    def __init__(self, polytope, scan="random"):
+        super().__init__(polytope, scan)
 
     def step(self, state, n_sweeps, record=None):
         n = n_sweeps * self.d

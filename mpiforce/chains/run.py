@@ -51,6 +51,7 @@ class ChainSettings:
     n_batches: int = 32
     refresh_every: int = 50
     trace_draws: int = 512
+    scan: str = "random"
 
 
 class Chain:
@@ -131,7 +132,7 @@ class ChainRunner:
 
     def __init__(self, polytope, settings: ChainSettings, ensemble: int, record_rows):
         self.polytope, self.settings, self.ensemble = polytope, settings, ensemble
-        self.sampler = make_sampler(settings.method, polytope)
+        self.sampler = make_sampler(settings.method, polytope, settings.scan)
         C = polytope.C[np.asarray(record_rows)]
         self.c_parts = (np.ascontiguousarray(C.indptr, dtype=np.int64),
                         np.ascontiguousarray(C.indices, dtype=np.int64),

@@ -17,6 +17,7 @@ from ..kernels.hit_and_run import hit_and_run_sweeps
 from ..kernels.linalg import refresh_slack
 
 METHODS = ("coordinate-hit-and-run", "hit-and-run", "ball-walk")
+SCANS = ("random", "systematic")
 
 # Random numbers drawn at once, at most (bounds the memory of one block).
 RANDOM_BLOCK = 1 << 22
@@ -98,17 +99,37 @@ class _Sampler:
 
 
 class CoordinateHitAndRun(_Sampler):
-    """Coordinate hit-and-run with a random scan (Smith 1984)."""
+    """Coordinate hit-and-run (Smith 1984), with a random or a systematic scan.
+
+    A random scan draws the coordinate of every step; a systematic scan
+    visits the coordinates ``0 .. d-1`` in order in every sweep.  Each step
+    leaves the uniform measure invariant, so both scans do.
+    """
 
     method = "coordinate-hit-and-run"
+
+    def __init__(self, polytope, scan="random"):
+        super().__init__(polytope)
+        if scan not in SCANS:
+            raise ValueError(f"unknown scan {scan!r}; choose one of {', '.join(SCANS)}")
+        self.scan = scan
+        self._order = np.zeros(0, dtype=np.int64)
 
     def numbers_per_sweep(self):
         return 2 * self.d
 
+    def _coords(self, rng, n_sweeps):
+        n = n_sweeps * self.d
+        if self.scan == "random":
+            return rng.integers(0, self.d, size=n)
+        if len(self._order) < n:
+            self._order = np.tile(np.arange(self.d, dtype=np.int64), n_sweeps)
+        return self._order[:n]
+
     def step(self, state, n_sweeps, record=None):
         rec = record or self._idle
         n = n_sweeps * self.d
-        coords = state.rng.integers(0, self.d, size=n)
+        coords = self._coords(state.rng, n_sweeps)
         uniforms = state.rng.random(n)
         degenerate = coordinate_sweeps(
             state.t, state.slack, self.indptr, self.indices, self.data, coords, uniforms,
@@ -184,9 +205,10 @@ class BallWalk(_Sampler):
 _SAMPLERS = {cls.method: cls for cls in (CoordinateHitAndRun, HitAndRun, BallWalk)}
 
 
-def make_sampler(method: str, polytope) -> _Sampler:
-    """The sampler for ``method``, one of :data:`METHODS`."""
-    try:
-        return _SAMPLERS[method](polytope)
-    except KeyError:
-        raise ValueError(f"unknown sampler method {method!r}; choose one of {', '.join(METHODS)}") from None
+def make_sampler(method: str, polytope, scan: str = "random") -> _Sampler:
+    """The sampler for ``method``, one of :data:`METHODS`; ``scan`` applies to coordinate moves."""
+    if method not in _SAMPLERS:
+        raise ValueError(f"unknown sampler method {method!r}; choose one of {', '.join(METHODS)}")
+    if method == "coordinate-hit-and-run":
+        return _SAMPLERS[method](polytope, scan=scan)
+    return _SAMPLERS[method](polytope)

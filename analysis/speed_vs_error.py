@@ -1,0 +1,204 @@
+"""Speed against error: mpiforce's samplers beside hopsy and a plain dense baseline.
+
+Usage: .venv/bin/python analysis/speed_vs_error.py [--layers 10] [--replicas 6] [--seconds 20]
+
+Every method runs ``--replicas`` independent chains from the interior point,
+one after another in this process, each for about ``--seconds`` CPU seconds
+after a burn-in of a tenth of that.  At geometric checkpoints each chain's
+running mean of ``W`` over the deepest layer is kept, with the CPU time
+spent.  The error at a checkpoint is the spread of those means over the
+replicas (RMS over the layer's grains, divided by ``F``: the error of
+``G``).  Efficiency is ``1 / (variance x CPU seconds)`` at the last
+checkpoint, and ratios are taken within this one run.
+
+Methods:
+- ``mpiforce CHRR`` (random scan), ``mpiforce CHRR systematic``, ``mpiforce HAR``,
+  ``mpiforce ball walk``: the numba kernels.
+- ``hopsy CHRR``: hopsy's UniformCoordinateHitAndRunProposal on the polytope
+  of ``mpiforce export`` (benchmark only; hopsy is not a dependency).
+- ``dense HAR``: the paper's method done plainly: random-direction
+  hit-and-run with a dense numpy matrix-vector product per step.
+
+Writes analysis/results/speed_vs_error_L{L}.{md,json,png}.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.chains import ChainRunner, ChainSettings
+from mpiforce.chains.accumulate import merge_many
+
+
+def seconds_per_sweep(advance):
+    """Time ``advance(n)`` for growing ``n`` until it takes 0.2 s; returns seconds per sweep."""
+    n = 1
+    while True:
+        t0 = time.process_time()
+        advance(n)
+        dt = time.process_time() - t0
+        if dt > 0.2:
+            return dt / n
+        n *= 4
+
+
+def checkpoints(total, n=8):
+    return sorted(set(np.unique(np.geomspace(max(1, total // 64), total, n).astype(int))))
+
+
+def mpiforce_runner(P, method, scan="random"):
+    rows = np.arange((P.layers - 1) * P.width, P.layers * P.width)
+
+    def run(seed, seconds):
+        probe = ChainRunner(P, ChainSettings(method, 10**9, 0, 0, scan=scan), 0, rows)
+        c = probe.new_chain(0)
+        per_sweep = seconds_per_sweep(lambda n: probe.advance(c, until=c.done + n))
+        total = max(16, int(seconds / per_sweep))
+        burn = total // 10
+        runner = ChainRunner(P, ChainSettings(method, total, burn, seed, n_batches=64, scan=scan), 0, rows)
+        chain = runner.new_chain(0)
+        t0 = time.process_time()
+        runner.advance(chain, until=burn)
+        out = []
+        for k in checkpoints(total):
+            runner.advance(chain, until=burn + k)
+            count, mean, m2 = chain.batches.used()
+            n, mu, _ = merge_many(count, mean, m2)
+            out.append((time.process_time() - t0, k, mu.copy()))
+        return out
+    return run
+
+
+def hopsy_runner(P):
+    import hopsy
+    A = -P.A.toarray()
+    rows = np.arange((P.layers - 1) * P.width, P.layers * P.width)
+    C = P.C[rows].toarray()
+    w0 = P.w0[rows]
+
+    def run(seed, seconds):
+        problem = hopsy.Problem(A, P.b)
+        mc = hopsy.MarkovChain(problem, proposal=hopsy.UniformCoordinateHitAndRunProposal, starting_point=P.t0)
+        rng = hopsy.RandomNumberGenerator(int(seed))
+        per_sweep = seconds_per_sweep(lambda n: hopsy.sample(mc, rng, n_samples=n, thinning=P.dim))
+        total = max(16, int(seconds / per_sweep))
+        t0 = time.process_time()
+        hopsy.sample(mc, rng, n_samples=max(1, total // 10), thinning=P.dim)
+        out, done, acc = [], 0, np.zeros(len(rows))
+        for k in checkpoints(total):
+            _, states = hopsy.sample(mc, rng, n_samples=k - done, thinning=P.dim)
+            acc += (states[0] @ C.T + w0).sum(axis=0)
+            done = k
+            out.append((time.process_time() - t0, k, acc / k))
+        return out
+    return run
+
+
+def dense_runner(P):
+    A = P.A.toarray()
+    rows = np.arange((P.layers - 1) * P.width, P.layers * P.width)
+    C = P.C[rows].toarray()
+    w0 = P.w0[rows]
+    d = P.dim
+
+    def sweeps(t, rng, n, acc=None):
+        for _ in range(n):
+            for _ in range(d):
+                u = rng.standard_normal(d)
+                Au = A @ u
+                s = A @ t + P.b
+                with np.errstate(divide="ignore"):
+                    r = -s / Au
+                lo = np.max(r[Au > 0])
+                hi = np.min(r[Au < 0])
+                t = t + (lo + rng.random() * (hi - lo)) * u
+            if acc is not None:
+                acc += C @ t + w0
+        return t
+
+    def run(seed, seconds):
+        rng = np.random.default_rng(seed)
+        t = P.t0.copy()
+        per_sweep = seconds_per_sweep(lambda n: sweeps(t.copy(), rng, n))
+        total = max(16, int(seconds / per_sweep))
+        t0 = time.process_time()
+        t = sweeps(t, rng, max(1, total // 10))
+        out, done, acc = [], 0, np.zeros(len(rows))
+        for k in checkpoints(total):
+            t = sweeps(t, rng, k - done, acc)
+            done = k
+            out.append((time.process_time() - t0, k, acc / k))
+        return out
+    return run
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--layers", type=int, default=10)
+    ap.add_argument("--replicas", type=int, default=6)
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--packing", choices=["hexagonal", "rectangular"], default="hexagonal")
+    ap.add_argument("--skip", nargs="*", default=[])
+    args = ap.parse_args()
+    L = args.layers
+    if args.packing == "hexagonal":
+        P, F, label = hexagonal_packing(L, overload=10.0), 10.0, f"hexagonal L={L} F=10"
+    else:
+        P, F, label = rectangular_packing(L, overload=3.0, mu=0.5), 3.0, f"rectangular L={L} F=3 mu=0.5"
+    methods = {"mpiforce CHRR": mpiforce_runner(P, "coordinate-hit-and-run"),
+               "mpiforce CHRR systematic": mpiforce_runner(P, "coordinate-hit-and-run", "systematic"),
+               "mpiforce HAR": mpiforce_runner(P, "hit-and-run"),
+               "mpiforce ball walk": mpiforce_runner(P, "ball-walk"),
+               "hopsy CHRR": hopsy_runner(P),
+               "dense HAR": dense_runner(P)}
+    results = {}
+    for name, run in methods.items():
+        if name in args.skip:
+            continue
+        reps = [run(1000 + r, args.seconds) for r in range(args.replicas)]
+        curve = []
+        for k in range(len(reps[0])):
+            est = np.array([rep[k][2] for rep in reps])
+            cpu = float(np.mean([rep[k][0] for rep in reps]))
+            var = est.var(axis=0, ddof=1)
+            curve.append(dict(cpu_seconds=cpu, sweeps=int(reps[0][k][1]),
+                              G_error=float(np.sqrt(var.mean())) / F,
+                              efficiency=float(1.0 / (np.median(var) * cpu)) if cpu > 0 else None))
+        results[name] = curve
+        print(name, json.dumps(curve[-1]), flush=True)
+    base = {k: results[k][-1]["efficiency"] for k in results}
+    lines = [f"Scene: {label}; {args.replicas} replicas of about {args.seconds:.0f} CPU s each, one core, one run.",
+             "", "| method | sweeps per replica | CPU s | G error (replica spread) | efficiency 1/(var x s) "
+             "| vs hopsy | vs dense HAR |", "|---|---|---|---|---|---|---|"]
+    for name, curve in results.items():
+        last = curve[-1]
+        vh = last["efficiency"] / base["hopsy CHRR"] if "hopsy CHRR" in base else float("nan")
+        vd = last["efficiency"] / base["dense HAR"] if "dense HAR" in base else float("nan")
+        lines.append(f"| {name} | {last['sweeps']} | {last['cpu_seconds']:.1f} | {last['G_error']:.3g} "
+                     f"| {last['efficiency']:.3g} | {vh:.3g} | {vd:.3g} |")
+    out = Path(__file__).parent / "results"
+    out.mkdir(exist_ok=True)
+    stem = f"speed_vs_error_{args.packing}_L{L}"
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    (out / f"{stem}.json").write_text(json.dumps(results, indent=1))
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for name, curve in results.items():
+        ax.loglog([c["cpu_seconds"] for c in curve], [c["G_error"] for c in curve], marker="o", label=name)
+    ax.set_xlabel("CPU seconds per replica")
+    ax.set_ylabel("G error at z = L (replica spread, RMS over x)")
+    ax.set_title(label)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / f"{stem}.png", dpi=120)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
