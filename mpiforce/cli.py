@@ -47,6 +47,7 @@ def _parser():
     rep = sub.add_parser("report", help="summary and figures of a run file")
     rep.add_argument("run")
     rep.add_argument("-o", "--output", help="directory for the report (default: RUN_report/)")
+    rep.add_argument("--qmodel", action="store_true", help="draw the q-model's mean response beside G")
     return p
 
 
@@ -155,7 +156,7 @@ def cmd_slurm(args, stream=None):
 
 def cmd_report(args):
     from .analysis.report import write_report
-    text, files = write_report(args.run, args.output)
+    text, files = write_report(args.run, args.output, qmodel=args.qmodel)
     sys.stdout.write(text)
     for f in files:
         print(f"mpiforce: wrote {f}", file=sys.stderr)

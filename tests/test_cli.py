@@ -149,6 +149,8 @@ def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, cap
     for name in ("G_profiles", "convergence_maps", "traces_and_ranks", "autocorrelation"):
         assert (rep / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     assert (rep / "report.pdf").read_bytes()[:5] == b"%PDF-"
+    assert run(["report", str(out), "-o", str(tmp_path / "repq"), "--qmodel"], comm) == 0
+    assert (tmp_path / "repq" / "G_profiles.png").read_bytes() != (rep / "G_profiles.png").read_bytes()
     page = (rep / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 4 and "http" not in page.replace("http-equiv", "")
     with h5.File(out) as f:
@@ -214,3 +216,19 @@ def test_export_dense_and_sparse_agree(tmp_path, comm, kind, extra):
 def test_export_reference_ensemble_with_set(tmp_path, comm):
     scene, _ = scene_file(tmp_path)
     assert run(["export", str(scene), "-o", str(tmp_path / "r.npz"), "--set", "load.overload=0"], comm) == 2
+
+
+def test_gravity_baseline_sampled_agrees_with_exact(tmp_path, comm):
+    """With gravity and no pressure, <W>_p = i w exactly: the sampled reference agrees."""
+    scene, out = scene_file(tmp_path, sampler='baseline = "sampled"')
+    text = scene.read_text().replace("overload = 5.0", "overload = 2.0\npressure = 0.0\ngravity = 0.5")
+    scene.write_text(text)
+    assert run(["run", str(scene), "--set", "sampler.sweeps=3000"], comm) == 0
+    with h5py.File(out) as f:
+        assert "gravity = 0.5" in f.attrs["scene"] and "pressure = 0.0" in f.attrs["scene"]
+        mean, mcse = f["/ensembles/reference/mean_W"][()], f["/ensembles/reference/mcse_W"][()]
+        exact = 0.5 * np.arange(4)[:, None] * np.ones((1, 9))
+        varying = mcse > 0
+        assert np.abs((mean - exact)[varying] / mcse[varying]).max() < 4.5
+        np.testing.assert_allclose(mean[0], 0.0, atol=1e-12)
+        np.testing.assert_allclose(f["/response/G"][()].sum(axis=1), 1.0, atol=1e-9)

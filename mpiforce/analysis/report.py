@@ -95,11 +95,16 @@ def _plt():
     return plt
 
 
-def fig_profiles(run):
+def fig_profiles(run, qmodel=False):
+    """G(x, z) with one-sigma bands; with ``qmodel``, the q-model's mean dashed beside it."""
     plt = _plt()
     G, G_err, x = run["/response/G"], run["/response/G_err"], run["/geometry/x"]
     z = run["/geometry/z"]
     rec = run.get("/geometry/recorded", np.ones(len(z), bool))
+    q_mean = None
+    if qmodel:
+        from .qmodel import qmodel_response
+        q_mean, _ = qmodel_response(*x.shape)
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for depth in profile_depths(z, rec):
         i = depth - 1
@@ -107,6 +112,9 @@ def fig_profiles(run):
         xs, g, e = x[i][order], G[i][order], G_err[i][order]
         line, = ax.plot(xs, g, marker="o", ms=3, label=f"z = {depth}")
         ax.fill_between(xs, g - e, g + e, color=line.get_color(), alpha=0.3)
+        if q_mean is not None:
+            ax.plot(xs, q_mean[i][order], ls="--", lw=1, color=line.get_color(),
+                    label=f"q-model z = {depth}")
     ax.set_xlabel("x - x0")
     ax.set_ylabel("G(x, z)")
     ax.legend()
@@ -215,8 +223,10 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def write_report(run_path, out_dir=None) -> tuple[str, list[Path]]:
+def write_report(run_path, out_dir=None, qmodel=False) -> tuple[str, list[Path]]:
     """Summary text, PNGs, a self-contained ``report.html`` and ``report.pdf``.
+
+    With ``qmodel`` the response profiles show the q-model's mean beside ``G``.
 
     Returns ``(summary text, [files written])``.
     """
@@ -230,7 +240,7 @@ def write_report(run_path, out_dir=None) -> tuple[str, list[Path]]:
     files = [out_dir / "summary.txt"]
     files[0].write_text(text)
     acf_fig, acf_notes = fig_autocorrelation(run)
-    figures = [("G_profiles", "G(x, z) at several depths", fig_profiles(run)),
+    figures = [("G_profiles", "G(x, z) at several depths", fig_profiles(run, qmodel)),
                ("convergence_maps", "R-hat and ESS over the packing", fig_maps(run)),
                ("traces_and_ranks", "Traces and rank plots of the slowest observables", fig_traces(run)),
                ("autocorrelation", "Autocorrelation of the slowest observables", acf_fig)]
