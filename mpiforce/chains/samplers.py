@@ -138,10 +138,8 @@ class CoordinateHitAndRun(_Sampler):
         return {"steps": n, "degenerate": int(degenerate), "accepted": n - int(degenerate)}
 
 
-class HitAndRun(_Sampler):
-    """Random-direction hit-and-run (Smith 1984)."""
-
-    method = "hit-and-run"
+class _RandomDirection(_Sampler):
+    """Moves along random directions: ``d`` normals and one uniform per step, a work row of ``m``."""
 
     def __init__(self, polytope):
         super().__init__(polytope)
@@ -150,11 +148,19 @@ class HitAndRun(_Sampler):
     def numbers_per_sweep(self):
         return self.d * (self.d + 1)
 
+    def draw(self, rng, n_sweeps):
+        n = n_sweeps * self.d
+        return n, rng.standard_normal((n, self.d)), rng.random(n)
+
+
+class HitAndRun(_RandomDirection):
+    """Random-direction hit-and-run (Smith 1984)."""
+
+    method = "hit-and-run"
+
     def step(self, state, n_sweeps, record=None):
         rec = record or self._idle
-        n = n_sweeps * self.d
-        directions = state.rng.standard_normal((n, self.d))
-        uniforms = state.rng.random(n)
+        n, directions, uniforms = self.draw(state.rng, n_sweeps)
         degenerate = hit_and_run_sweeps(
             state.t, state.slack, self.indptr, self.indices, self.data, directions, uniforms,
             n_sweeps, self.work, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count,
@@ -162,7 +168,7 @@ class HitAndRun(_Sampler):
         return {"steps": n, "degenerate": int(degenerate), "accepted": n - int(degenerate)}
 
 
-class BallWalk(_Sampler):
+class BallWalk(_RandomDirection):
     """The ball walk, with a radius that is frozen outside burn-in."""
 
     method = "ball-walk"
@@ -170,7 +176,6 @@ class BallWalk(_Sampler):
 
     def __init__(self, polytope):
         super().__init__(polytope)
-        self.work = np.zeros(self.m)
         A = polytope.A
         row_norm = np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel())
         slack0 = polytope.slack(polytope.t0)
@@ -182,14 +187,9 @@ class BallWalk(_Sampler):
         state.radius = self.initial_radius
         return state
 
-    def numbers_per_sweep(self):
-        return self.d * (self.d + 1)
-
     def step(self, state, n_sweeps, record=None):
         rec = record or self._idle
-        n = n_sweeps * self.d
-        directions = state.rng.standard_normal((n, self.d))
-        radial = state.rng.random(n)
+        n, directions, radial = self.draw(state.rng, n_sweeps)
         accepted = ball_walk_sweeps(
             state.t, state.slack, self.indptr, self.indices, self.data, directions, radial,
             state.radius, n_sweeps, self.work, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0,
