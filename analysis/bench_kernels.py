@@ -16,7 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.chains.samplers import CoordinateHitAndRun
 from mpiforce.kernels import ball_walk, coordinate_hit_and_run, hit_and_run
+from mpiforce.kernels.coordinate import coordinate_hit_and_run_split
 
 
 def rate(fn, seconds):
@@ -42,7 +44,13 @@ def bench(P, seconds, rng):
     def coord():
         coordinate_hit_and_run(t, slack, *parts, coords, u)
         return n_coord
-    out["coordinate-hit-and-run"] = rate(coord, seconds)
+    out["coordinate-hit-and-run (plain)"] = rate(coord, seconds)
+    sp = CoordinateHitAndRun(P)
+
+    def coord_split():
+        coordinate_hit_and_run_split(t, slack, sp.indptr, sp.split, sp.c_indices, sp.c_data, sp.neg_inv, coords, u)
+        return n_coord
+    out["coordinate-hit-and-run"] = rate(coord_split, seconds)
     n_dir = max(4, min(400, 2_000_000 // max(A.nnz, 1)))
     g = rng.standard_normal((n_dir, d))
     u2 = rng.random(n_dir)
@@ -76,10 +84,11 @@ def main():
             rec = dict(packing=name, L=L, d=P.dim, m=P.n_constraints, nnz_per_column=nnz, steps_per_second=r)
             records.append(rec)
             rows.append(f"| {name} | {L} | {P.dim} | {P.n_constraints} | {nnz:.1f} | "
-                        + " | ".join(f"{r[k]:.3g}" for k in ("coordinate-hit-and-run", "hit-and-run", "ball-walk"))
+                        + " | ".join(f"{r[k]:.3g}" for k in ("coordinate-hit-and-run (plain)", "coordinate-hit-and-run",
+                                                              "hit-and-run", "ball-walk"))
                         + f" | {1e9 / r['coordinate-hit-and-run'] / nnz:.2f} |")
-    head = ("| packing | L | d | m | nnz/col | CHRR steps/s | HAR steps/s | ball-walk steps/s | CHRR ns per nonzero |\n"
-            "|---|---|---|---|---|---|---|---|---|")
+    head = ("| packing | L | d | m | nnz/col | CHRR steps/s (plain kernel) | CHRR steps/s (split kernel, used) "
+            "| HAR steps/s | ball-walk steps/s | CHRR ns per nonzero |\n|---|---|---|---|---|---|---|---|---|---|")
     table = head + "\n" + "\n".join(rows)
     print(table)
     out = Path(__file__).parent / "results"

@@ -75,7 +75,8 @@ class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
         uniforms = 0.97 * state_rng.random(n)
         rec = record or self._idle
         from mpiforce.kernels.coordinate import coordinate_sweeps
-        coordinate_sweeps(state.t, state.slack, self.indptr, self.indices, self.data, coords, uniforms,
+        coordinate_sweeps(state.t, state.slack, self.indptr, self.split, self.c_indices, self.c_data, self.neg_inv,
+                          coords, uniforms,
                           n_sweeps, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count, rec.mean,
                           rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
         return {"steps": n, "degenerate": 0, "accepted": n}

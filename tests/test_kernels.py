@@ -105,3 +105,22 @@ def test_no_accepted_point_leaves_the_polytope(method, P):
         worst_drift = max(worst_drift, np.max(np.abs(state.slack - P.slack(state.t)) / P.row_scale(state.t)))
     assert worst_violation <= 1e-12
     assert worst_drift <= 1e-12
+
+
+def test_split_kernel_makes_the_same_moves_as_the_plain_one():
+    """Positives-first columns and -1/a multipliers: the same chain up to rounding."""
+    from mpiforce.chains.samplers import CoordinateHitAndRun
+    from mpiforce.kernels.coordinate import coordinate_hit_and_run_split
+    P = rectangular_packing(5, mu=0.4)
+    s = CoordinateHitAndRun(P)
+    rng = np.random.default_rng(0)
+    coords, u = rng.integers(0, P.dim, 200), rng.random(200)  # rounding differences grow along a chain
+    t1, t2 = P.t0.copy(), P.t0.copy()
+    s1, s2 = P.slack(t1), P.slack(t2)
+    coordinate_hit_and_run(t1, s1, *parts(P.A), coords, u)
+    coordinate_hit_and_run_split(t2, s2, s.indptr, s.split, s.c_indices, s.c_data, s.neg_inv, coords, u)
+    np.testing.assert_allclose(t2, t1, rtol=0, atol=1e-12)
+    for k in range(P.dim):
+        col = s.c_data[s.indptr[k]:s.indptr[k + 1]]
+        cut = s.split[k] - s.indptr[k]
+        assert np.all(col[:cut] > 0) and np.all(col[cut:] < 0)

@@ -110,6 +110,14 @@ class CoordinateHitAndRun(_Sampler):
 
     def __init__(self, polytope, scan="random"):
         super().__init__(polytope)
+        # Each column positives first, for the branch-free chord of the split kernel.
+        order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
+        self.c_indices = self.indices[order]
+        self.c_data = self.data[order]
+        positives = np.add.reduceat((self.c_data > 0).astype(np.int64), self.indptr[:-1]) if self.d else np.zeros(0, np.int64)
+        positives[np.diff(self.indptr) == 0] = 0
+        self.split = (self.indptr[:-1] + positives).astype(np.int64)
+        self.neg_inv = -1.0 / self.c_data
         if scan not in SCANS:
             raise ValueError(f"unknown scan {scan!r}; choose one of {', '.join(SCANS)}")
         self.scan = scan
@@ -132,7 +140,7 @@ class CoordinateHitAndRun(_Sampler):
         coords = self._coords(state.rng, n_sweeps)
         uniforms = state.rng.random(n)
         degenerate = coordinate_sweeps(
-            state.t, state.slack, self.indptr, self.indices, self.data, coords, uniforms,
+            state.t, state.slack, self.indptr, self.split, self.c_indices, self.c_data, self.neg_inv, coords, uniforms,
             n_sweeps, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count, rec.mean,
             rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
         return {"steps": n, "degenerate": int(degenerate), "accepted": n - int(degenerate)}

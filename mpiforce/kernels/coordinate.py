@@ -67,7 +67,43 @@ def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
 
 
 @njit(cache=True, nogil=True)
-def coordinate_sweeps(t, slack, indptr, indices, data, coords, uniforms, n_sweeps,
+def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv, coords, uniforms):
+    """The same moves as :func:`coordinate_hit_and_run`, faster, on a column-split ``A``.
+
+    Each column's entries are stored positives first: ``indptr[k] <=
+    split[k] <= indptr[k+1]``.  ``neg_inv = -1 / data``.  The chord limits
+    are then two branch-free max/min loops with a multiplication in place
+    of a division.  The limits differ from the divided ones by at most an
+    ulp, well inside the stated 1e-12 tolerance.
+
+    Returns
+    -------
+    int
+        Number of degenerate steps.
+    """
+    degenerate = 0
+    for s in range(coords.shape[0]):
+        k = coords[s]
+        lo = -np.inf
+        hi = np.inf
+        for p in range(indptr[k], split[k]):
+            v = slack[indices[p]] * neg_inv[p]
+            lo = max(lo, v)
+        for p in range(split[k], indptr[k + 1]):
+            v = slack[indices[p]] * neg_inv[p]
+            hi = min(hi, v)
+        if not hi > lo:
+            degenerate += 1
+            continue
+        lam = lo + uniforms[s] * (hi - lo)
+        t[k] += lam
+        for p in range(indptr[k], indptr[k + 1]):
+            slack[indices[p]] += lam * data[p]
+    return degenerate
+
+
+@njit(cache=True, nogil=True)
+def coordinate_sweeps(t, slack, indptr, split, indices, data, neg_inv, coords, uniforms, n_sweeps,
                       c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0):
     """``n_sweeps`` sweeps of ``d`` steps, recording ``W`` after each sweep.
 
@@ -76,8 +112,8 @@ def coordinate_sweeps(t, slack, indptr, indices, data, coords, uniforms, n_sweep
     d = t.shape[0]
     degenerate = 0
     for sw in range(n_sweeps):
-        degenerate += coordinate_hit_and_run(
-            t, slack, indptr, indices, data,
+        degenerate += coordinate_hit_and_run_split(
+            t, slack, indptr, split, indices, data, neg_inv,
             coords[sw * d:(sw + 1) * d], uniforms[sw * d:(sw + 1) * d])
         if w0.shape[0] > 0:
             record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0 + sw)
