@@ -44,7 +44,7 @@ SCHEMA = {
         "refresh_every": ((int,), 50),
         "trace_draws": ((int,), 512),
         "checkpoint_every": ((int,), 1000),
-        "scan": ((str,), "random"),
+        "scan": ((str,), "systematic"),
         "target_G_err": (_NUM, None),
         "max_sweeps": ((int,), None),
     },
@@ -227,7 +227,7 @@ def validate(flat: dict, default_name: str = "scene") -> Scene:
     from .chains.samplers import SCANS
     if values["sampler.scan"] not in SCANS:
         raise SceneError(f"sampler.scan must be one of {', '.join(SCANS)}, got {values['sampler.scan']!r}")
-    if values["sampler.scan"] != "random" and values["sampler.method"] != "coordinate-hit-and-run":
+    if "sampler.scan" in flat and values["sampler.method"] != "coordinate-hit-and-run":
         raise SceneError("sampler.scan applies to coordinate-hit-and-run only")
     if values["sampler.baseline"] not in BASELINES:
         raise SceneError(f"sampler.baseline must be one of {', '.join(BASELINES)}, got {values['sampler.baseline']!r}")

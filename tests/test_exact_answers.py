@@ -38,7 +38,7 @@ def with_force_observables(P):
     return dataclasses.replace(P, C=P.D, w0=P.d0)
 
 
-def z_scores(P, exact, method, seed, sweeps, scan="random"):
+def z_scores(P, exact, method, seed, sweeps, scan="systematic"):
     rows = np.arange(P.C.shape[0])
     res = run_chains(P, ChainSettings(method, sweeps, 500, seed, scan=scan), range(4), 0, rows)
     s = summarize_chains(res)
@@ -56,16 +56,16 @@ def test_sampled_mean_W_matches_exact_centroid(case, method, seed):
 
 
 @pytest.mark.parametrize("seed", [11, 12])
-def test_systematic_scan_matches_exact_centroid(case, seed):
+def test_random_scan_matches_exact_centroid(case, seed):
     name, P, exact = case
-    z, _ = z_scores(P, exact, "coordinate-hit-and-run", seed, 20000, scan="systematic")
+    z, _ = z_scores(P, exact, "coordinate-hit-and-run", seed, 20000, scan="random")
     assert np.max(np.abs(z)) < K_SIGMA, f"{name}: worst |z| = {np.max(np.abs(z)):.2f}"
 
 
 class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
     """Negative control: never uses the top 3% of each chord (a one-sided safety margin)."""
 
-    def __init__(self, polytope, scan="random"):
+    def __init__(self, polytope, scan="systematic"):
         super().__init__(polytope, scan)
 
     def step(self, state, n_sweeps, record=None):

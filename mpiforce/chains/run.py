@@ -51,7 +51,7 @@ class ChainSettings:
     n_batches: int = 32
     refresh_every: int = 50
     trace_draws: int = 512
-    scan: str = "random"
+    scan: str = "systematic"
 
 
 class Chain:

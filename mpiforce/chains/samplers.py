@@ -108,7 +108,7 @@ class CoordinateHitAndRun(_Sampler):
 
     method = "coordinate-hit-and-run"
 
-    def __init__(self, polytope, scan="random"):
+    def __init__(self, polytope, scan="systematic"):
         super().__init__(polytope)
         # Each column positives first, for the branch-free chord of the split kernel.
         order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
@@ -213,7 +213,7 @@ class BallWalk(_RandomDirection):
 _SAMPLERS = {cls.method: cls for cls in (CoordinateHitAndRun, HitAndRun, BallWalk)}
 
 
-def make_sampler(method: str, polytope, scan: str = "random") -> _Sampler:
+def make_sampler(method: str, polytope, scan: str = "systematic") -> _Sampler:
     """The sampler for ``method``, one of :data:`METHODS`; ``scan`` applies to coordinate moves."""
     if method not in _SAMPLERS:
         raise ValueError(f"unknown sampler method {method!r}; choose one of {', '.join(METHODS)}")
