@@ -19,7 +19,7 @@ DRIFT_TOL = 1e-12
 K = 4.0
 
 
-def sample(P, method="coordinate-hit-and-run", sweeps=4000, seed=3, chains=4):
+def sample(P, method="coordinate-hit-and-run", sweeps=20000, seed=3, chains=4):
     rows = np.arange(P.layers * P.width)
     out = run_chains(P, ChainSettings(method, sweeps, sweeps // 10, seed, refresh_every=25), range(chains), 0, rows)
     s = summarize_chains(out)
@@ -29,7 +29,9 @@ def sample(P, method="coordinate-hit-and-run", sweeps=4000, seed=3, chains=4):
     return out, s, G.reshape(P.layers, P.width), G_err.reshape(P.layers, P.width)
 
 
-def check_common(P, out, s, G, G_err):
+def check_common(P, out, s, G, G_err, rhat_limit=1.05):
+    # Converged first, so that a failure below is about the estimate, not about mixing.
+    assert np.nanmax(s.rhat) <= rhat_limit
     assert max(c.max_violation for c in out) <= VIOLATION_TOL
     assert max(c.max_drift for c in out) <= DRIFT_TOL
     for c in out:
@@ -88,8 +90,11 @@ def test_lateral_far_from_one(k):
 
 def test_rectangular_large_F_and_gravity():
     P = rectangular_packing(4, mu=0.5, overload=100.0, gravity=0.5)
-    out, s, G, G_err = sample(P, "hit-and-run", sweeps=600)
+    out, s, G, G_err = sample(P)
     check_common(P, out, s, G, G_err)
+    # Random directions on the same hard case: inside and without drift (too slow here to converge).
+    out, *_ = sample(P, "hit-and-run", sweeps=300)
+    assert max(c.max_violation for c in out) <= VIOLATION_TOL and max(c.max_drift for c in out) <= DRIFT_TOL
 
 
 @pytest.mark.parametrize("build", [hexagonal_packing, rectangular_packing])
