@@ -47,6 +47,28 @@ def main():
         k = int(np.argmax(np.abs(diff)))
         lines.append(f"| {z} | {abs(diff[k]):.4f} | {err[k]:.4f} | {np.max(np.abs(diff) / err):.1f} |")
     lines += ["", "Worst R-hat: " + ", ".join(f"{n} {r['rhat']:.4f}" for n, r in runs.items())]
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.6), sharey=True)
+    q, _ = qmodel_response(*p["G"].shape)
+    for ax, z in zip(axes, (2, 4, 7, 10)):
+        i = z - 1
+        order = np.argsort(p["x"][i])
+        xs = p["x"][i][order]
+        for r, label in ((p, "pressure p = 1"), (g, "gravity w = 1, p = 0")):
+            line, = ax.plot(xs, r["G"][i][order], marker="o", ms=2.5, label=label)
+            ax.fill_between(xs, (r["G"][i] - r["E"][i])[order], (r["G"][i] + r["E"][i])[order],
+                            color=line.get_color(), alpha=0.3)
+        ax.plot(xs, q[i][order], "k--", lw=1, label="q-model mean")
+        ax.set_title(f"z = {z}")
+        ax.set_xlabel("x - x0")
+    axes[0].set_ylabel("G(x, z)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Hexagonal L = 10, F = 10 (p + w): pressure against gravity loading; 4 chains x 100000 sweeps",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(HERE / "gravity_vs_pressure.png", dpi=120)
     (HERE / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
