@@ -69,6 +69,26 @@ def bench(P, seconds, rng):
     return out
 
 
+def cost_by_layer(P, seconds, rng):
+    """ns per coordinate step for the columns of each layer, against their mean nonzeros."""
+    sp = CoordinateHitAndRun(P)
+    t = P.t0.copy()
+    slack = P.slack(t)
+    per_layer = P.dim // P.layers
+    out = []
+    for i in range(0, P.layers, max(1, P.layers // 8)):
+        cols = np.arange(i * per_layer, (i + 1) * per_layer)
+        coords = rng.choice(cols, 20000)
+        u = rng.random(20000)
+
+        def fn():
+            coordinate_hit_and_run_split(t, slack, sp.indptr, sp.split, sp.c_indices, sp.c_data, sp.neg_inv, coords, u)
+            return len(coords)
+        r = rate(fn, seconds / 4)
+        out.append((i, float(np.diff(P.A.indptr)[cols].mean()), 1e9 / r))
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--layers", type=int, nargs="+", default=[10, 20, 40])
@@ -90,6 +110,20 @@ def main():
     head = ("| packing | L | d | m | nnz/col | CHRR steps/s (plain kernel) | CHRR steps/s (split kernel, used) "
             "| HAR steps/s | ball-walk steps/s | CHRR ns per nonzero |\n|---|---|---|---|---|---|---|---|---|---|")
     table = head + "\n" + "\n".join(rows)
+    Ls = np.array([r["L"] for r in records if r["packing"].startswith("hex")], float)
+    sps = np.array([r["steps_per_second"]["coordinate-hit-and-run"] for r in records if r["packing"].startswith("hex")])
+    if len(Ls) > 1:
+        table += f"\n\nHexagonal CHRR steps/s ~ L^{np.polyfit(np.log(Ls), np.log(sps), 1)[0]:.2f} (fit over L = {Ls.astype(int).tolist()})"
+    Lr = np.array([r["L"] for r in records if r["packing"].startswith("rect")], float)
+    spr = np.array([r["steps_per_second"]["coordinate-hit-and-run"] for r in records if r["packing"].startswith("rect")])
+    if len(Lr) > 1:
+        table += f"; rectangular ~ L^{np.polyfit(np.log(Lr), np.log(spr), 1)[0]:.2f}"
+    P = rectangular_packing(max(args.layers), overload=3.0, mu=0.5)
+    layer_rows = cost_by_layer(P, args.seconds, rng)
+    slope, icpt = np.polyfit([r[1] for r in layer_rows], [r[2] for r in layer_rows], 1)
+    table += (f"\n\nCost by layer, rectangular L = {P.layers} (m = {P.n_constraints}): a step's time against its "
+              f"column's nonzeros, {slope:.2f} ns per nonzero + {icpt:.0f} ns\n\n| layer | mean nonzeros | ns per step |\n|---|---|---|\n"
+              + "\n".join(f"| {i} | {n:.0f} | {ns:.0f} |" for i, n, ns in layer_rows))
     print(table)
     out = Path(__file__).parent / "results"
     out.mkdir(exist_ok=True)
