@@ -20,16 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
-from mpiforce.analysis import exact_summary, response, summarize_chains
+from mpiforce.analysis import exact_summary, lattice_line_response, response, summarize_chains
 from mpiforce.chains import ChainSettings, run_chains
 
 
 def lattice_lines(P):
-    G = np.zeros((P.layers, P.width))
-    for i in range(P.layers):
-        line = np.isclose(np.abs(P.x[i]), i / 2)
-        G[i][line] = 1.0 if i == 0 else 0.5
-    return G
+    return lattice_line_response(P.x)
 
 
 def case(label, P, sweeps, method="coordinate-hit-and-run", known=None):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mpiforce import hexagonal_packing, rectangular_packing
-from mpiforce.analysis import exact_summary, response, summarize_chains
+from mpiforce.analysis import exact_summary, lattice_line_response, response, summarize_chains
 from mpiforce.chains import ChainSettings, run_chains
 
 VIOLATION_TOL = 1e-12
@@ -48,12 +48,7 @@ def check_common(P, out, s, G, G_err, rhat_limit=1.05):
 
 
 def lattice_lines(P):
-    """The response where the overload runs only down the two lattice lines."""
-    G = np.zeros((P.layers, P.width))
-    for i in range(P.layers):
-        line = np.isclose(np.abs(P.x[i]), i / 2)
-        G[i][line] = 1.0 if i == 0 else 0.5
-    return G
+    return lattice_line_response(P.x)
 
 
 @pytest.mark.parametrize("mu", [1e-6, 1e-3, 0.95, 0.99])

@@ -10,6 +10,7 @@ from exact import exact_centroid
 from scipy.optimize import linprog
 
 from mpiforce import SceneError, hexagonal_packing, rectangular_packing
+from mpiforce.analysis import lattice_line_response
 
 HEX_CASES = [dict(layers=4), dict(layers=3, width=7, lateral=0.3, overload=-0.5),
              dict(layers=5, width=5, lateral=3.0, overload=100.0, gravity=0.5)]
@@ -146,10 +147,7 @@ def test_hexagonal_interior_point_sends_overload_down_two_lattice_lines():
     P = hexagonal_packing(6, lateral=2.0, overload=10.0)
     W0 = hexagonal_packing(6, lateral=2.0, overload=1e-300).W(P.t0)
     G = (P.W(P.t0) - 1.0) / 10.0
-    for i in range(P.layers):
-        line = np.isclose(np.abs(P.x[i]), i / 2)
-        np.testing.assert_allclose(G[i][line], 1.0 if i == 0 else 0.5, atol=1e-12)
-        np.testing.assert_allclose(G[i][~line], 0.0, atol=1e-12)
+    np.testing.assert_allclose(G, lattice_line_response(P.x), atol=1e-12)
     np.testing.assert_allclose(W0, 1.0, atol=1e-12)
 
 
@@ -157,10 +155,7 @@ def test_rectangular_mu_zero_is_a_single_point_on_the_lattice_lines():
     P = rectangular_packing(5, mu=0.0, overload=3.0)
     assert P.exact_point
     G = (P.W(P.t0) - 1.0) / 3.0
-    for i in range(P.layers):
-        line = np.isclose(np.abs(P.x[i]), i / 2)
-        np.testing.assert_allclose(G[i][line], 1.0 if i == 0 else 0.5, atol=1e-12)
-        np.testing.assert_allclose(G[i][~line], 0.0, atol=1e-12)
+    np.testing.assert_allclose(G, lattice_line_response(P.x), atol=1e-12)
     # Every direction is blocked: T = 0 is forced.
     res = linprog(np.ones(P.dim), A_ub=-P.A.toarray(), b_ub=P.b, bounds=[(None, None)] * P.dim)
     np.testing.assert_allclose(res.x, 0.0, atol=1e-9)

@@ -5,6 +5,6 @@ through ``store``.  Never runs a sampler.
 """
 
 from .diagnostics import EnsembleSummary, exact_summary, summarize_chains
-from .response import broadening, response
+from .response import broadening, lattice_line_response, response
 
-__all__ = ["EnsembleSummary", "broadening", "exact_summary", "response", "summarize_chains"]
+__all__ = ["EnsembleSummary", "broadening", "exact_summary", "lattice_line_response", "response", "summarize_chains"]

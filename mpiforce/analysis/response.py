@@ -61,3 +61,18 @@ def broadening(G, x, half_line: bool = False):
         mean = np.sum(xx * g)
         out[i] = np.sqrt(max(np.sum(xx * xx * g) - mean**2, 0.0))
     return out
+
+
+def lattice_line_response(x):
+    """The response when the overload runs only down the two lattice lines, shape (L, M).
+
+    ``G = 1`` on the loaded grain, then ``1/2`` at ``x = +-(z - 1)/2``: the exact
+    answer at ``mu = 0`` (rectangular) and at the hexagonal interior point
+    (MODEL.md).  ``x`` is the grains' positions, shape (L, M).
+    """
+    x = np.asarray(x)
+    G = np.zeros(x.shape)
+    for i in range(x.shape[0]):
+        line = np.isclose(np.abs(x[i]), i / 2)
+        G[i][line] = 1.0 if i == 0 else 0.5
+    return G

@@ -21,7 +21,10 @@ from .linalg import record_welford
 
 @njit(cache=True, nogil=True)
 def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
-    """Run ``len(coords)`` coordinate hit-and-run steps in place.
+    """Run ``len(coords)`` coordinate hit-and-run steps in place (the reference kernel).
+
+    The chains use :func:`coordinate_hit_and_run_split`, the same moves on a
+    column-split ``A``; this plain form is what the tests check it against.
 
     Parameters
     ----------
