@@ -113,7 +113,7 @@ def cmd_export(args):
     from .job import build_polytope
     from .scene import load_scene
     from .store.hdf5 import check_writable
-    scene = load_scene(args.scene, args.set)
+    scene = load_scene(args.scene, args.set, allow_reference=True)
     out = check_writable(args.output, force=True)
     P = build_polytope(scene)
     arrays = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0, C=P.C.toarray())

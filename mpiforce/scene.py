@@ -130,7 +130,7 @@ def parse_override(text: str) -> tuple[str, object]:
     return key, value
 
 
-def load_scene(path, overrides=()) -> Scene:
+def load_scene(path, overrides=(), allow_reference=False) -> Scene:
     """Read, override and validate a scene file.
 
     Parameters
@@ -138,6 +138,9 @@ def load_scene(path, overrides=()) -> Scene:
     path : str or Path
     overrides : iterable of str
         ``KEY=VALUE`` strings, as given to ``--set``.
+    allow_reference : bool
+        Accept ``load.overload = 0``, the reference ensemble (for ``export``;
+        a run needs ``F != 0``).
     """
     path = Path(path)
     try:
@@ -156,7 +159,7 @@ def load_scene(path, overrides=()) -> Scene:
     for text in overrides:
         key, value = parse_override(text)
         flat[key] = value
-    return validate(flat, default_name=path.stem)
+    return validate(flat, default_name=path.stem, allow_reference=allow_reference)
 
 
 def _flatten(data: dict) -> dict:
@@ -174,7 +177,7 @@ def _flatten(data: dict) -> dict:
     return flat
 
 
-def validate(flat: dict, default_name: str = "scene") -> Scene:
+def validate(flat: dict, default_name: str = "scene", allow_reference: bool = False) -> Scene:
     """Check a flat ``{dotted key: value}`` mapping and fill in defaults."""
     known = {(f"{s}.{k}" if s else k): spec for s, keys in SCHEMA.items() for k, spec in keys.items()}
     for key in flat:
@@ -206,7 +209,7 @@ def validate(flat: dict, default_name: str = "scene") -> Scene:
         raise SceneError(f"packing.layers = {L} is beyond what this version can hold in memory (at most 2000)")
     if values["packing.width"] is None:
         values["packing.width"] = 2 * L + 1
-    if values["load.overload"] == 0:
+    if values["load.overload"] == 0 and not allow_reference:
         raise SceneError("load.overload must not be 0: the response G needs F != 0")
     # The physics checks (mu < tan(angle), F > -p, ...) are the model's own.
     from .model._checks import check_friction, check_lateral, check_lattice_and_load

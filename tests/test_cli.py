@@ -214,8 +214,15 @@ def test_export_dense_and_sparse_agree(tmp_path, comm, kind, extra):
 
 
 def test_export_reference_ensemble_with_set(tmp_path, comm):
+    """INTERFACE.md: --set load.overload=0 exports the reference ensemble."""
     scene, _ = scene_file(tmp_path)
-    assert run(["export", str(scene), "-o", str(tmp_path / "r.npz"), "--set", "load.overload=0"], comm) == 2
+    assert run(["export", str(scene), "-o", str(tmp_path / "r.npz"), "--set", "load.overload=0"], comm) == 0
+    r = np.load(tmp_path / "r.npz")
+    W = r["C"] @ r["t0"] + r["w0"]
+    np.testing.assert_allclose(W, 1.0, atol=1e-12)  # no overload: every grain carries p at the interior point
+    assert np.min(r["A"] @ r["t0"] + r["b"]) > 0
+    # A run still needs F != 0.
+    assert run(["run", str(scene), "--set", "load.overload=0"], comm) == 2
 
 
 def test_gravity_baseline_sampled_agrees_with_exact(tmp_path, comm):
