@@ -63,12 +63,19 @@ def _rows_array(shape, rows: dict):
     return out
 
 
+def _attr(value):
+    """A list of strings stays one, even when empty (h5py would store [] as float64)."""
+    if isinstance(value, (list, tuple)):
+        return np.array([str(v) for v in value], dtype=h5py.string_dtype())
+    return value
+
+
 def _set_attrs(f, attrs, group_attrs):
     for key, value in attrs.items():
-        f.attrs[key] = value
+        f.attrs[key] = _attr(value)
     for group, items in (group_attrs or {}).items():
         for key, value in items.items():
-            f[group].attrs[key] = value
+            f[group].attrs[key] = _attr(value)
 
 
 def write_run(path, datasets: dict, attrs: dict, group_attrs: dict | None = None,
