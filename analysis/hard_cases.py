@@ -57,19 +57,20 @@ def case(label, P, sweeps, method="coordinate-hit-and-run", known=None):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=float, default=1e8)
+    ap.add_argument("--sweeps", type=int, default=50000, help="sweeps per chain of the L = 10 cases")
     args = ap.parse_args()
     lines = ["| case | sampler | sweeps/chain | worst violation | worst drift | sum-rule error | max mirror asymmetry (sigma) "
              "| distance to known answer (sigma) | worst R-hat | CPU s |", "|---|---|---|---|---|---|---|---|---|---|"]
     for mu in (1e-6, 1e-3, 0.95, 0.99):
         P = rectangular_packing(10, mu=mu, overload=3.0)
-        lines.append(case(f"rect L=10 mu={mu}", P, 5000, known=lattice_lines(P) if mu <= 1e-3 else None))
+        lines.append(case(f"rect L=10 mu={mu}", P, args.sweeps, known=lattice_lines(P) if mu <= 1e-3 else None))
         print(lines[-1], flush=True)
     for F in (100.0, 1000.0, -0.9, -0.999):
         P = hexagonal_packing(10, overload=F)
-        lines.append(case(f"hex L=10 F={F}", P, 5000))
+        lines.append(case(f"hex L=10 F={F}", P, args.sweeps))
         print(lines[-1], flush=True)
     for k in (0.01, 100.0):
-        lines.append(case(f"hex L=10 lateral={k}", hexagonal_packing(10, lateral=k), 5000))
+        lines.append(case(f"hex L=10 lateral={k}", hexagonal_packing(10, lateral=k), args.sweeps))
         print(lines[-1], flush=True)
     for L in (40, 60):
         for build in (hexagonal_packing, rectangular_packing):
