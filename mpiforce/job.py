@@ -20,7 +20,7 @@ from . import __version__
 from .analysis.convergence import autocorrelation_times, rank_diagnostics
 from .analysis.diagnostics import EnsembleSummary, exact_summary, summarize_chains
 from .analysis.response import response
-from .chains.run import ChainRunner, ChainSettings, ProgressLine, chains_of_rank, gather_chains
+from .chains.run import Chain, ChainRunner, ChainSettings, ProgressLine, chains_of_rank, gather_chains
 from .errors import SceneError
 from .model import MODEL_VERSION, hexagonal_packing, rectangular_packing
 from .store import hdf5
@@ -156,8 +156,18 @@ class _Ensemble:
         self.n_chains = scene["sampler.chains"]
         self.every = scene["sampler.checkpoint_every"]
         mine = chains_of_rank(self.n_chains, comm.rank, comm.size)
-        self.local = [(ckpt.load(ensemble, c) if resume else None) or self.runner.new_chain(c) for c in mine]
+        self.local = [self._restore(c) if resume else self.runner.new_chain(c) for c in mine]
         self.saved = {c.index: c.done for c in self.local}
+
+    def _restore(self, index):
+        arrays = self.ckpt.load(self.ensemble, index)
+        if arrays is None:
+            return self.runner.new_chain(index)
+        try:
+            return Chain.from_arrays(arrays)
+        except (KeyError, ValueError) as exc:
+            raise SceneError(f"{self.ckpt.chain_path(self.ensemble, index)}: checkpoint file is damaged "
+                             f"({exc.__class__.__name__})") from None
 
     @property
     def sampled(self) -> bool:
@@ -185,7 +195,7 @@ class _Ensemble:
 
     def save(self, chain):
         if self.saved[chain.index] != chain.done:
-            self.ckpt.save(chain)
+            self.ckpt.save(chain.ensemble, chain.index, chain.to_arrays())
             self.saved[chain.index] = chain.done
 
     def gather(self, traces=False):

@@ -58,8 +58,9 @@ def test_full_disk_keeps_the_previous_checkpoint_and_says_so(tmp_path, comm, sma
         run_scene(sc, comm, out_path=out)
     ck = Checkpoint(checkpoint_dir(out), identity(sc))
     ck.validate()
-    chain = ck.load(0, 0)
-    assert chain is not None and chain.done > 0
+    from mpiforce.chains import Chain
+    chain = Chain.from_arrays(ck.load(0, 0))
+    assert chain.done > 0
     assert not list(checkpoint_dir(out).glob("*.tmp"))
     # The saved state is a point of the polytope, and resuming elsewhere finishes the run.
     from mpiforce.job import build_polytope

@@ -116,19 +116,18 @@ class Checkpoint:
     def chain_path(self, ensemble: int, index: int) -> Path:
         return self.directory / f"{ensemble}-{index:06d}.npz"
 
-    def save(self, chain) -> None:
-        arrays = chain.to_arrays()
-        _atomic_write(self.chain_path(chain.ensemble, chain.index), lambda fh: np.savez(fh, **arrays))
+    def save(self, ensemble: int, index: int, arrays: dict) -> None:
+        """Write one chain's named arrays, crash-safely."""
+        _atomic_write(self.chain_path(ensemble, index), lambda fh: np.savez(fh, **arrays))
 
-    def load(self, ensemble: int, index: int):
-        """The chain's last checkpoint, or None if it has none."""
-        from ..chains.run import Chain
+    def load(self, ensemble: int, index: int) -> dict | None:
+        """The named arrays of the chain's last checkpoint (see ``Chain.to_arrays``), or None."""
         path = self.chain_path(ensemble, index)
         if not path.exists():
             return None
         try:
             with np.load(path) as z:
-                return Chain.from_arrays({k: z[k] for k in z.files})
+                return {k: z[k] for k in z.files}
         except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
             raise CheckpointError(f"{path}: checkpoint file is damaged ({exc.__class__.__name__})") from None
 
