@@ -19,6 +19,18 @@ from numba import njit
 from .linalg import record_welford
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _move(t, slack, indptr, indices, data, k, lo, hi, u):
+    """Move ``t_k`` to ``lo + u (hi - lo)`` and update column ``k``'s slacks; 1 if the chord is empty."""
+    if not hi > lo:
+        return 1
+    lam = lo + u * (hi - lo)
+    t[k] += lam
+    for p in range(indptr[k], indptr[k + 1]):
+        slack[indices[p]] += lam * data[p]
+    return 0
+
+
 @njit(cache=True, nogil=True)
 def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
     """Run ``len(coords)`` coordinate hit-and-run steps in place (the reference kernel).
@@ -59,13 +71,7 @@ def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
                     lo = v
             elif v < hi:
                 hi = v
-        if not hi > lo:
-            degenerate += 1
-            continue
-        lam = lo + uniforms[s] * (hi - lo)
-        t[k] += lam
-        for p in range(indptr[k], indptr[k + 1]):
-            slack[indices[p]] += lam * data[p]
+        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s])
     return degenerate
 
 
@@ -95,13 +101,7 @@ def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv
         for p in range(split[k], indptr[k + 1]):
             v = slack[indices[p]] * neg_inv[p]
             hi = min(hi, v)
-        if not hi > lo:
-            degenerate += 1
-            continue
-        lam = lo + uniforms[s] * (hi - lo)
-        t[k] += lam
-        for p in range(indptr[k], indptr[k + 1]):
-            slack[indices[p]] += lam * data[p]
+        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s])
     return degenerate
 
 
