@@ -211,7 +211,7 @@ def main():
         if r is not None:
             profile_panel(ax, r, [15], label_fmt="F = {F:g}")
     ax.legend(fontsize=8)
-    ax.set_title(f"Fig. 2b: hexagonal L = 20, z = 15 {note}", fontsize=9)
+    ax.set_title(f"Fig. 2b: hexagonal L = 20, z = 15\n{note}", fontsize=9)
     save(fig, out, "fig2b")
 
     # Fig. 3: rectangular F = 3, L = 20, several depths, four mu.
@@ -262,7 +262,7 @@ def main():
     ax.set_xlabel("z")
     ax.set_ylabel("dx(z)")
     ax.legend(fontsize=8)
-    ax.set_title(f"Fig. 5: broadening, rectangular F = 3 {note}", fontsize=9)
+    ax.set_title(f"Fig. 5: broadening, rectangular F = 3\n{note}", fontsize=9)
     save(fig, out, "fig5")
     with open(out / "results.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
