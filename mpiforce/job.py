@@ -9,6 +9,7 @@ instead of leaving the others waiting in a collective.
 
 from __future__ import annotations
 
+import copy
 import os
 import socket
 import sys
@@ -20,7 +21,7 @@ from . import __version__
 from .analysis.convergence import autocorrelation_times, rank_diagnostics
 from .analysis.diagnostics import EnsembleSummary, exact_summary, summarize_chains
 from .analysis.response import response
-from .chains.run import Chain, ChainRunner, ChainSettings, ProgressLine, chains_of_rank, gather_chains
+from .chains.run import ENSEMBLES, Chain, ChainRunner, ChainSettings, ProgressLine, chains_of_rank, gather_chains
 from .errors import SceneError
 from .model import MODEL_VERSION, hexagonal_packing, rectangular_packing
 from .store import hdf5
@@ -198,17 +199,14 @@ class _Ensemble:
             self.ckpt.save(chain.ensemble, chain.index, chain.to_arrays())
             self.saved[chain.index] = chain.done
 
-    def gather(self, traces=False):
-        """Copies of every rank's chains in chain order, on every rank; without traces unless asked."""
-        return gather_chains(self.comm, [_light(c, traces) for c in self.local])
+    def gather(self):
+        """Copies of every rank's chains in chain order, on every rank, without their sampler state."""
+        return gather_chains(self.comm, [_light(c) for c in self.local])
 
 
-def _light(chain, keep_trace):
-    import copy
+def _light(chain):
     c = copy.copy(chain)
     c.radius = chain.state.radius
-    if not keep_trace:
-        c.trace = None
     c.state = None
     return c
 
@@ -319,8 +317,9 @@ def _run(scene, comm, out_path, resuming, stream, should_stop):
     comm.barrier()
     start = time.perf_counter()
     stop_reason = "sweeps"
+    state = None  # the pooled chains of the last completed round (target runs)
     for until in ends:
-        for ens, label in zip(ensembles, ("loaded", "reference")):
+        for ens, label in zip(ensembles, ENSEMBLES):
             if ens.sampled:
                 progress = ProgressLine(label, ens.n_chains, until, stream) if comm.rank == 0 else None
                 ens.run(until, should_stop, progress)
@@ -329,8 +328,8 @@ def _run(scene, comm, out_path, resuming, stream, should_stop):
             stop_reason = "signal"
             break
         if target is not None:
-            state = _pool(ensembles, rows, p, w, depths, M, traces=True)
-            reached, line = _target_reached(state, F, target, scene, L, M, rows)
+            state = _pool(ensembles, rows, p, w, depths, M)
+            reached, line = _target_reached(state, F, target, M, rows)
             if comm.rank == 0:
                 print(f"mpiforce: round at {until - burn_in} sweeps: {line}", file=stream, flush=True)
             if reached:
@@ -341,7 +340,8 @@ def _run(scene, comm, out_path, resuming, stream, should_stop):
     wall = comm.allreduce(time.perf_counter() - start, op=_max_op())
     earlier = _on_root(comm, ckpt.segments) if resuming else []
 
-    state = _pool(ensembles, rows, p, w, depths, M, traces=True)
+    if state is None or stop_reason == "signal":
+        state = _pool(ensembles, rows, p, w, depths, M)
     loaded, reference = state["summaries"]
     G, G_err = response(loaded, reference, F)
     diagnostics = state["diagnostics"]
@@ -365,7 +365,7 @@ def _run(scene, comm, out_path, resuming, stream, should_stop):
         "/response/G_err": grid(G_err),
     }
     group_attrs, per_chain, steps = {}, {}, 0
-    for e, name in enumerate(("loaded", "reference")):
+    for e, name in enumerate(ENSEMBLES):
         summary = loaded if e == 0 else reference
         g = f"/ensembles/{name}"
         datasets[f"{g}/mean_W"] = grid(summary.mean)
@@ -434,18 +434,18 @@ def _run(scene, comm, out_path, resuming, stream, should_stop):
             "path": out_path}
 
 
-def _pool(ensembles, rows, p, w, depths, M, traces):
+def _pool(ensembles, rows, p, w, depths, M):
     """Pool all ranks' chains: summaries of both ensembles, trace diagnostics, the chains."""
-    chains = [ens.gather(traces=traces) if ens.sampled else [] for ens in ensembles]
+    chains = [ens.gather() if ens.sampled else [] for ens in ensembles]
     summaries = [_summary(c, ens.polytope, rows) for c, ens in zip(chains, ensembles)]
     if len(summaries) == 1:
         summaries.append(exact_summary(np.repeat(p + (np.asarray(depths) - 1) * w, M)))
-    diagnostics = [_trace_diagnostics(c, len(rows)) if ens.sampled and traces else None
+    diagnostics = [_trace_diagnostics(c, len(rows)) if ens.sampled else None
                    for c, ens in zip(chains, ensembles)]
     return {"chains": chains, "summaries": summaries, "diagnostics": diagnostics}
 
 
-def _target_reached(state, F, target, scene, L, M, rows):
+def _target_reached(state, F, target, M, rows):
     """Whether a target run may stop, and a one-line account of why not."""
     loaded, reference = state["summaries"]
     _, G_err = response(loaded, reference, F)
@@ -502,7 +502,7 @@ def _warnings(loaded, reference, polytope, diagnostics) -> list[str]:
     out = []
     if polytope.exact_point:
         out.append("mu = 0: the ensemble is a single point; it was computed exactly, nothing sampled")
-    for name, s, diag in zip(("loaded", "reference"), (loaded, reference), diagnostics + [None]):
+    for name, s, diag in zip(ENSEMBLES, (loaded, reference), diagnostics + [None]):
         if s.exact:
             continue
         worst = [r[np.isfinite(r)].max() for r in (s.rhat, diag["rhat"] if diag else np.array([]))
