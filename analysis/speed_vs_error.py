@@ -1,6 +1,6 @@
 """Speed against error: mpiforce's samplers beside hopsy and a plain dense baseline.
 
-Usage: .venv/bin/python analysis/speed_vs_error.py [--layers 10] [--replicas 6] [--seconds 20]
+Usage: .venv/bin/python analysis/speed_vs_error.py [--packing hexagonal] [--layers 10] [--replicas 6] [--seconds 20]
 
 Every method runs ``--replicas`` independent chains from the interior point,
 one after another in this process, each for about ``--seconds`` CPU seconds
@@ -31,11 +31,16 @@ import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
 from mpiforce.chains import ChainRunner, ChainSettings
+from mpiforce.analysis.diagnostics import summarize_chains
 from mpiforce.chains.accumulate import merge_many
 
 
 def seconds_per_sweep(advance):
-    """Time ``advance(n)`` for growing ``n`` until it takes 0.2 s; returns seconds per sweep."""
+    """Time ``advance(n)`` for growing ``n`` until it takes 0.2 s; returns seconds per sweep.
+
+    One untimed sweep first, so that compilation is not counted.
+    """
+    advance(1)
     n = 1
     while True:
         t0 = time.process_time()
@@ -69,7 +74,8 @@ def mpiforce_runner(P, method, scan="random"):
             count, mean, m2 = chain.batches.used()
             n, mu, _ = merge_many(count, mean, m2)
             out.append((time.process_time() - t0, k, mu.copy()))
-        return out
+        summary = summarize_chains([chain])
+        return out, dict(own_ess=summary.ess, var_W=summary.var, ess_by="batch means (mpiforce)")
     return run
 
 
@@ -88,13 +94,17 @@ def hopsy_runner(P):
         total = max(16, int(seconds / per_sweep))
         t0 = time.process_time()
         hopsy.sample(mc, rng, n_samples=max(1, total // 10), thinning=P.dim)
-        out, done, acc = [], 0, np.zeros(len(rows))
+        out, done, acc, trace = [], 0, np.zeros(len(rows)), []
         for k in checkpoints(total):
             _, states = hopsy.sample(mc, rng, n_samples=k - done, thinning=P.dim)
-            acc += (states[0] @ C.T + w0).sum(axis=0)
+            W = states[0] @ C.T + w0
+            trace.append(W)
+            acc += W.sum(axis=0)
             done = k
             out.append((time.process_time() - t0, k, acc / k))
-        return out
+        trace = np.concatenate(trace)
+        return out, dict(own_ess=np.asarray(hopsy.ess(trace[None])).ravel(), var_W=trace.var(axis=0, ddof=1),
+                         ess_by="hopsy.ess (bulk)")
     return run
 
 
@@ -105,7 +115,7 @@ def dense_runner(P):
     w0 = P.w0[rows]
     d = P.dim
 
-    def sweeps(t, rng, n, acc=None):
+    def sweeps(t, rng, n, acc=None, trace=None):
         for _ in range(n):
             for _ in range(d):
                 u = rng.standard_normal(d)
@@ -117,7 +127,9 @@ def dense_runner(P):
                 hi = np.min(r[Au < 0])
                 t = t + (lo + rng.random() * (hi - lo)) * u
             if acc is not None:
-                acc += C @ t + w0
+                W = C @ t + w0
+                acc += W
+                trace.append(W)
         return t
 
     def run(seed, seconds):
@@ -127,12 +139,15 @@ def dense_runner(P):
         total = max(16, int(seconds / per_sweep))
         t0 = time.process_time()
         t = sweeps(t, rng, max(1, total // 10))
-        out, done, acc = [], 0, np.zeros(len(rows))
+        out, done, acc, trace = [], 0, np.zeros(len(rows)), []
         for k in checkpoints(total):
-            t = sweeps(t, rng, k - done, acc)
+            t = sweeps(t, rng, k - done, acc, trace)
             done = k
             out.append((time.process_time() - t0, k, acc / k))
-        return out
+        trace = np.array(trace)
+        import arviz as az
+        return out, dict(own_ess=np.array([az.ess(trace[None, :, j]) for j in range(trace.shape[1])]),
+                         var_W=trace.var(axis=0, ddof=1), ess_by="arviz bulk ESS")
     return run
 
 
@@ -159,7 +174,8 @@ def main():
     for name, run in methods.items():
         if name in args.skip:
             continue
-        reps = [run(1000 + r, args.seconds) for r in range(args.replicas)]
+        runs = [run(1000 + r, args.seconds) for r in range(args.replicas)]
+        reps = [r[0] for r in runs]
         curve = []
         for k in range(len(reps[0])):
             est = np.array([rep[k][2] for rep in reps])
@@ -168,18 +184,33 @@ def main():
             curve.append(dict(cpu_seconds=cpu, sweeps=int(reps[0][k][1]),
                               G_error=float(np.sqrt(var.mean())) / F,
                               efficiency=float(1.0 / (np.median(var) * cpu)) if cpu > 0 else None))
+        # Each method's own ESS against the ESS the replica spread implies.
+        final = np.array([rep[-1][2] for rep in reps])
+        live = final.var(axis=0, ddof=1) > 0
+        var_W = np.mean([r[1]["var_W"] for r in runs], axis=0)
+        own = np.median(np.median([r[1]["own_ess"] for r in runs], axis=0)[live])
+        implied = float(np.median(var_W[live] / final.var(axis=0, ddof=1)[live]))
+        cpu = curve[-1]["cpu_seconds"]
+        curve[-1].update(own_ess=float(own), own_ess_per_s=float(own / cpu), ess_by=runs[0][1]["ess_by"],
+                         replica_ess=implied, replica_ess_per_s=implied / cpu,
+                         steps_per_s=curve[-1]["sweeps"] * P.dim / cpu)
         results[name] = curve
         print(name, json.dumps(curve[-1]), flush=True)
     base = {k: results[k][-1]["efficiency"] for k in results}
     lines = [f"Scene: {label}; {args.replicas} replicas of about {args.seconds:.0f} CPU s each, one core, one run.",
-             "", "| method | sweeps per replica | CPU s | G error (replica spread) | efficiency 1/(var x s) "
-             "| vs hopsy | vs dense HAR |", "|---|---|---|---|---|---|---|"]
+             "", "| method | sweeps per replica | steps/s | CPU s | G error (replica spread) | efficiency 1/(var x s) "
+             "| vs hopsy | vs dense HAR | own ESS/s | replica ESS/s | own ESS by |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, curve in results.items():
         last = curve[-1]
         vh = last["efficiency"] / base["hopsy CHRR"] if "hopsy CHRR" in base else float("nan")
         vd = last["efficiency"] / base["dense HAR"] if "dense HAR" in base else float("nan")
-        lines.append(f"| {name} | {last['sweeps']} | {last['cpu_seconds']:.1f} | {last['G_error']:.3g} "
-                     f"| {last['efficiency']:.3g} | {vh:.3g} | {vd:.3g} |")
+        lines.append(f"| {name} | {last['sweeps']} | {last['steps_per_s']:.3g} | {last['cpu_seconds']:.1f} "
+                     f"| {last['G_error']:.3g} | {last['efficiency']:.3g} | {vh:.3g} | {vd:.3g} "
+                     f"| {last['own_ess_per_s']:.3g} | {last['replica_ess_per_s']:.3g} | {last['ess_by']} |")
+    lines += ["", "ESS columns: median over the deepest layer's grains of the ESS of one replica's W "
+              "(own: the method's own estimator; replica: within-chain variance of W over the replica "
+              "variance of its mean), per CPU second."]
     out = Path(__file__).parent / "results"
     out.mkdir(exist_ok=True)
     stem = f"speed_vs_error_{args.packing}_L{L}"
