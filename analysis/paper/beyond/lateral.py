@@ -1,0 +1,149 @@
+"""Beyond the paper: how the crossover depends on the lateral stress ``k``.
+
+Usage: .venv/bin/python analysis/paper/beyond/lateral.py [--sweeps 40000] [--chains 4]
+       [--delta-sweeps 20000] [--bootstrap 200] [--rerun]
+
+The question.  The paper says the overload leaves the lattice lines where
+``W ~ delta``, the size of the horizontal-force fluctuations, and that
+``delta`` is set by the positivity of the forces.  In MODEL.md's hexagonal
+packing the mean horizontal force of every layer is fixed by the lateral
+stress ratio ``k`` (``sum_j h = M k p / sqrt(3)``), a parameter the paper
+does not vary (its packing had side walls).  Since ``h >= 0``, ``k`` bounds how
+far the ``h`` of a layer can spread, so ``delta`` should grow with ``k`` and
+the crossover depth ``z*`` should fall.  Does it, and does ``z*`` follow the
+depth ``z_x`` where ``F G`` on the lattice line falls below ``delta``?
+
+The scenes are hexagonal ``L = 20``, ``F = 10`` with ``k`` in {0.5, 1, 2, 4,
+8}: ``analysis/paper/beyond/lateral-*.toml`` and, for ``k = 1``, the paper's
+``fig2a-hex-L20-F10``.  Each runs through ``mpiforce run`` (4 chains x
+``--sweeps``, a LOWER precision than the scene files' 8 x 200000), into
+``runs/paper/beyond/``; an existing run is reused unless ``--rerun``.
+``z*``, the peak at ``z = 15`` and the ``dx`` slope come from those runs with
+the definitions and chain bootstrap of ``analysis/paper/figures.py``;
+``delta`` and ``z_x`` from ``analysis/paper/delta.py`` (separate chains).
+
+Writes ``analysis/paper/beyond/lateral.{md,png,pdf}`` and ``lateral-delta.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+PAPER = HERE.parent
+ROOT = PAPER.parent.parent
+sys.path.insert(0, str(PAPER))
+
+from delta import crossing, profiles, run_scene_chains  # noqa: E402
+from figures import Run, crossover, dx_slope, mirror  # noqa: E402
+
+from mpiforce.scene import load_scene  # noqa: E402
+
+
+def scenes():
+    found = [(1.0, PAPER / "fig2a-hex-L20-F10.toml")]
+    for path in HERE.glob("lateral-*.toml"):
+        found.append((float(load_scene(path)["packing.lateral"]), path))
+    return sorted(found)
+
+
+def run(path, out, sweeps, chains):
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    cmd = [sys.executable, "-m", "mpiforce", "run", str(path), "-o", str(out), "--force",
+           "--set", f"sampler.sweeps={sweeps}", "--set", f"sampler.burn_in={sweeps // 10}",
+           "--set", f"sampler.chains={chains}"]
+    subprocess.run(cmd, check=True, env=env, cwd=ROOT)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sweeps", type=int, default=40000)
+    ap.add_argument("--chains", type=int, default=4)
+    ap.add_argument("--delta-sweeps", type=int, default=20000)
+    ap.add_argument("--bootstrap", type=int, default=200)
+    ap.add_argument("--rerun", action="store_true")
+    args = ap.parse_args()
+    rng = np.random.default_rng(2006)
+    runs_dir = ROOT / "runs" / "paper" / "beyond"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    table, profiles_at_15 = [], []
+    t_start = time.time()
+    for k, path in scenes():
+        out = runs_dir / f"{path.stem}.h5"
+        if args.rerun or not out.exists():
+            run(path, out, args.sweeps, args.chains)
+        r = Run(out)
+        zstar, zstar_err = r.bootstrap(lambda G: crossover(G, r.x), args.bootstrap, rng)
+        slope, slope_err = r.bootstrap(lambda G: dx_slope(G, r.x), args.bootstrap, rng)
+        keys, gm = mirror(r.G, r.x, 14)
+        centre, centre_err = r.bootstrap(lambda G: mirror(G, r.x, 14)[1][0], args.bootstrap, rng)
+        line = int(np.argmin(np.abs(keys - 7.0)))
+        at_line, at_line_err = r.bootstrap(lambda G: mirror(G, r.x, 14)[1][line], args.bootstrap, rng)
+        scene = load_scene(path)
+        P, stats = run_scene_chains(scene, args.chains, args.delta_sweeps)
+        background = np.full(P.layers, scene["load.pressure"])
+        value = profiles(P, stats, background)
+        boot = [profiles(P, [stats[j] for j in rng.integers(0, len(stats), len(stats))], background)
+                for _ in range(args.bootstrap)]
+        zx = crossing(value[4])
+        zx_boot = np.array([crossing(b[4]) for b in boot])
+        finite = np.isfinite(zx_boot)
+        table.append(dict(k=k, zstar=zstar, zstar_err=zstar_err, slope=slope, slope_err=slope_err,
+                          centre=centre, centre_err=centre_err, line=at_line, line_err=at_line_err,
+                          delta15=value[1, 14], delta15_err=float(np.std([b[1, 14] for b in boot])),
+                          zx=zx, zx_err=float(np.std(zx_boot[finite])) if finite.sum() > 1 else np.nan,
+                          rhat=r.rhat, min_ess=r.min_ess))
+        profiles_at_15.append((k, keys, gm))
+        print(f"k = {k:g}: z* = {zstar:.3g}, z_x = {zx:.3g}, R-hat {r.rhat:.3f}", flush=True)
+    lines = [f"# z* against the lateral stress k (hexagonal L = 20, F = 10; {args.chains} chains x "
+             f"{args.sweeps} sweeps per run, lower precision; delta from {args.chains} x {args.delta_sweeps})",
+             "", "| k | z* | G(0, 15) | G(7, 15), lattice line | dx slope | delta(15) on the line | z_x "
+             "| worst R-hat | min ESS |", "|---|---|---|---|---|---|---|---|---|"]
+
+    def fmt(v, e, digits=3):
+        return "not reached" if not np.isfinite(v) else f"{v:.{digits}g} +- {e:.2g}"
+    for row in table:
+        lines.append(f"| {row['k']:g} | {fmt(row['zstar'], row['zstar_err'])} | {fmt(row['centre'], row['centre_err'])}"
+                     f" | {fmt(row['line'], row['line_err'])} | {fmt(row['slope'], row['slope_err'])}"
+                     f" | {fmt(row['delta15'], row['delta15_err'])} | {fmt(row['zx'], row['zx_err'])}"
+                     f" | {row['rhat']:.3f} | {row['min_ess']:.0f} |")
+    lines += ["", f"Wall time of this script: {time.time() - t_start:.0f} s."]
+    (HERE / "lateral.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    for k, keys, gm in profiles_at_15:
+        a1.plot(keys, gm, marker="o", ms=3, label=f"k = {k:g}")
+    a1.set_xlabel("|x|")
+    a1.set_ylabel("G(|x|, z = 15), mirror average")
+    a1.legend(fontsize=8)
+    ks = np.array([row["k"] for row in table])
+    for key, label in (("zstar", "z* (response single-peaked below)"), ("zx", "z_x (F G on the line < delta)")):
+        v = np.array([row[key] for row in table])
+        e = np.array([row[key + "_err"] for row in table])
+        shown = np.where(np.isfinite(v), v, 20.5)
+        a2.errorbar(ks, shown, yerr=np.nan_to_num(e), marker="o", capsize=3, label=label)
+    a2.axhline(20.5, color="k", ls=":", lw=0.8)
+    a2.text(ks[0], 20.7, "not reached (L = 20)", fontsize=7)
+    a2.set_xscale("log")
+    a2.set_xlabel("lateral stress ratio k")
+    a2.set_ylabel("depth")
+    a2.legend(fontsize=8)
+    fig.suptitle(f"Hexagonal L = 20, F = 10: crossover against k (lower precision: {args.chains} x "
+                 f"{args.sweeps} sweeps)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(HERE / "lateral.png", dpi=130)
+    fig.savefig(HERE / "lateral.pdf")
+
+
+if __name__ == "__main__":
+    main()
