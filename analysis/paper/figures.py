@@ -63,6 +63,12 @@ class Run:
         self.chain_means = np.array(self.chain_means)
 
     @property
+    def precision(self):
+        """``"chains x sweeps"`` of the run, from its scene."""
+        s = self.scene["sampler"]
+        return f"{s['chains']} x {s['sweeps']}"
+
+    @property
     def kind(self):
         return self.scene["packing"]["kind"]
 
@@ -131,6 +137,14 @@ def profile_panel(ax, run, depths, label_fmt="z = {z}", colors=None):
     ax.set_ylabel("G(x, z)")
 
 
+def precision_note(runs, base=""):
+    """Title note: the precisions of the runs drawn in a panel, or ``base`` if given."""
+    if base:
+        return f"({base})"
+    found = sorted({r.precision for r in runs if r is not None})
+    return f"({'; '.join(found)} sweeps; scene files: 8 x 200000)" if found else ""
+
+
 def save(fig, out, name):
     fig.tight_layout()
     fig.savefig(out / f"{name}.png", dpi=130)
@@ -189,8 +203,7 @@ def main():
     by_name = {r.path.stem: r for r in runs}
     rng = np.random.default_rng(2006)
     plt = _plt()
-    note = f"({args.precision})" if args.precision else ""
-    fig1(runs, out, args.precision)
+    fig1(runs, out, args.precision or precision_note(runs)[1:-1])
 
     # Fig. 2a: hexagonal, F = 10, four depths, three sizes.
     fig, axes = plt.subplots(1, 4, figsize=(15, 3.6), sharey=True)
@@ -201,6 +214,7 @@ def main():
                 profile_panel(ax, r, [z], label_fmt="L = {L}")
         ax.set_title(f"z = {z}")
         ax.legend(fontsize=7)
+    note = precision_note([by_name.get(f"fig2a-hex-L{L}-F10") for L in (10, 20, 30)], args.precision)
     fig.suptitle(f"Fig. 2a: hexagonal, F = 10 {note}", fontsize=10)
     save(fig, out, "fig2a")
 
@@ -211,6 +225,7 @@ def main():
         if r is not None:
             profile_panel(ax, r, [15], label_fmt="F = {F:g}")
     ax.legend(fontsize=8)
+    note = precision_note([r for r in runs if r.path.stem.startswith("fig2")], args.precision)
     ax.set_title(f"Fig. 2b: hexagonal L = 20, z = 15\n{note}", fontsize=9)
     save(fig, out, "fig2b")
 
@@ -222,6 +237,7 @@ def main():
             profile_panel(ax, r, [3, 6, 10, 15, 20])
         ax.set_title(f"mu = {mu}")
         ax.legend(fontsize=7)
+    note = precision_note([r for r in runs if r.path.stem.startswith("fig3")], args.precision)
     fig.suptitle(f"Fig. 3: rectangular, F = 3, L = 20 {note}", fontsize=10)
     save(fig, out, "fig3")
 
@@ -236,6 +252,7 @@ def main():
                     profile_panel(ax, r, [z], label_fmt="F = {F:g}")
             ax.set_title(f"mu = {mu}, z = {z}", fontsize=9)
             ax.legend(fontsize=6)
+    note = precision_note([r for r in runs if r.path.stem.startswith(("fig3", "fig4"))], args.precision)
     fig.suptitle(f"Fig. 4: rectangular, L = 20 {note}", fontsize=10)
     save(fig, out, "fig4")
 
@@ -254,7 +271,7 @@ def main():
         slope, slope_err = r.bootstrap(lambda G: dx_slope(G, r.x, half), args.bootstrap, rng)
         (pos, height, double) = peaks(r.G, r.x)
         _, pk_err = r.bootstrap(lambda G: np.concatenate(peaks(G, r.x)[:2]), args.bootstrap, rng)
-        rows.append(dict(scene=r.path.stem, kind=r.kind, L=r.L, F=r.F, mu=mu if mu is not None else "",
+        rows.append(dict(scene=r.path.stem, precision=r.precision, kind=r.kind, L=r.L, F=r.F, mu=mu if mu is not None else "",
                          z_star=zstar, z_star_err=zstar_err, dx_slope=slope, dx_slope_err=slope_err,
                          half_line=half, worst_rhat=r.rhat, min_ess=r.min_ess,
                          peak_x=";".join(f"{v:g}" for v in pos),
@@ -262,17 +279,19 @@ def main():
     ax.set_xlabel("z")
     ax.set_ylabel("dx(z)")
     ax.legend(fontsize=8)
+    note = precision_note([r for r in runs if r.path.stem.startswith("fig3")], args.precision)
     ax.set_title(f"Fig. 5: broadening, rectangular F = 3\n{note}", fontsize=9)
     save(fig, out, "fig5")
     with open(out / "results.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    lines = [f"Results {note}. Errors: chain-level bootstrap ({args.bootstrap} resamples).", "",
-             "| scene | z* | dx slope (z > L/2) | worst R-hat | min ESS |", "|---|---|---|---|---|"]
+    lines = [f"Results. Errors: chain-level bootstrap ({args.bootstrap} resamples).", "",
+             "| scene | chains x sweeps | z* | dx slope (z > L/2) | worst R-hat | min ESS |",
+             "|---|---|---|---|---|---|"]
     for row in rows:
         zs = "not reached" if not np.isfinite(row["z_star"]) else f"{row['z_star']:.0f} +- {row['z_star_err']:.1f}"
-        lines.append(f"| {row['scene']} | {zs} | {row['dx_slope']:.3f} +- {row['dx_slope_err']:.3f}"
+        lines.append(f"| {row['scene']} | {row['precision']} | {zs} | {row['dx_slope']:.3f} +- {row['dx_slope_err']:.3f}"
                      f"{' (x>0)' if row['half_line'] else ''} | {row['worst_rhat']:.3f} | {row['min_ess']:.0f} |")
     (out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
