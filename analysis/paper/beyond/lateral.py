@@ -135,6 +135,8 @@ def main():
     a2.axhline(20.5, color="k", ls=":", lw=0.8)
     a2.text(ks[0], 20.7, "not reached (L = 20)", fontsize=7)
     a2.set_xscale("log")
+    a2.set_xticks(ks, [f"{k:g}" for k in ks])
+    a2.minorticks_off()
     a2.set_xlabel("lateral stress ratio k")
     a2.set_ylabel("depth")
     a2.legend(fontsize=8)
