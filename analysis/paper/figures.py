@@ -11,7 +11,10 @@ resampled chains' means (their Welford batches), and the observable from
 - mirror average: ``Gm(|x|) = (G(x) + G(-x)) / 2``;
 - peak of a depth: the ``|x|`` where ``Gm`` is largest, and that height;
 - double-peaked at a depth: the peak is not at the smallest ``|x|`` of that
-  depth (0 in layers with a grain on the axis, 1/2 in the others);
+  depth (0 in layers with a grain on the axis, 1/2 in the others) and it
+  stands above that central value by more than ``SIGNIFICANCE`` (3) standard
+  errors of the difference (from ``G_err``, mirror-averaged), so that noise
+  on a flat deep profile does not count as two peaks;
 - crossover depth ``z*``: the first depth below which every recorded depth is
   single-peaked (NaN if the deepest depth is still double-peaked);
 - ``dx(z)`` slope: least-squares slope of ``dx`` over the lower half of the
@@ -92,19 +95,36 @@ def mirror(G, x, i):
     return keys, np.array([G[i][ax == k].mean() for k in keys])
 
 
-def peaks(G, x):
-    """Peak ``|x|``, peak height and double-peaked flag at every depth; arrays of shape (L,)."""
+SIGNIFICANCE = 3.0  # 3, not 2: a depth offers ~L/2 places for a chance maximum
+
+
+def mirror_error(G_err, x, i):
+    """Standard error of each mirror average of layer ``i`` (independent errors assumed)."""
+    ax = np.round(np.abs(x[i]), 6)
+    return np.array([np.sqrt((G_err[i][ax == k] ** 2).sum()) / (ax == k).sum() for k in np.unique(ax)])
+
+
+def peaks(G, x, G_err=None):
+    """Peak ``|x|``, peak height and double-peaked flag at every depth; arrays of shape (L,).
+
+    Without ``G_err`` any off-centre maximum counts as double-peaked; with it,
+    only one more than ``SIGNIFICANCE`` standard errors above the centre.
+    """
     L = G.shape[0]
     pos, height, double = np.zeros(L), np.zeros(L), np.zeros(L)
     for i in range(L):
         keys, gm = mirror(G, x, i)
         k = int(np.argmax(gm))
-        pos[i], height[i], double[i] = keys[k], gm[k], float(k > 0)
+        margin = 0.0
+        if G_err is not None:
+            e = mirror_error(G_err, x, i)
+            margin = SIGNIFICANCE * np.hypot(e[k], e[0])
+        pos[i], height[i], double[i] = keys[k], gm[k], float(k > 0 and gm[k] - gm[0] > margin)
     return pos, height, double
 
 
-def crossover(G, x):
-    _, _, double = peaks(G, x)
+def crossover(G, x, G_err=None):
+    _, _, double = peaks(G, x, G_err)
     if double[-1]:
         return np.nan
     last_double = np.flatnonzero(double > 0)
@@ -267,7 +287,7 @@ def main():
         if r.path.stem in ("fig3-rect-L20-F3-mu0.3", "fig3-rect-L20-F3-mu0.7"):
             line, = ax.plot(zs, dx, marker="o", ms=3, label=f"mu = {mu}" + (" (x > 0 only)" if half else ""))
             ax.fill_between(zs, dx - dx_err, dx + dx_err, color=line.get_color(), alpha=0.3)
-        zstar, zstar_err = r.bootstrap(lambda G: crossover(G, r.x), args.bootstrap, rng)
+        zstar, zstar_err = r.bootstrap(lambda G: crossover(G, r.x, r.G_err), args.bootstrap, rng)
         slope, slope_err = r.bootstrap(lambda G: dx_slope(G, r.x, half), args.bootstrap, rng)
         (pos, height, double) = peaks(r.G, r.x)
         _, pk_err = r.bootstrap(lambda G: np.concatenate(peaks(G, r.x)[:2]), args.bootstrap, rng)

@@ -15,9 +15,11 @@ depth ``z_x`` where ``F G`` on the lattice line falls below ``delta``?
 
 The scenes are hexagonal ``L = 20``, ``F = 10`` with ``k`` in {0.5, 1, 2, 4,
 8}: ``analysis/paper/beyond/lateral-*.toml`` and, for ``k = 1``, the paper's
-``fig2a-hex-L20-F10``.  Each runs through ``mpiforce run`` (4 chains x
+``fig2a-hex-L20-F10``.  At ``k = 4``, where the crossover lies inside
+``L = 20``, the overloads ``F`` in {1, 3, 10, 30} test the paper's claims
+that ``z*`` grows with ``F`` and that the response is linear at small ``F``.  Each runs through ``mpiforce run`` (4 chains x
 ``--sweeps``, a LOWER precision than the scene files' 8 x 200000), into
-``runs/paper/beyond/``; an existing run is reused unless ``--rerun``.
+``runs/paper/beyond/``; an existing run of the same precision is reused unless ``--rerun``.
 ``z*``, the peak at ``z = 15`` and the ``dx`` slope come from those runs with
 the definitions and chain bootstrap of ``analysis/paper/figures.py``;
 ``delta`` and ``z_x`` from ``analysis/paper/delta.py`` (separate chains).
@@ -48,10 +50,20 @@ from mpiforce.scene import load_scene  # noqa: E402
 
 
 def scenes():
-    found = [(1.0, PAPER / "fig2a-hex-L20-F10.toml")]
+    """``[(k, F, path)]`` sorted by ``F``, then ``k``."""
+    found = [(1.0, 10.0, PAPER / "fig2a-hex-L20-F10.toml")]
     for path in HERE.glob("lateral-*.toml"):
-        found.append((float(load_scene(path)["packing.lateral"]), path))
-    return sorted(found)
+        scene = load_scene(path)
+        found.append((float(scene["packing.lateral"]), float(scene["load.overload"]), path))
+    return sorted(found, key=lambda s: (s[1], s[0]))
+
+
+def same_precision(out, sweeps, chains):
+    """True if ``out`` exists and was run with these sweeps and chains."""
+    if not out.exists():
+        return False
+    s = Run(out).scene["sampler"]
+    return s["sweeps"] == sweeps and s["chains"] == chains
 
 
 def run(path, out, sweeps, chains):
@@ -75,12 +87,12 @@ def main():
     runs_dir.mkdir(parents=True, exist_ok=True)
     table, profiles_at_15 = [], []
     t_start = time.time()
-    for k, path in scenes():
+    for k, F, path in scenes():
         out = runs_dir / f"{path.stem}.h5"
-        if args.rerun or not out.exists():
+        if args.rerun or not same_precision(out, args.sweeps, args.chains):
             run(path, out, args.sweeps, args.chains)
         r = Run(out)
-        zstar, zstar_err = r.bootstrap(lambda G: crossover(G, r.x), args.bootstrap, rng)
+        zstar, zstar_err = r.bootstrap(lambda G: crossover(G, r.x, r.G_err), args.bootstrap, rng)
         slope, slope_err = r.bootstrap(lambda G: dx_slope(G, r.x), args.bootstrap, rng)
         keys, gm = mirror(r.G, r.x, 14)
         centre, centre_err = r.bootstrap(lambda G: mirror(G, r.x, 14)[1][0], args.bootstrap, rng)
@@ -95,22 +107,22 @@ def main():
         zx = crossing(value[4])
         zx_boot = np.array([crossing(b[4]) for b in boot])
         finite = np.isfinite(zx_boot)
-        table.append(dict(k=k, zstar=zstar, zstar_err=zstar_err, slope=slope, slope_err=slope_err,
+        table.append(dict(k=k, F=F, zstar=zstar, zstar_err=zstar_err, slope=slope, slope_err=slope_err,
                           centre=centre, centre_err=centre_err, line=at_line, line_err=at_line_err,
                           delta15=value[1, 14], delta15_err=float(np.std([b[1, 14] for b in boot])),
                           zx=zx, zx_err=float(np.std(zx_boot[finite])) if finite.sum() > 1 else np.nan,
                           rhat=r.rhat, min_ess=r.min_ess))
-        profiles_at_15.append((k, keys, gm))
-        print(f"k = {k:g}: z* = {zstar:.3g}, z_x = {zx:.3g}, R-hat {r.rhat:.3f}", flush=True)
-    lines = [f"# z* against the lateral stress k (hexagonal L = 20, F = 10; {args.chains} chains x "
+        profiles_at_15.append((k, F, keys, gm))
+        print(f"k = {k:g}, F = {F:g}: z* = {zstar:.3g}, z_x = {zx:.3g}, R-hat {r.rhat:.3f}", flush=True)
+    lines = [f"# z* against the lateral stress k and the overload F (hexagonal L = 20; {args.chains} chains x "
              f"{args.sweeps} sweeps per run, lower precision; delta from {args.chains} x {args.delta_sweeps})",
-             "", "| k | z* | G(0, 15) | G(7, 15), lattice line | dx slope | delta(15) on the line | z_x "
-             "| worst R-hat | min ESS |", "|---|---|---|---|---|---|---|---|---|"]
+             "", "| k | F | z* | G(0, 15) | G(7, 15), lattice line | dx slope | delta(15) on the line | z_x "
+             "| worst R-hat | min ESS |", "|---|---|---|---|---|---|---|---|---|---|"]
 
     def fmt(v, e, digits=3):
         return "not reached" if not np.isfinite(v) else f"{v:.{digits}g} +- {e:.2g}"
     for row in table:
-        lines.append(f"| {row['k']:g} | {fmt(row['zstar'], row['zstar_err'])} | {fmt(row['centre'], row['centre_err'])}"
+        lines.append(f"| {row['k']:g} | {row['F']:g} | {fmt(row['zstar'], row['zstar_err'])} | {fmt(row['centre'], row['centre_err'])}"
                      f" | {fmt(row['line'], row['line_err'])} | {fmt(row['slope'], row['slope_err'])}"
                      f" | {fmt(row['delta15'], row['delta15_err'])} | {fmt(row['zx'], row['zx_err'])}"
                      f" | {row['rhat']:.3f} | {row['min_ess']:.0f} |")
@@ -120,27 +132,32 @@ def main():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
-    for k, keys, gm in profiles_at_15:
-        a1.plot(keys, gm, marker="o", ms=3, label=f"k = {k:g}")
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(16, 4))
+    for k, F, keys, gm in profiles_at_15:
+        if F == 10.0:
+            a1.plot(keys, gm, marker="o", ms=3, label=f"k = {k:g}")
     a1.set_xlabel("|x|")
     a1.set_ylabel("G(|x|, z = 15), mirror average")
+    a1.set_title("F = 10, z = 15", fontsize=9)
     a1.legend(fontsize=8)
-    ks = np.array([row["k"] for row in table])
-    for key, label in (("zstar", "z* (response single-peaked below)"), ("zx", "z_x (F G on the line < delta)")):
-        v = np.array([row[key] for row in table])
-        e = np.array([row[key + "_err"] for row in table])
-        shown = np.where(np.isfinite(v), v, 20.5)
-        a2.errorbar(ks, shown, yerr=np.nan_to_num(e), marker="o", capsize=3, label=label)
-    a2.axhline(20.5, color="k", ls=":", lw=0.8)
-    a2.text(ks[0], 20.7, "not reached (L = 20)", fontsize=7)
-    a2.set_xscale("log")
-    a2.set_xticks(ks, [f"{k:g}" for k in ks])
-    a2.minorticks_off()
-    a2.set_xlabel("lateral stress ratio k")
-    a2.set_ylabel("depth")
-    a2.legend(fontsize=8)
-    fig.suptitle(f"Hexagonal L = 20, F = 10: crossover against k (lower precision: {args.chains} x "
+    for ax, pick, var, name in ((a2, lambda r: r["F"] == 10.0, "k", "lateral stress ratio k (F = 10)"),
+                                (a3, lambda r: r["k"] == 4.0, "F", "overload F / p (k = 4)")):
+        rows = [r for r in table if pick(r)]
+        xs = np.array([r[var] for r in rows])
+        for key, label in (("zstar", "z* (single-peaked below)"), ("zx", "z_x (F G on the line < delta)")):
+            v = np.array([r[key] for r in rows])
+            e = np.array([r[key + "_err"] for r in rows])
+            ax.errorbar(xs, np.where(np.isfinite(v), v, 20.5), yerr=np.nan_to_num(e), marker="o", capsize=3,
+                        label=label)
+        ax.axhline(20.5, color="k", ls=":", lw=0.8)
+        ax.text(xs[0], 20.7, "not reached (L = 20)", fontsize=7)
+        ax.set_xscale("log")
+        ax.set_xticks(xs, [f"{v:g}" for v in xs])
+        ax.minorticks_off()
+        ax.set_xlabel(name)
+        ax.set_ylabel("depth")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Hexagonal L = 20: crossover against k and F (lower precision: {args.chains} x "
                  f"{args.sweeps} sweeps)", fontsize=10)
     fig.tight_layout()
     fig.savefig(HERE / "lateral.png", dpi=130)
