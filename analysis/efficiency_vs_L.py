@@ -40,8 +40,8 @@ def slope(Ls, values):
 
 def main():
     data = load()
-    lines = ["Fitted exponents b of value ~ L^b, over the sizes shown; efficiency = 1/(var x CPU s) of G "
-             "at z = L from replicas (analysis/speed_vs_error.py).", ""]
+    lines = ["Fitted exponents b of value ~ L^b, over the sizes shown; efficiency = 1/(var x CPU s) of the "
+             "mean of W at z = L from replicas (analysis/speed_vs_error.py).", ""]
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

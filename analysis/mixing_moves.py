@@ -1,6 +1,6 @@
 """Two extra moves tried against the slow modes, measured by tau per CPU second.
 
-Usage: .venv/bin/python analysis/mixing_moves.py [--layers 10] [--sweeps 40000] [--replicas 3]
+Usage: .venv/bin/python analysis/mixing_moves.py [--packing rectangular] [--layers 10] [--sweeps 40000] [--replicas 3]
 
 Both moves keep the uniform measure, so they could be mixed into the
 systematic coordinate hit-and-run (CHRR) of mpiforce at any fixed rate:
@@ -121,7 +121,7 @@ def main():
     for name, per, tmax, t90, tmed in rows:
         lines.append(f"| {name} | {per * 1e6:.1f} | {tmax:.0f} | {t90:.0f} | {tmed:.0f} "
                      f"| {base[1] * base[2] / (per * tmax):.2f} | {base[1] * base[3] / (per * t90):.2f} |")
-    lines += ["", "tau from one run of a few hundred tau carries roughly 10-30% noise; the efficiency "
+    lines += ["", "tau from runs of 40 to 700 tau carries roughly 10-30% noise; the efficiency "
               "ratios under 1 in the table mean the extra move costs more than it buys."]
     out = Path(__file__).parent / "results" / f"mixing_moves_{args.packing}_L{L}.md"
     out.write_text("\n".join(lines) + "\n")

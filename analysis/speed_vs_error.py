@@ -19,7 +19,7 @@ Methods:
 - ``dense HAR``: the paper's method done plainly: random-direction
   hit-and-run with a dense numpy matrix-vector product per step.
 
-Writes analysis/results/speed_vs_error_L{L}.{md,json,png}.
+Writes analysis/results/speed_vs_error_{packing}_L{L}.{md,json,png}.
 """
 
 import argparse
@@ -210,7 +210,8 @@ def main():
                      f"| {last['own_ess_per_s']:.3g} | {last['replica_ess_per_s']:.3g} | {last['ess_by']} |")
     lines += ["", "ESS columns: median over the deepest layer's grains of the ESS of one replica's W "
               "(own: the method's own estimator; replica: within-chain variance of W over the replica "
-              "variance of its mean), per CPU second."]
+              "variance of its mean), per CPU second. steps/s: recorded steps over CPU seconds that include the "
+              "burn-in of a tenth, so about 9% below the kernel's rate, for every method alike."]
     out = Path(__file__).parent / "results"
     out.mkdir(exist_ok=True)
     stem = f"speed_vs_error_{args.packing}_L{L}"

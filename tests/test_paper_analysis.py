@@ -37,20 +37,45 @@ def test_crossing_is_the_first_depth_below_one():
     assert np.isnan(crossing(np.array([0.5, 2.0, 1.1])))  # depth 1 does not count
 
 
-@pytest.mark.parametrize("seed", range(10))
-def test_crossover_ignores_peaks_within_the_noise(seed):
-    from figures import crossover
+def _two_peaks_then_flat(err, bump):
+    """Lattice-line peaks down to z = 3, then flat but for ``bump`` at |x| = 2 or 2.5."""
     P = hexagonal_packing(6, 13, overload=1.0)
-    x, err = P.x, 0.002
-    rng = np.random.default_rng(seed)
-    # Two peaks on the lattice lines down to z = 3; below, flat but for a bump of one
-    # standard error at |x| = 2, and bounded noise: no significant second peak.
+    x = P.x
     G = np.full(x.shape, 1.0 / x.shape[1])
     for i in range(3):
         G[i][np.isclose(np.abs(x[i]), i / 2)] += 0.3
     for i in range(3, 6):
-        G[i][np.isclose(np.abs(x[i]), 2.0) | np.isclose(np.abs(x[i]), 2.5)] += err
-    noisy = G + rng.uniform(-err / 4, err / 4, size=G.shape)
-    assert crossover(noisy, x, np.full(x.shape, err)) == 4.0
-    # Negative control: without the errors, the bump counts as two peaks to the floor.
-    assert np.isnan(crossover(noisy, x))
+        G[i][np.isclose(np.abs(x[i]), 2.0) | np.isclose(np.abs(x[i]), 2.5)] += bump
+    return x, G
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_crossover_counts_only_significant_peaks(seed):
+    from figures import SIGNIFICANCE, crossover
+    err = 0.002
+    rng = np.random.default_rng(seed)
+    errors = np.full((6, 13), err)
+    # The bump's margin over the centre, in standard errors of the difference: 1.22 err
+    # (pair of grains against one) or 1 err (pair against pair) per standard error.
+    below, above = 0.5 * SIGNIFICANCE * err, 2.0 * SIGNIFICANCE * err
+    for bump, expected in ((below, 4.0), (above, np.nan)):
+        x, G = _two_peaks_then_flat(err, bump)
+        noisy = G + rng.uniform(-err / 8, err / 8, size=G.shape)
+        got = crossover(noisy, x, errors)
+        assert (np.isnan(got) and np.isnan(expected)) or got == expected, (bump, got)
+    # Without errors, any off-centre maximum counts: the small bump goes down to the floor.
+    x, G = _two_peaks_then_flat(err, below)
+    assert np.isnan(crossover(G + rng.uniform(-err / 8, err / 8, size=G.shape), x))
+
+
+def test_profiles_use_within_chain_variance_and_subtract_the_background():
+    from delta import profiles
+    P = hexagonal_packing(3, 5, overload=2.0)
+    k = P.layers * P.width
+    # Two "chains" with the same spread but different means: delta must not see the gap.
+    mean_a, mean_b = np.ones(2 * k), np.ones(2 * k)
+    mean_a[k:], mean_b[k:] = 0.0, 10.0
+    m2 = np.full(2 * k, 99 * 0.25)  # variance 0.25 over 100 draws
+    value = profiles(P, [(100.0, mean_a, m2), (100.0, mean_b, m2)], np.full(P.layers, 1.0))
+    np.testing.assert_allclose(value[1], 0.5)          # delta on the line
+    np.testing.assert_allclose(value[4], 0.0)          # (W - background) / delta with W = 1

@@ -57,10 +57,11 @@ def main():
             continue
         r = runs[name]
         pos, height, double = peaks(r.G, r.x, r.G_err)
-        on_line = [z for z in range(2, r.L + 1) if double[z - 1] and np.isclose(pos[z - 1], (z - 1) / 2)]
+        # z = 2 cannot be double-peaked: its lattice-line grains are the central ones.
+        on_line = [z for z in range(3, r.L + 1) if double[z - 1] and np.isclose(pos[z - 1], (z - 1) / 2)]
         text = ", ".join(f"z={z}: |x|={pos[z - 1]:g} G={height[z - 1]:.3f}" for z in (2, 5, 10, 15, 20) if z <= r.L)
-        say(f"- {name}: peaks {text}; double-peaked on the lattice line at {len(on_line)} of {r.L - 1} "
-            f"depths z >= 2; z* = {crossover(r.G, r.x, r.G_err)}")
+        say(f"- {name}: peaks {text}; double-peaked on the lattice line at {len(on_line)} of {r.L - 2} "
+            f"depths z >= 3; z* = {crossover(r.G, r.x, r.G_err)}")
     say("")
     say("## 2. Independent of system size (hexagonal F = 10)")
     for a, b in (("fig2a-hex-L20-F10", "fig2a-hex-L30-F10"), ("fig2a-hex-L10-F10", "fig2a-hex-L20-F10")):

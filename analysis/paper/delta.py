@@ -1,7 +1,7 @@
 """The paper's last claim: the crossover happens where ``W ~ delta``.
 
 Usage: .venv/bin/python analysis/paper/delta.py SCENE.toml [SCENE.toml ...]
-       [--chains 4] [--sweeps 20000] [--out analysis/paper/figures] [--name delta]
+       [--chains 4] [--sweeps 20000] [--bootstrap 200] [--out analysis/paper/figures] [--name delta]
 
 ``delta`` is "the typical size of fluctuations in the horizontal forces on
 the grains" (Ostojic and Panja 2006, discussion).  The paper parametrises
@@ -20,15 +20,17 @@ load ``p + i w``, the comparison that can cross over is the overload's share
 ``excess = W - (p + i w) = F G`` on the lattice line against ``delta`` there;
 ``z_x`` is the first depth ``z >= 2`` where ``excess / delta < 1`` (NaN if it
 never falls below 1).  Both come from the same chains: this script
-runs the scene's sampler in-process through :class:`mpiforce.chains.ChainRunner`
+runs the scene's sampler in-process through :func:`mpiforce.chains.run.run_chains`
 on the scene's polytope, recording ``W`` and the fluctuation variable of
 every grain (an analysis-only observable; runs of ``mpiforce run`` record
-``W`` only).  The reference ensemble is not needed.
+``W`` only).  Their random streams (spawn key ``(2, chain)``) are independent
+of the chains of ``mpiforce run`` on the same scene.  The reference ensemble
+is not needed.
 
 Errors: chain-level bootstrap (200 resamples) of the per-chain Welford sums.
 
 Writes ``{out}/{name}.md`` (a table per scene), ``{name}.csv`` and
-``{name}.png``/``.pdf`` (``W`` and ``delta`` on the lattice line against ``z``).
+``{name}.png``/``.pdf`` (``excess / delta`` on the lattice line against ``z``).
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from mpiforce.chains import ChainRunner
 from mpiforce.chains.accumulate import merge_many
+from mpiforce.chains.run import run_chains
 from mpiforce.job import build_polytope, chain_settings
 from mpiforce.scene import load_scene
 
@@ -63,6 +65,11 @@ def fluctuation_rows(P):
     return sp.csr_array(P.D[np.arange(n) * per + ta]), P.d0[np.arange(n) * per + ta]
 
 
+# Random streams of these chains: spawn key (ANALYSIS_STREAM, chain), apart from the
+# loaded (0) and reference (1) chains of ``mpiforce run`` on the same scene and seed.
+ANALYSIS_STREAM = 2
+
+
 def run_scene_chains(scene, chains, sweeps):
     """Per-chain ``(n, mean, m2)`` of ``[W, fluctuation]`` for every grain, and the polytope."""
     P = build_polytope(scene)
@@ -70,14 +77,8 @@ def run_scene_chains(scene, chains, sweeps):
     both = dataclasses.replace(P, C=sp.csr_array(sp.vstack([P.C, D_fl])),
                                w0=np.concatenate([P.w0, d0_fl]))
     settings = dataclasses.replace(chain_settings(scene), sweeps=sweeps, burn_in=max(1, sweeps // 10))
-    n_obs = 2 * P.layers * P.width
-    runner = ChainRunner(both, settings, 0, np.arange(n_obs))
-    out = []
-    for c in range(chains):
-        chain = runner.new_chain(c)
-        runner.advance(chain)
-        out.append(merge_many(*chain.batches.used()))
-    return P, out
+    done = run_chains(both, settings, range(chains), ANALYSIS_STREAM, np.arange(2 * P.layers * P.width))
+    return P, [merge_many(*chain.batches.used()) for chain in done]
 
 
 def lattice_line(values, x, z):
@@ -87,19 +88,55 @@ def lattice_line(values, x, z):
     return float(values[i][pick].mean())
 
 
+def centre(values, x, z):
+    """Mean of ``values[i]`` over the grain(s) nearest ``x = 0``."""
+    ax = np.abs(x[z - 1])
+    return float(values[z - 1][ax == ax.min()].mean())
+
+
 def profiles(P, stats, background):
-    """Rows ``W line, delta line, W centre, delta centre, excess/delta line`` per depth (pooled chains)."""
-    n, mean, m2 = merge_many(np.array([s[0] for s in stats]), np.array([s[1] for s in stats]),
-                             np.array([s[2] for s in stats]))
+    """Rows ``W line, delta line, W centre, delta centre, excess/delta line``, shape (5, L).
+
+    ``W`` is the mean over the pooled chains; ``delta`` the square root of the
+    mean within-chain variance (so that disagreement between unconverged
+    chains does not count as fluctuation).
+    """
+    n, mean, _ = merge_many(np.array([s[0] for s in stats]), np.array([s[1] for s in stats]),
+                            np.array([s[2] for s in stats]))
+    within = np.mean([s[2] / max(s[0] - 1, 1) for s in stats], axis=0)
     k = P.layers * P.width
     W = mean[:k].reshape(P.layers, P.width)
-    delta = np.sqrt(m2[k:] / max(n - 1, 1)).reshape(P.layers, P.width)
-    zs = np.arange(1, P.layers + 1)
-    centre = [float(np.mean(W[z - 1][np.abs(P.x[z - 1]) == np.abs(P.x[z - 1]).min()])) for z in zs]
-    dcentre = [float(np.mean(delta[z - 1][np.abs(P.x[z - 1]) == np.abs(P.x[z - 1]).min()])) for z in zs]
+    delta = np.sqrt(within[k:]).reshape(P.layers, P.width)
+    zs = range(1, P.layers + 1)
     line = np.array([lattice_line(W, P.x, z) for z in zs])
     dline = np.array([lattice_line(delta, P.x, z) for z in zs])
-    return np.array([line, dline, centre, dcentre, (line - background) / dline])
+    return np.array([line, dline, [centre(W, P.x, z) for z in zs], [centre(delta, P.x, z) for z in zs],
+                     (line - background) / dline])
+
+
+def measure(scene, chains, sweeps, n_boot, rng):
+    """Run the chains of ``scene`` and bootstrap its profiles.
+
+    Returns
+    -------
+    P : ForcePolytope
+    value, err : ndarray, shape (5, L)
+        :func:`profiles` and its bootstrap standard deviation.
+    zx, zx_err : float
+        :func:`crossing` of ``excess / delta`` and its bootstrap spread (NaN
+        with fewer than two finite resamples).
+    never : float
+        Fraction of resamples in which ``excess / delta`` never falls below 1.
+    """
+    P, stats = run_scene_chains(scene, chains, sweeps)
+    background = scene["load.pressure"] + np.arange(P.layers) * scene["load.gravity"]
+    value = profiles(P, stats, background)
+    boot = np.array([profiles(P, [stats[j] for j in rng.integers(0, len(stats), len(stats))], background)
+                     for _ in range(n_boot)])
+    zx_boot = np.array([crossing(b[4]) for b in boot])
+    finite = np.isfinite(zx_boot)
+    zx_err = float(np.std(zx_boot[finite])) if finite.sum() > 1 else float("nan")
+    return P, value, boot.std(axis=0), crossing(value[4]), zx_err, float(np.mean(~finite))
 
 
 def crossing(ratio):
@@ -134,17 +171,8 @@ def main():
     for path in args.scenes:
         scene = load_scene(path)
         t0 = time.process_time()
-        P, stats = run_scene_chains(scene, args.chains, args.sweeps)
+        P, value, err, zx, zx_err, never = measure(scene, args.chains, args.sweeps, args.bootstrap, rng)
         cpu += time.process_time() - t0
-        background = scene["load.pressure"] + np.arange(P.layers) * scene["load.gravity"]
-        value = profiles(P, stats, background)
-        boot = np.array([profiles(P, [stats[j] for j in rng.integers(0, len(stats), len(stats))], background)
-                         for _ in range(args.bootstrap)])
-        err = boot.std(axis=0)
-        zx = crossing(value[4])
-        zx_boot = np.array([crossing(b[4]) for b in boot])
-        zx_err = float(np.nanstd(zx_boot)) if np.isfinite(zx_boot).sum() > 1 else float("nan")
-        never = float(np.mean(np.isnan(zx_boot)))
         name = Path(path).stem
         zx_text = "never below 1" if np.isnan(zx) else f"{zx:.0f} +- {zx_err:.1f}"
         lines += [f"## {name}", "", f"z_x (first z >= 2 with excess/delta < 1 on the line): {zx_text}"

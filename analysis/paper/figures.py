@@ -206,7 +206,8 @@ def fig1(runs, out, precision):
         ax.set_aspect("equal")
         ax.axis("off")
         ax.legend(loc="lower center", fontsize=8)
-    fig.suptitle("Fig. 1: geometries, one sampled force network each (line width ~ normal force)", fontsize=10)
+    fig.suptitle("Fig. 1: geometries, one sampled force network each (line width ~ normal force)"
+                 + (f"\n({precision})" if precision else ""), fontsize=10)
     save(fig, out, "fig1_geometries")
 
 

@@ -1,6 +1,6 @@
 """Beyond the paper: how the crossover depends on the lateral stress ``k``.
 
-Usage: .venv/bin/python analysis/paper/beyond/lateral.py [--sweeps 40000] [--chains 4]
+Usage: .venv/bin/python analysis/paper/beyond/lateral.py [--sweeps 100000] [--chains 4]
        [--delta-sweeps 20000] [--bootstrap 200] [--rerun]
 
 The question.  The paper says the overload leaves the lattice lines where
@@ -22,9 +22,10 @@ that ``z*`` grows with ``F`` and that the response is linear at small ``F``.  Ea
 ``runs/paper/beyond/``; an existing run of the same precision is reused unless ``--rerun``.
 ``z*``, the peak at ``z = 15`` and the ``dx`` slope come from those runs with
 the definitions and chain bootstrap of ``analysis/paper/figures.py``;
-``delta`` and ``z_x`` from ``analysis/paper/delta.py`` (separate chains).
+``delta`` and ``z_x`` from ``analysis/paper/delta.py`` (its own chains,
+on random streams independent of the runs').
 
-Writes ``analysis/paper/beyond/lateral.{md,png,pdf}`` and ``lateral-delta.md``.
+Writes ``analysis/paper/beyond/lateral.{md,png,pdf}``.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ PAPER = HERE.parent
 ROOT = PAPER.parent.parent
 sys.path.insert(0, str(PAPER))
 
-from delta import crossing, profiles, run_scene_chains  # noqa: E402
+from delta import measure  # noqa: E402
 from figures import Run, crossover, dx_slope, mirror  # noqa: E402
 
 from mpiforce.scene import load_scene  # noqa: E402
@@ -58,12 +59,16 @@ def scenes():
     return sorted(found, key=lambda s: (s[1], s[0]))
 
 
-def same_precision(out, sweeps, chains):
-    """True if ``out`` exists and was run with these sweeps and chains."""
+def same_precision(out, path, sweeps, chains):
+    """True if ``out`` exists and is a run of the scene at ``path`` with these sweeps and chains."""
     if not out.exists():
         return False
-    s = Run(out).scene["sampler"]
-    return s["sweeps"] == sweeps and s["chains"] == chains
+    ran = Run(out).scene
+    want = load_scene(path, [f"sampler.sweeps={sweeps}", f"sampler.burn_in={sweeps // 10}",
+                             f"sampler.chains={chains}"])
+    return all(ran.get(part) == {k.split(".", 1)[1]: v for k, v in want.values.items()
+                                 if k.startswith(part + ".") and v is not None}
+               for part in ("packing", "load", "sampler"))
 
 
 def run(path, out, sweeps, chains):
@@ -76,7 +81,7 @@ def run(path, out, sweeps, chains):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--sweeps", type=int, default=40000)
+    ap.add_argument("--sweeps", type=int, default=100000)
     ap.add_argument("--chains", type=int, default=4)
     ap.add_argument("--delta-sweeps", type=int, default=20000)
     ap.add_argument("--bootstrap", type=int, default=200)
@@ -89,7 +94,7 @@ def main():
     t_start = time.time()
     for k, F, path in scenes():
         out = runs_dir / f"{path.stem}.h5"
-        if args.rerun or not same_precision(out, args.sweeps, args.chains):
+        if args.rerun or not same_precision(out, path, args.sweeps, args.chains):
             run(path, out, args.sweeps, args.chains)
         r = Run(out)
         zstar, zstar_err = r.bootstrap(lambda G: crossover(G, r.x, r.G_err), args.bootstrap, rng)
@@ -99,18 +104,10 @@ def main():
         line = int(np.argmin(np.abs(keys - 7.0)))
         at_line, at_line_err = r.bootstrap(lambda G: mirror(G, r.x, 14)[1][line], args.bootstrap, rng)
         scene = load_scene(path)
-        P, stats = run_scene_chains(scene, args.chains, args.delta_sweeps)
-        background = np.full(P.layers, scene["load.pressure"])
-        value = profiles(P, stats, background)
-        boot = [profiles(P, [stats[j] for j in rng.integers(0, len(stats), len(stats))], background)
-                for _ in range(args.bootstrap)]
-        zx = crossing(value[4])
-        zx_boot = np.array([crossing(b[4]) for b in boot])
-        finite = np.isfinite(zx_boot)
+        _, value, err, zx, zx_err, _ = measure(scene, args.chains, args.delta_sweeps, args.bootstrap, rng)
         table.append(dict(k=k, F=F, zstar=zstar, zstar_err=zstar_err, slope=slope, slope_err=slope_err,
                           centre=centre, centre_err=centre_err, line=at_line, line_err=at_line_err,
-                          delta15=value[1, 14], delta15_err=float(np.std([b[1, 14] for b in boot])),
-                          zx=zx, zx_err=float(np.std(zx_boot[finite])) if finite.sum() > 1 else np.nan,
+                          delta15=value[1, 14], delta15_err=err[1, 14], zx=zx, zx_err=zx_err,
                           rhat=r.rhat, min_ess=r.min_ess))
         profiles_at_15.append((k, F, keys, gm))
         print(f"k = {k:g}, F = {F:g}: z* = {zstar:.3g}, z_x = {zx:.3g}, R-hat {r.rhat:.3f}", flush=True)
