@@ -175,7 +175,10 @@ def main():
         if name in args.skip:
             continue
         runs = [run(1000 + r, args.seconds) for r in range(args.replicas)]
-        reps = [r[0] for r in runs]
+        # Replicas time their own sweeps, so short runs can end with fewer distinct
+        # checkpoints: align them on the last ones.
+        n_ck = min(len(r[0]) for r in runs)
+        reps = [r[0][-n_ck:] for r in runs]
         curve = []
         for k in range(len(reps[0])):
             est = np.array([rep[k][2] for rep in reps])
