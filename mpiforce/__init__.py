@@ -1,34 +1,45 @@
 """mpiforce: uniform sampling of force network ensembles of granular packings.
 
-Layers, each importing only those above it in this list:
+Layers, each importing only those before it in this list:
 
-- ``mpiforce.model``: packing -> sparse H-polytope (numpy, scipy.sparse);
-- ``mpiforce.kernels``: numba Markov moves, no I/O;
-- ``mpiforce.chains``: seeded chains, accumulators, MPI gathering;
-- ``mpiforce.analysis``: estimates, diagnostics, response, figures;
-- ``mpiforce.store``: the HDF5 output file;
-- ``mpiforce.job`` and ``mpiforce.cli``: one scene end to end.
+- ``mpiforce.model``: packing and load -> sparse H-polytope (numpy, scipy.sparse);
+- ``mpiforce.kernels``: numba Markov moves and the one sweep driver, no I/O;
+- ``mpiforce.chains``: seeded chains and their accumulators (model, kernels);
+- ``mpiforce.store``: the run file and the checkpoints (h5py; nothing about sampling);
+- ``mpiforce.analysis``: estimates, diagnostics, convergence criteria, response, report
+  (chains' results, store);
+- ``mpiforce.scene``: the scene schema (model and chains names);
+- ``mpiforce.run``: one scene end to end on a communicator (everything above);
+- ``mpiforce.harness``: warm-up, timing and replicas for benchmarks and science scripts (everything above);
+- ``mpiforce.slurm`` and ``mpiforce.cli``: the command line.
+
+``mpiforce.errors`` and ``mpiforce.version`` sit under them all.
 
 The science: S. Ostojic and D. Panja, "Elasticity from the force network
 ensemble in granular media", Phys. Rev. Lett. 97, 208001 (2006).
 """
 
-__version__ = "0.1.0"
+from .errors import ParameterError, SceneError
+from .model import ForcePolytope, HexagonalPacking, Load, RectangularPacking, hexagonal_packing, rectangular_packing
+from .version import __version__
 
-from .errors import SceneError
-from .model import ForcePolytope, hexagonal_packing, rectangular_packing
-
-__all__ = ["ForcePolytope", "SceneError", "__version__", "hexagonal_packing",
-           "load_scene", "rectangular_packing", "run_scene"]
-
-
-def load_scene(path, overrides=()):
-    """Read and validate a scene file; see :func:`mpiforce.scene.load_scene`."""
-    from .scene import load_scene as _load
-    return _load(path, overrides)
+__all__ = ["ForcePolytope", "HexagonalPacking", "Load", "ParameterError", "RectangularPacking", "SceneError",
+           "__version__", "hexagonal_packing", "load_scene", "read_result", "rectangular_packing", "run_scene"]
 
 
-def run_scene(scene, comm, out_path=None, **options):
-    """Run a scene on ``comm`` and write its file; see :func:`mpiforce.job.run_scene`."""
-    from .job import run_scene as _run
-    return _run(scene, comm, out_path=out_path, **options)
+def load_scene(path, overrides=(), allow_reference=False):
+    """Read, check and resolve a scene file; see :func:`mpiforce.run.load_scene`."""
+    from .run import load_scene as _load
+    return _load(path, overrides, allow_reference)
+
+
+def run_scene(plan, comm, out_path=None, **options):
+    """Run a scene on ``comm`` and write its file; see :func:`mpiforce.run.run_scene`."""
+    from .run import run_scene as _run
+    return _run(plan, comm, out_path=out_path, **options)
+
+
+def read_result(path):
+    """Read a run file; see :func:`mpiforce.store.read_result`."""
+    from .store import read_result as _read
+    return _read(path)

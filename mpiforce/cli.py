@@ -77,10 +77,9 @@ class StopFlag:
 def cmd_run(args, comm, stream=None, should_stop=None):
     import signal
 
-    from .job import EXIT_STOPPED, run_scene
-    from .scene import load_scene
+    from .run import EXIT_STOPPED, load_scene, run_scene
     stream = stream or sys.stderr
-    scene = load_scene(args.scene, args.set)
+    plan = load_scene(args.scene, args.set)
     flag = None
     previous = {}
     if should_stop is None:
@@ -88,34 +87,32 @@ def cmd_run(args, comm, stream=None, should_stop=None):
         previous = flag.install()
         should_stop = flag
     try:
-        result = run_scene(scene, comm, out_path=args.output, force=args.force, resume=args.resume,
-                           stream=stream, should_stop=should_stop)
+        outcome = run_scene(plan, comm, out_path=args.output, force=args.force, resume=args.resume,
+                            stream=stream, should_stop=should_stop)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    if result["status"] == "already-complete":
+    if outcome.status == "already-complete":
         if comm.rank == 0:
-            print(f"mpiforce: {result['path']} is already complete; nothing to do", file=stream)
+            print(f"mpiforce: {outcome.path} is already complete; nothing to do", file=stream)
         return 0
-    a = result["attrs"]
+    r = outcome.result
     if comm.rank == 0:
-        verb = "wrote" if result["status"] == "complete" else "stopped by a signal; checkpointed and wrote partial"
-        print(f"mpiforce: {verb} {result['path']} ({a['steps']} steps, {a['wall_seconds']:.2f} s sampling)",
-              file=stream)
-        for w in a["warnings"]:
+        verb = "wrote" if outcome.status == "complete" else "stopped by a signal; checkpointed and wrote partial"
+        print(f"mpiforce: {verb} {outcome.path} ({r.steps} steps, {r.wall_seconds:.2f} s sampling)", file=stream)
+        for w in r.warnings:
             print(f"mpiforce: warning: {w}", file=stream)
-    return EXIT_STOPPED if result["status"] == "stopped" else 0
+    return EXIT_STOPPED if outcome.status == "stopped" else 0
 
 
 def cmd_export(args):
     import numpy as np
 
-    from .job import build_polytope
-    from .scene import load_scene
-    from .store.hdf5 import check_writable
-    scene = load_scene(args.scene, args.set, allow_reference=True)
+    from .run import load_scene
+    from .store import check_writable
+    plan = load_scene(args.scene, args.set, allow_reference=True)
     out = check_writable(args.output, force=True)
-    P = build_polytope(scene)
+    P = plan.polytope()
     arrays = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0, C=P.C.toarray())
     m, d = P.A.shape
     if args.sparse:
@@ -136,14 +133,14 @@ def cmd_slurm(args, stream=None):
     import shutil
     from pathlib import Path
 
-    from . import __version__
-    from .scene import load_scene
+    from .run import load_scene
     from .slurm import render_sbatch
+    from .version import __version__
     if args.output and len(args.scenes) > 1:
         raise SceneError("slurm: -o names one output; a job array writes each scene's own output.path")
     names = []
     for path in args.scenes:
-        names.append(load_scene(path)["name"])  # refuse a bad scene now, not on the cluster
+        names.append(load_scene(path).name)  # refuse a bad scene now, not on the cluster
     outputs = [str(Path(args.output).resolve())] if args.output else None
     text = render_sbatch(
         [str(Path(p).resolve()) for p in args.scenes], outputs, ntasks=args.ntasks, time=args.time,
@@ -185,7 +182,7 @@ def main(argv=None, comm=None) -> int:
             return cmd_slurm(args)
         if args.command == "export-arviz":
             from .analysis.interop import export_arviz
-            from .store.hdf5 import check_writable
+            from .store import check_writable
             check_writable(args.output, force=True)
             print(f"mpiforce: wrote {export_arviz(args.run, args.output)}", file=sys.stderr)
             return 0

@@ -1,18 +1,37 @@
-"""Scene files (TOML): parsing, validation and defaults (INTERFACE.md).
+"""Scene files (TOML): the schema, its defaults, and the canonical text (INTERFACE.md).
 
-A scene is one packing under one load with one sampler set-up.  Unknown keys,
-keys of the other packing, wrong types and out-of-range values are
-:class:`~mpiforce.errors.SceneError` naming the key.
+A scene is one packing under one load with one sampler set-up.  This module
+checks the schema: unknown keys, keys of the other packing, wrong types,
+the sampler's and the output's choices and ranges are
+:class:`~mpiforce.errors.SceneError` naming the key.  The physics (``mu <
+tan(angle)``, ``F > -p``, an odd width...) is the model's own to check,
+with its own parameter names; :data:`PARAMETER_KEYS` says which key each of
+those names is, so that its messages can name the key
+(``mpiforce.run.plan``).  The physical defaults are the model's too
+(:class:`~mpiforce.model.HexagonalPacking`, ...); the schema reads them from
+there.
+
+Dependency rule: the model's packing and load classes, the chains' method
+and scan names, ``mpiforce.errors``; nothing that runs.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from .chains import METHODS, SCANS
 from .errors import SceneError
+from .model import PACKINGS, HexagonalPacking, Load, RectangularPacking
+
+
+def _model_default(cls, name):
+    """The default of a model class's field: the model owns the physical defaults."""
+    return next(f.default for f in dataclasses.fields(cls) if f.name == name)
+
 
 # section -> key -> (types, default); a default of REQUIRED must be given.
 REQUIRED = object()
@@ -22,15 +41,15 @@ SCHEMA = {
     "packing": {
         "kind": ((str,), REQUIRED),
         "layers": ((int,), REQUIRED),
-        "width": ((int,), None),
-        "lateral": (_NUM, 1.0),
-        "mu": (_NUM, 0.5),
-        "angle": (_NUM, 45.0),
+        "width": ((int,), None),  # the packing's default, 2L + 1, filled in by the plan
+        "lateral": (_NUM, _model_default(HexagonalPacking, "lateral")),
+        "mu": (_NUM, _model_default(RectangularPacking, "mu")),
+        "angle": (_NUM, _model_default(RectangularPacking, "angle")),
     },
     "load": {
-        "pressure": (_NUM, 1.0),
+        "pressure": (_NUM, _model_default(Load, "pressure")),
         "overload": (_NUM, REQUIRED),
-        "gravity": (_NUM, 0.0),
+        "gravity": (_NUM, _model_default(Load, "gravity")),
     },
     "sampler": {
         "method": ((str,), "coordinate-hit-and-run"),
@@ -50,10 +69,14 @@ SCHEMA = {
     },
     "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
-ONLY_FOR = {"lateral": "hexagonal", "mu": "rectangular", "angle": "rectangular"}
-KINDS = ("hexagonal", "rectangular")
+KINDS = tuple(PACKINGS)
+# A packing key that only one kind has (the others are refused on the other kind).
+ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width")
+            for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
 BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
+# The model's parameter names, and the scene keys that set them.
+PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
 
 
 @dataclass(frozen=True)
@@ -73,35 +96,32 @@ class Scene:
     def kind(self) -> str:
         return self.values["packing.kind"]
 
-    def packing_kwargs(self) -> dict:
-        """Keyword arguments of :func:`hexagonal_packing` or :func:`rectangular_packing`."""
-        v = self.values
-        kw = dict(layers=v["packing.layers"], width=v["packing.width"],
-                  pressure=float(v["load.pressure"]), overload=float(v["load.overload"]),
-                  gravity=float(v["load.gravity"]))
-        if self.kind == "hexagonal":
-            kw["lateral"] = float(v["packing.lateral"])
-        else:
-            kw.update(mu=float(v["packing.mu"]), angle=float(v["packing.angle"]))
-        return kw
+    def section(self, name: str) -> dict:
+        """``{key: value}`` of one section (``"packing"``, ``"load"``, ``"sampler"``, ``"output"``)."""
+        prefix = name + "."
+        return {k[len(prefix):]: v for k, v in self.values.items() if k.startswith(prefix)}
 
-    def recorded_depths(self) -> list[int]:
-        """Depths ``z`` (1..L) whose ``W`` are recorded."""
-        layers = self.values["sampler.layers"]
-        return list(range(1, self.values["packing.layers"] + 1)) if layers is None else list(layers)
+    def with_values(self, **changes) -> "Scene":
+        """A copy with some dotted keys set (``**{"packing.width": 9}``)."""
+        return Scene({**self.values, **changes})
 
     def to_toml(self) -> str:
         """The scene as TOML text, with every default filled in."""
-        lines = []
-        for section, keys in SCHEMA.items():
-            items = [(k, self.values[f"{section}.{k}" if section else k]) for k in keys
-                     if self.values.get(f"{section}.{k}" if section else k) is not None]
-            if not items:
-                continue
-            if section:
-                lines.append(f"\n[{section}]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in items)
-        return "\n".join(lines).lstrip("\n") + "\n"
+        return toml_text({section: {k: self.values.get(f"{section}.{k}" if section else k) for k in keys}
+                          for section, keys in SCHEMA.items()})
+
+
+def toml_text(sections: dict) -> str:
+    """TOML text of ``{section: {key: value}}`` (section ``""`` for top-level keys; None values left out)."""
+    lines = []
+    for section, items in sections.items():
+        items = [(k, v) for k, v in items.items() if v is not None]
+        if not items:
+            continue
+        if section:
+            lines.append(f"\n[{section}]")
+        lines.extend(f"{k} = {_toml_value(v)}" for k, v in items)
+    return "\n".join(lines).lstrip("\n") + "\n"
 
 
 def _toml_value(v) -> str:
@@ -130,8 +150,8 @@ def parse_override(text: str) -> tuple[str, object]:
     return key, value
 
 
-def load_scene(path, overrides=(), allow_reference=False) -> Scene:
-    """Read, override and validate a scene file.
+def read_scene(path, overrides=(), allow_reference=False) -> Scene:
+    """Read, override and check a scene file against the schema.
 
     Parameters
     ----------
@@ -207,27 +227,15 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     L = values["packing.layers"]
     if L > 2000:
         raise SceneError(f"packing.layers = {L} is beyond what this version can hold in memory (at most 2000)")
-    if values["packing.width"] is None:
-        values["packing.width"] = 2 * L + 1
     if values["load.overload"] == 0 and not allow_reference:
         raise SceneError("load.overload must not be 0: the response G needs F != 0")
-    # The physics checks (mu < tan(angle), F > -p, ...) are the model's own.
-    from .model._checks import check_friction, check_lateral, check_lattice_and_load
-    kw = Scene(values).packing_kwargs()
-    check_lattice_and_load(kw["layers"], kw["width"], kw["pressure"], kw["overload"], kw["gravity"])
-    if kind == "hexagonal":
-        check_lateral(kw["lateral"])
-    else:
-        check_friction(kw["mu"], kw["angle"])
     for key, low in (("sampler.chains", 1), ("sampler.sweeps", 1), ("sampler.burn_in", 0),
                      ("sampler.batches", 2), ("sampler.refresh_every", 1), ("sampler.seed", 0),
                      ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1)):
         if values[key] < low:
             raise SceneError(f"{key} must be >= {low}, got {values[key]}")
-    from .chains.samplers import METHODS
     if values["sampler.method"] not in METHODS:
         raise SceneError(f"sampler.method must be one of {', '.join(METHODS)}, got {values['sampler.method']!r}")
-    from .chains.samplers import SCANS
     if values["sampler.scan"] not in SCANS:
         raise SceneError(f"sampler.scan must be one of {', '.join(SCANS)}, got {values['sampler.scan']!r}")
     if "sampler.scan" in flat and values["sampler.method"] != "coordinate-hit-and-run":

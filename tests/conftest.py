@@ -1,10 +1,9 @@
-import os
-import sys
+"""Shared fixtures: the communicator, scene files written from sections, points inside a polytope."""
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(__file__))
+from mpiforce.scene import toml_text
 
 
 @pytest.fixture(scope="session")
@@ -14,9 +13,31 @@ def comm():
     return MPI.COMM_SELF
 
 
+def scene_text(name=None, **sections) -> str:
+    """TOML of a scene: ``scene_text(packing={...}, load={...}, sampler={...}, output={...})``."""
+    return toml_text({"": {"name": name}, **sections})
+
+
+@pytest.fixture
+def write_scene(tmp_path):
+    """``write_scene(file="s.toml", name=None, packing=..., load=..., sampler=..., output=...) -> Path``.
+
+    Sections default to a small hexagonal scene (L = 4, F = 5); the given
+    ones replace them key by key.
+    """
+    def write(file="s.toml", name=None, **sections):
+        base = {"packing": {"kind": "hexagonal", "layers": 4}, "load": {"overload": 5.0}}
+        for section, items in sections.items():
+            base[section] = {**base.get(section, {}), **items}
+        path = tmp_path / file
+        path.write_text(scene_text(name, **base))
+        return path
+    return write
+
+
 def interior_points(polytope, n, seed=0, sweeps=20):
     """``n`` points of the polytope from short coordinate hit-and-run chains."""
-    from mpiforce.chains.samplers import make_sampler
+    from mpiforce.chains import make_sampler
     sampler = make_sampler("coordinate-hit-and-run", polytope)
     rng = np.random.default_rng(seed)
     out = []

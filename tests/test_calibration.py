@@ -10,11 +10,11 @@ error ``sqrt(var / N)``, which ignores autocorrelation, and must fail.
 
 import numpy as np
 import pytest
-from exact import exact_centroid
 
 from mpiforce import hexagonal_packing
 from mpiforce.analysis import exact_summary, response, summarize_chains
 from mpiforce.chains import ChainSettings, run_chains
+from mpiforce.harness import exact_centroid
 
 REPLICAS = 60
 

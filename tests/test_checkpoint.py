@@ -2,46 +2,35 @@
 
 import json
 
-import h5py
 import numpy as np
 import pytest
 
-from mpiforce import SceneError, load_scene, run_scene
-from mpiforce.store.checkpoint import checkpoint_dir
+from mpiforce import SceneError, load_scene, read_result, run_scene
+from mpiforce.store import checkpoint_dir
 
-SCENE = """
-name = "ckpt"
-[packing]
-kind = "hexagonal"
-layers = 4
-[load]
-overload = 5.0
-[sampler]
-method = "{method}"
-chains = 3
-sweeps = 600
-burn_in = 40
-seed = 5
-checkpoint_every = 70
-refresh_every = 25
-trace_draws = 16
-baseline = "sampled"
-"""
-
-COMPARED = ["/response/G", "/response/G_err", "/ensembles/loaded/mean_W", "/ensembles/loaded/rhat_W",
-            "/ensembles/reference/mcse_W", "/chains/loaded/trace", "/chains/loaded/final_t",
-            "/chains/reference/batch_mean"]
+SAMPLER = dict(chains=3, sweeps=600, burn_in=40, seed=5, checkpoint_every=70, refresh_every=25, trace_draws=16,
+               baseline="sampled")
 
 
-def scene_at(tmp_path, method="coordinate-hit-and-run", **extra):
-    p = tmp_path / "s.toml"
-    p.write_text(SCENE.format(method=method))
-    return load_scene(p, [f"{k}={v}" for k, v in extra.items()])
+def compared(result):
+    """The arrays a resumed run must reproduce bit for bit."""
+    return {"G": result.G, "G_err": result.G_err, "loaded mean_W": result.loaded.mean_W,
+            "loaded rhat_W": result.loaded.rhat_W, "reference mcse_W": result.reference.mcse_W,
+            "loaded trace": result.loaded.chains.trace, "loaded final_t": result.loaded.chains.final_t,
+            "reference batch_mean": result.reference.chains.batch_mean}
+
+
+@pytest.fixture
+def scene_at(write_scene):
+    def make(method="coordinate-hit-and-run", **extra):
+        path = write_scene(name="ckpt", sampler={**SAMPLER, "method": method})
+        return load_scene(path, [f"{k}={v}" for k, v in extra.items()])
+    return make
 
 
 def read(path):
-    with h5py.File(path) as f:
-        return {k: f[k][()] for k in COMPARED}, dict(f.attrs)
+    r = read_result(path)
+    return compared(r), r
 
 
 class StopAfter:
@@ -57,75 +46,75 @@ class StopAfter:
 
 @pytest.mark.parametrize("method", ["coordinate-hit-and-run", "ball-walk"])
 @pytest.mark.parametrize("stops", [[3], [10, 1, 25]])
-def test_stopped_and_resumed_run_is_bit_identical(tmp_path, comm, method, stops):
-    scene = scene_at(tmp_path, method)
+def test_stopped_and_resumed_run_is_bit_identical(tmp_path, comm, scene_at, method, stops):
+    scene = scene_at(method)
     ref_out = tmp_path / "ref.h5"
-    assert run_scene(scene, comm, out_path=ref_out)["status"] == "complete"
+    assert run_scene(scene, comm, out_path=ref_out).status == "complete"
     want, _ = read(ref_out)
     out = tmp_path / "out.h5"
     first = True
     for n in stops:
         res = run_scene(scene, comm, out_path=out, resume=not first, should_stop=StopAfter(n))
         first = False
-        assert res["status"] == "stopped"
-        with h5py.File(out) as f:
-            assert f.attrs["stop_reason"] == "signal"
-            assert any("stopped by a signal" in w for w in f.attrs["warnings"])
+        assert res.status == "stopped"
+        partial = read_result(out)
+        assert partial.stop_reason == "signal"
+        assert any("stopped by a signal" in w for w in partial.warnings)
         assert checkpoint_dir(out).exists()
     res = run_scene(scene, comm, out_path=out, resume=True)
-    assert res["status"] == "complete"
-    got, attrs = read(out)
-    assert attrs["stop_reason"] == "sweeps"
-    for k in COMPARED:
+    assert res.status == "complete"
+    got, result = read(out)
+    assert result.stop_reason == "sweeps"
+    for k in want:
         np.testing.assert_array_equal(got[k], want[k], err_msg=k)
     assert not checkpoint_dir(out).exists()
 
 
-def test_resume_of_a_finished_run_does_nothing(tmp_path, comm):
-    scene = scene_at(tmp_path)
+def test_resume_of_a_finished_run_does_nothing(tmp_path, comm, scene_at):
+    scene = scene_at()
     out = tmp_path / "o.h5"
     run_scene(scene, comm, out_path=out)
     before = out.read_bytes()
-    assert run_scene(scene, comm, out_path=out, resume=True)["status"] == "already-complete"
+    assert run_scene(scene, comm, out_path=out, resume=True).status == "already-complete"
     assert out.read_bytes() == before
 
 
-def test_checkpoint_of_another_scene_is_refused(tmp_path, comm):
+def test_checkpoint_of_another_scene_is_refused(tmp_path, comm, scene_at):
     out = tmp_path / "o.h5"
-    run_scene(scene_at(tmp_path), comm, out_path=out, should_stop=StopAfter(2))
-    other = scene_at(tmp_path, **{"sampler.seed": 6})
+    run_scene(scene_at(), comm, out_path=out, should_stop=StopAfter(2))
+    other = scene_at(**{"sampler.seed": 6})
     with pytest.raises(SceneError, match="another scene.*sampler.seed"):
         run_scene(other, comm, out_path=out, resume=True)
     # A fresh run does not silently discard the checkpoint either.
     with pytest.raises(SceneError, match="--resume"):
-        run_scene(scene_at(tmp_path), comm, out_path=out, force=False)
+        run_scene(scene_at(), comm, out_path=out, force=False)
 
 
-def test_checkpoint_of_another_model_version_is_refused(tmp_path, comm):
+def test_checkpoint_of_another_model_version_is_refused(tmp_path, comm, scene_at):
     out = tmp_path / "o.h5"
-    run_scene(scene_at(tmp_path), comm, out_path=out, should_stop=StopAfter(2))
+    run_scene(scene_at(), comm, out_path=out, should_stop=StopAfter(2))
     meta = checkpoint_dir(out) / "meta.json"
     m = json.loads(meta.read_text())
     m["model_version"] = -1
     meta.write_text(json.dumps(m))
     with pytest.raises(SceneError, match="model_version"):
-        run_scene(scene_at(tmp_path), comm, out_path=out, resume=True)
+        run_scene(scene_at(), comm, out_path=out, resume=True)
 
 
-def test_damaged_chain_checkpoint_is_a_clear_error(tmp_path, comm):
+def test_damaged_chain_checkpoint_is_a_clear_error(tmp_path, comm, scene_at):
     out = tmp_path / "o.h5"
-    run_scene(scene_at(tmp_path), comm, out_path=out, should_stop=StopAfter(5))
+    run_scene(scene_at(), comm, out_path=out, should_stop=StopAfter(5))
     victim = sorted(checkpoint_dir(out).glob("0-*.npz"))[0]
     victim.write_bytes(victim.read_bytes()[:100])
     with pytest.raises(SceneError, match="damaged"):
-        run_scene(scene_at(tmp_path), comm, out_path=out, resume=True)
+        run_scene(scene_at(), comm, out_path=out, resume=True)
 
 
-def test_force_starts_over(tmp_path, comm):
-    scene = scene_at(tmp_path)
+def test_force_starts_over(tmp_path, comm, scene_at):
+    scene = scene_at()
     out = tmp_path / "o.h5"
     run_scene(scene, comm, out_path=out, should_stop=StopAfter(2))
-    assert run_scene(scene, comm, out_path=out, force=True)["status"] == "complete"
+    assert run_scene(scene, comm, out_path=out, force=True).status == "complete"
     assert not checkpoint_dir(out).exists()
 
 

@@ -4,43 +4,32 @@ import h5py
 import numpy as np
 import pytest
 
+from mpiforce import read_result
 from mpiforce.cli import main
 
-SCENE = """
-name = "tiny"
-[packing]
-kind = "{kind}"
-layers = 4
-{extra}
-[load]
-overload = 5.0
-[sampler]
-method = "{method}"
-chains = 2
-sweeps = 400
-burn_in = 50
-seed = 7
-{sampler}
-[output]
-path = "{out}"
-"""
 
-
-def scene_file(tmp_path, kind="hexagonal", extra="", method="coordinate-hit-and-run", sampler=""):
-    out = tmp_path / "out.h5"
-    p = tmp_path / "scene.toml"
-    p.write_text(SCENE.format(kind=kind, extra=extra, method=method, sampler=sampler, out=out))
-    return p, out
+@pytest.fixture
+def scene_file(tmp_path, write_scene):
+    """``scene_file(kind, packing, method, sampler, load) -> (scene path, output path)``: a tiny scene, L = 4."""
+    def make(kind="hexagonal", packing=None, method="coordinate-hit-and-run", sampler=None, load=None):
+        out = tmp_path / "out.h5"
+        path = write_scene("scene.toml", name="tiny", packing={"kind": kind, **(packing or {})},
+                           load=load or {}, output={"path": str(out)},
+                           sampler={"method": method, "chains": 2, "sweeps": 400, "burn_in": 50, "seed": 7,
+                                    **(sampler or {})})
+        return path, out
+    return make
 
 
 def run(argv, comm):
     return main(argv, comm=comm)
 
 
-@pytest.mark.parametrize("kind,extra", [("hexagonal", "lateral = 1.0"), ("rectangular", "mu = 0.5")])
+@pytest.mark.parametrize("kind,extra", [("hexagonal", {"lateral": 1.0}), ("rectangular", {"mu": 0.5})])
 @pytest.mark.parametrize("method", ["coordinate-hit-and-run", "hit-and-run", "ball-walk"])
-def test_run_writes_the_interface_layout(tmp_path, comm, kind, extra, method):
-    scene, out = scene_file(tmp_path, kind, extra, method)
+def test_run_writes_the_interface_layout(comm, scene_file, kind, extra, method):
+    """The names of INTERFACE.md, "Output file", read with h5py as an outside tool would."""
+    scene, out = scene_file(kind, extra, method)
     assert run(["run", str(scene)], comm) == 0
     with h5py.File(out) as f:
         L, M = 4, 9
@@ -70,53 +59,47 @@ def test_run_writes_the_interface_layout(tmp_path, comm, kind, extra, method):
         assert f["/ensembles/loaded"].attrs["max_violation"] <= 1e-12
 
 
-def test_sampled_baseline_agrees_with_exact_symmetry(tmp_path, comm):
-    scene, out = scene_file(tmp_path, sampler='baseline = "sampled"')
+def test_sampled_baseline_agrees_with_exact_symmetry(comm, scene_file):
+    scene, out = scene_file(sampler={"baseline": "sampled"})
     assert run(["run", str(scene), "--set", "sampler.sweeps=3000"], comm) == 0
-    with h5py.File(out) as f:
-        assert f.attrs["baseline"] == "sampled"
-        mean, mcse = f["/ensembles/reference/mean_W"][1:], f["/ensembles/reference/mcse_W"][1:]
-        z = (mean - 1.0) / mcse
-        assert np.abs(z).max() < 4.5  # 27 observables, 4 sigma each, plus slack for the max
-        assert np.all(f["/response/G_err"][1:] > 0)
+    r = read_result(out)
+    assert r.baseline == "sampled"
+    z = (r.reference.mean_W[1:] - 1.0) / r.reference.mcse_W[1:]
+    assert np.abs(z).max() < 4.5  # 27 observables, 4 sigma each, plus slack for the max
+    assert np.all(r.G_err[1:] > 0)
 
 
-def test_mu_zero_is_exact_without_sampling(tmp_path, comm):
-    scene, out = scene_file(tmp_path, "rectangular", "mu = 0.0")
+def test_mu_zero_is_exact_without_sampling(comm, scene_file):
+    scene, out = scene_file("rectangular", {"mu": 0.0})
     assert run(["run", str(scene)], comm) == 0
-    with h5py.File(out) as f:
-        G, x = f["/response/G"][()], f["/geometry/x"][()]
-        assert f.attrs["steps"] == 0 and f.attrs["estimator"] == "exact"
-        for i in range(4):
-            line = np.isclose(np.abs(x[i]), i / 2)
-            np.testing.assert_allclose(G[i][line], 1.0 if i == 0 else 0.5, atol=1e-12)
-            np.testing.assert_allclose(G[i][~line], 0.0, atol=1e-12)
-        assert any("single point" in w for w in f.attrs["warnings"])
+    r = read_result(out)
+    assert r.steps == 0 and r.estimator == "exact"
+    for i in range(4):
+        line = np.isclose(np.abs(r.x[i]), i / 2)
+        np.testing.assert_allclose(r.G[i][line], 1.0 if i == 0 else 0.5, atol=1e-12)
+        np.testing.assert_allclose(r.G[i][~line], 0.0, atol=1e-12)
+    assert any("single point" in w for w in r.warnings)
 
 
-def test_recorded_layers_only(tmp_path, comm):
-    scene, out = scene_file(tmp_path, sampler="layers = [2, 4]")
+def test_recorded_layers_only(comm, scene_file):
+    scene, out = scene_file(sampler={"layers": [2, 4]})
     assert run(["run", str(scene)], comm) == 0
-    with h5py.File(out) as f:
-        G = f["/response/G"][()]
-        assert np.all(np.isnan(G[[0, 2]])) and np.all(np.isfinite(G[[1, 3]]))
+    G = read_result(out).G
+    assert np.all(np.isnan(G[[0, 2]])) and np.all(np.isfinite(G[[1, 3]]))
 
 
-def test_same_seed_same_result_other_seed_other_result(tmp_path, comm):
-    scene, out = scene_file(tmp_path)
+def test_same_seed_same_result_other_seed_other_result(comm, scene_file):
+    scene, out = scene_file()
     assert run(["run", str(scene)], comm) == 0
-    with h5py.File(out) as f:
-        G1 = f["/response/G"][()]
+    G1 = read_result(out).G
     assert run(["run", str(scene), "--force"], comm) == 0
-    with h5py.File(out) as f:
-        np.testing.assert_array_equal(f["/response/G"][()], G1)
+    np.testing.assert_array_equal(read_result(out).G, G1)
     assert run(["run", str(scene), "--force", "--set", "sampler.seed=8"], comm) == 0
-    with h5py.File(out) as f:
-        assert not np.array_equal(f["/response/G"][()], G1)
+    assert not np.array_equal(read_result(out).G, G1)
 
 
-def test_existing_output_is_not_overwritten(tmp_path, comm, capsys):
-    scene, out = scene_file(tmp_path)
+def test_existing_output_is_not_overwritten(comm, capsys, scene_file):
+    scene, out = scene_file()
     out.write_bytes(b"precious")
     assert run(["run", str(scene)], comm) == 2
     assert out.read_bytes() == b"precious"
@@ -136,9 +119,8 @@ def test_errors_are_one_line_exit_2(tmp_path, comm, capsys, argv, match):
     assert len(err) == 1 and match in err[0]
 
 
-def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, capsys):
-    import h5py as h5
-    scene, out = scene_file(tmp_path, sampler="trace_draws = 64")
+def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, capsys, scene_file):
+    scene, out = scene_file(sampler={"trace_draws": 64})
     assert run(["run", str(scene), "--set", "sampler.sweeps=3000"], comm) == 0
     capsys.readouterr()
     rep = tmp_path / "rep"
@@ -153,16 +135,15 @@ def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, cap
     assert (tmp_path / "repq" / "G_profiles.png").read_bytes() != (rep / "G_profiles.png").read_bytes()
     page = (rep / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 4 and "http" not in page.replace("http-equiv", "")
-    with h5.File(out) as f:
-        worst = np.nanmax(f["/ensembles/loaded/rhat_W"][()])
-        stop = f.attrs["stop_reason"]
-    assert f"{worst:.4f}" in page and stop in page
+    r = read_result(out)
+    worst = np.nanmax(r.loaded.rhat_W)
+    assert f"{worst:.4f}" in page and r.stop_reason in page
     # The per-layer table has a row per recorded depth.
     assert page.count("<tr><td>") == 4
 
 
-def test_report_shouts_when_not_converged(tmp_path, comm, capsys):
-    scene, out = scene_file(tmp_path)
+def test_report_shouts_when_not_converged(tmp_path, comm, capsys, scene_file):
+    scene, out = scene_file()
     assert run(["run", str(scene), "--set", "sampler.sweeps=40", "--set", "sampler.burn_in=0"], comm) == 0
     capsys.readouterr()
     assert run(["report", str(out), "-o", str(tmp_path / "rep")], comm) == 0
@@ -171,16 +152,15 @@ def test_report_shouts_when_not_converged(tmp_path, comm, capsys):
     assert "WARNING: loaded: worst R-hat" in capsys.readouterr().out
 
 
-def test_export_arviz_round_trips(tmp_path, comm):
+def test_export_arviz_round_trips(tmp_path, comm, scene_file):
     import arviz as az
-    scene, out = scene_file(tmp_path, sampler='baseline = "sampled"\ntrace_draws = 32')
+    scene, out = scene_file(sampler={"baseline": "sampled", "trace_draws": 32})
     assert run(["run", str(scene)], comm) == 0
     nc = tmp_path / "t.nc"
     assert run(["export-arviz", str(out), "-o", str(nc)], comm) == 0
     idata = az.from_netcdf(nc)
-    with h5py.File(out) as f:
-        trace = f["/chains/loaded/trace"][()]
-        draws = int(f["/chains/loaded/trace_draws"][0])
+    chains = read_result(out).loaded.chains
+    trace, draws = chains.trace, int(chains.trace_draws[0])
     np.testing.assert_array_equal(idata.posterior["W_loaded"].values, trace[:, :draws])
     assert "W_reference" in idata.posterior and idata.posterior["W_loaded"].shape[:2] == (2, draws)
     assert set(idata.posterior["grain_z"].values) == {1, 2, 3, 4}
@@ -194,10 +174,10 @@ def test_report_refuses_a_foreign_hdf5(tmp_path, comm, capsys):
     assert "not an mpiforce run file" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("kind,extra", [("hexagonal", ""), ("rectangular", "mu = 0.4")])
-def test_export_dense_and_sparse_agree(tmp_path, comm, kind, extra):
+@pytest.mark.parametrize("kind,extra", [("hexagonal", {}), ("rectangular", {"mu": 0.4})])
+def test_export_dense_and_sparse_agree(tmp_path, comm, scene_file, kind, extra):
     import scipy.sparse as sp
-    scene, _ = scene_file(tmp_path, kind, extra)
+    scene, _ = scene_file(kind, extra)
     assert run(["export", str(scene), "-o", str(tmp_path / "d.npz")], comm) == 0
     assert run(["export", str(scene), "-o", str(tmp_path / "s.npz"), "--sparse"], comm) == 0
     d = np.load(tmp_path / "d.npz")
@@ -213,9 +193,9 @@ def test_export_dense_and_sparse_agree(tmp_path, comm, kind, extra):
     assert d["D"].shape[0] == 4 * 9 * names
 
 
-def test_export_reference_ensemble_with_set(tmp_path, comm):
+def test_export_reference_ensemble_with_set(tmp_path, comm, scene_file):
     """INTERFACE.md: --set load.overload=0 exports the reference ensemble."""
-    scene, _ = scene_file(tmp_path)
+    scene, _ = scene_file()
     assert run(["export", str(scene), "-o", str(tmp_path / "r.npz"), "--set", "load.overload=0"], comm) == 0
     r = np.load(tmp_path / "r.npz")
     W = r["C"] @ r["t0"] + r["w0"]
@@ -225,17 +205,15 @@ def test_export_reference_ensemble_with_set(tmp_path, comm):
     assert run(["run", str(scene), "--set", "load.overload=0"], comm) == 2
 
 
-def test_gravity_baseline_sampled_agrees_with_exact(tmp_path, comm):
+def test_gravity_baseline_sampled_agrees_with_exact(comm, scene_file):
     """With gravity and no pressure, <W>_p = i w exactly: the sampled reference agrees."""
-    scene, out = scene_file(tmp_path, sampler='baseline = "sampled"')
-    text = scene.read_text().replace("overload = 5.0", "overload = 2.0\npressure = 0.0\ngravity = 0.5")
-    scene.write_text(text)
+    scene, out = scene_file(sampler={"baseline": "sampled"}, load={"overload": 2.0, "pressure": 0.0, "gravity": 0.5})
     assert run(["run", str(scene), "--set", "sampler.sweeps=3000"], comm) == 0
-    with h5py.File(out) as f:
-        assert "gravity = 0.5" in f.attrs["scene"] and "pressure = 0.0" in f.attrs["scene"]
-        mean, mcse = f["/ensembles/reference/mean_W"][()], f["/ensembles/reference/mcse_W"][()]
-        exact = 0.5 * np.arange(4)[:, None] * np.ones((1, 9))
-        varying = mcse > 0
-        assert np.abs((mean - exact)[varying] / mcse[varying]).max() < 4.5
-        np.testing.assert_allclose(mean[0], 0.0, atol=1e-12)
-        np.testing.assert_allclose(f["/response/G"][()].sum(axis=1), 1.0, atol=1e-9)
+    r = read_result(out)
+    assert "gravity = 0.5" in r.scene and "pressure = 0.0" in r.scene
+    mean, mcse = r.reference.mean_W, r.reference.mcse_W
+    exact = 0.5 * np.arange(4)[:, None] * np.ones((1, 9))
+    varying = mcse > 0
+    assert np.abs((mean - exact)[varying] / mcse[varying]).max() < 4.5
+    np.testing.assert_allclose(mean[0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(r.G.sum(axis=1), 1.0, atol=1e-9)

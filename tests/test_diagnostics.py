@@ -1,28 +1,63 @@
 """Diagnostics: Welford R-hat against arviz, tau against known AR(1) chains, target runs."""
 
 import arviz as az
-import h5py
 import numpy as np
 import pytest
 
-from mpiforce import load_scene, run_scene
+from mpiforce import load_scene, read_result, run_scene
 from mpiforce.analysis.convergence import integrated_time, rank_diagnostics
 from mpiforce.analysis.diagnostics import split_rhat
-from mpiforce.chains.accumulate import BatchWelford, merge_many
+from mpiforce.chains import BatchWelford, merge_many
+from mpiforce.kernels import Recorder, record_welford
+
+IDENTITY = (np.array([0, 1], np.int64), np.array([0], np.int64), np.array([1.0]), np.array([0.0]))
 
 
 def welford_of(x, max_batches=8):
-    """Feed a 1-d series through a BatchWelford one value at a time."""
+    """Feed a 1-d series through the numba recorder (W = t) into a BatchWelford, one value at a time."""
     bw = BatchWelford(1, max_batches)
-    for v in x:
+    trace = np.zeros((1, 1))
+    for k, v in enumerate(x):
         b, _ = bw.open_batch()
-        n = bw.count[b] + 1
-        bw.count[b] = n
-        d = v - bw.mean[b, 0]
-        bw.mean[b, 0] += d / n
-        bw.m2[b, 0] += d * (v - bw.mean[b, 0])
+        rec = Recorder(*IDENTITY, bw.count[b:b + 1], bw.mean[b], bw.m2[b], np.zeros(1), trace, 10 ** 9, k)
+        record_welford(np.array([v]), rec, k)
         bw.recorded += 1
     return bw
+
+
+def naive_of(x):
+    """Negative control: one-pass sums, ``var = (sum x^2 - n mean^2) / (n - 1)``."""
+    n = len(x)
+    s, s2 = 0.0, 0.0
+    for v in x:
+        s += v
+        s2 += v * v
+    return s / n, (s2 - s * s / n) / (n - 1)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_numba_welford_recorder_matches_numpy_where_naive_sums_do_not(seed):
+    """record_welford on random data with a large mean: mean and variance to ~1e-12, as numpy's."""
+    x = np.random.default_rng(seed).normal(size=3000) + 1e6
+    bw = welford_of(x, max_batches=2)  # 3000 values in one or two batches: Chan merges at most once
+    n, mean, m2 = merge_many(*bw.used())
+    assert n == 3000
+    assert abs(mean[0] - x.mean()) <= 1e-12 * abs(x.mean())
+    assert abs(m2[0] / (n - 1) / x.var(ddof=1) - 1) < 1e-9
+    naive_mean, naive_var = naive_of(x)
+    assert abs(naive_var / x.var(ddof=1) - 1) > 1e-4, "the negative control should have lost the variance"
+
+
+def test_numba_recorder_writes_the_thinned_trace_rows():
+    x = np.arange(12.0)
+    bw = BatchWelford(1, 4)
+    trace = np.full((4, 1), np.nan)
+    for k, v in enumerate(x):
+        b, _ = bw.open_batch()
+        record_welford(np.array([v]), Recorder(*IDENTITY, bw.count[b:b + 1], bw.mean[b], bw.m2[b], np.zeros(1),
+                                               trace, 3, k), k)
+        bw.recorded += 1
+    np.testing.assert_array_equal(trace[:, 0], [2.0, 5.0, 8.0, 11.0])  # recorded sweeps 3r + 2
 
 
 def summary(bw, sl=slice(None)):
@@ -87,47 +122,33 @@ def test_rank_diagnostics_flag_a_chain_stuck_elsewhere():
     assert d["ess_bulk"][0] > 800
 
 
-SCENE = """
-[packing]
-kind = "hexagonal"
-layers = 3
-[load]
-overload = 5.0
-[sampler]
-chains = 4
-sweeps = 500
-burn_in = 100
-seed = 3
-target_G_err = {target}
-max_sweeps = {cap}
-trace_draws = 256
-"""
+@pytest.fixture
+def target_scene(write_scene):
+    def make(target, cap):
+        path = write_scene("t.toml", packing={"layers": 3},
+                           sampler=dict(chains=4, sweeps=500, burn_in=100, seed=3, target_G_err=target,
+                                        max_sweeps=cap, trace_draws=256))
+        return load_scene(path)
+    return make
 
 
-def target_scene(tmp_path, target, cap):
-    p = tmp_path / "t.toml"
-    p.write_text(SCENE.format(target=target, cap=cap))
-    return load_scene(p)
-
-
-def test_target_run_stops_when_reached(tmp_path, comm):
+def test_target_run_stops_when_reached(tmp_path, comm, target_scene):
     out = tmp_path / "t.h5"
-    res = run_scene(target_scene(tmp_path, 0.01, 50000), comm, out_path=out)
-    with h5py.File(out) as f:
-        assert f.attrs["stop_reason"] == "target"
-        G_err = f["/response/G_err"][1:]
-        assert np.nanmax(G_err) <= 0.01
-        assert np.nanmax(f["/ensembles/loaded/rhat_rank_W"][()]) <= 1.01
-        assert np.nanmin(f["/ensembles/loaded/ess_bulk_W"][()]) >= 400
-        done = f["/chains/loaded/sweeps_done"][()]
-        assert np.all(done < 100 + 50000) and np.all(done % 500 == 100)
-    assert res["status"] == "complete"
+    res = run_scene(target_scene(0.01, 50000), comm, out_path=out)
+    r = read_result(out)
+    assert r.stop_reason == "target"
+    assert np.nanmax(r.G_err[1:]) <= 0.01
+    assert np.nanmax(r.loaded.rhat_rank_W) <= 1.01
+    assert np.nanmin(r.loaded.ess_bulk_W) >= 400
+    done = r.loaded.chains.sweeps_done
+    assert np.all(done < 100 + 50000) and np.all(done % 500 == 100)
+    assert res.status == "complete"
 
 
-def test_target_run_hits_the_cap_and_says_so(tmp_path, comm):
+def test_target_run_hits_the_cap_and_says_so(tmp_path, comm, target_scene):
     out = tmp_path / "t.h5"
-    run_scene(target_scene(tmp_path, 1e-6, 1000), comm, out_path=out)
-    with h5py.File(out) as f:
-        assert f.attrs["stop_reason"] == "max_sweeps"
-        assert any("not reached" in w for w in f.attrs["warnings"])
-        assert np.all(f["/chains/loaded/sweeps_done"][()] == 1100)
+    run_scene(target_scene(1e-6, 1000), comm, out_path=out)
+    r = read_result(out)
+    assert r.stop_reason == "max_sweeps"
+    assert any("not reached" in w for w in r.warnings)
+    assert np.all(r.loaded.chains.sweeps_done == 1100)

@@ -10,24 +10,15 @@ import time
 import h5py
 import numpy as np
 import pytest
+from conftest import scene_text
+
+from mpiforce import read_result
 
 pytestmark = pytest.mark.e2e
 
-SCENE = """
-name = "e2e"
-[packing]
-kind = "rectangular"
-layers = 4
-mu = 0.5
-[load]
-overload = 3.0
-[sampler]
-chains = 3
-sweeps = 300
-burn_in = 30
-seed = 99
-baseline = "sampled"
-"""
+PACKING = {"kind": "rectangular", "layers": 4, "mu": 0.5}
+SAMPLER = dict(chains=3, sweeps=300, burn_in=30, seed=99, baseline="sampled")
+SCENE = scene_text("e2e", packing=PACKING, load={"overload": 3.0}, sampler=SAMPLER)
 
 
 def mpi_env():
@@ -50,15 +41,16 @@ def run_mpi(n, scene, out, *extra):
 
 needs_mpirun = pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
 
-LONG_SCENE = SCENE.replace("chains = 3", "chains = 4").replace("sweeps = 300", "sweeps = 80000") \
-    .replace("layers = 4", "layers = 6") + "checkpoint_every = 1500\ntrace_draws = 64\n"
-COMPARED = ["/response/G", "/response/G_err", "/ensembles/loaded/rhat_W", "/ensembles/reference/ess_W",
-            "/chains/loaded/trace", "/chains/reference/final_t"]
+LONG_SCENE = scene_text("e2e", packing={**PACKING, "layers": 6}, load={"overload": 3.0},
+                        sampler={**SAMPLER, "chains": 4, "sweeps": 80000, "checkpoint_every": 1500,
+                                 "trace_draws": 64})
 
 
 def read(path):
-    with h5py.File(path) as f:
-        return {k: f[k][()] for k in COMPARED}, dict(f.attrs)
+    """The arrays a resumed or re-ranked run must reproduce bit for bit, and the result."""
+    r = read_result(path)
+    return {"G": r.G, "G_err": r.G_err, "loaded rhat_W": r.loaded.rhat_W, "reference ess_W": r.reference.ess_W,
+            "loaded trace": r.loaded.chains.trace, "reference final_t": r.reference.chains.final_t}, r
 
 
 def wait_for_first_checkpoint(out, job, timeout=60.0):
@@ -71,7 +63,7 @@ def wait_for_first_checkpoint(out, job, timeout=60.0):
 
 
 def assert_same(a, b):
-    for k in COMPARED:
+    for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
@@ -84,9 +76,9 @@ def test_result_does_not_depend_on_the_number_of_ranks(tmp_path):
         out = tmp_path / f"n{n}.h5"
         proc = run_mpi(n, scene, out)
         assert proc.returncode == 0, proc.stderr
-        with h5py.File(out) as f:
-            assert f.attrs["ranks"] == n
-            results[n] = {k: f[k][()] for k in ("/response/G", "/response/G_err", "/ensembles/loaded/rhat_W")}
+        r = read_result(out)
+        assert r.ranks == n
+        results[n] = {"G": r.G, "G_err": r.G_err, "loaded rhat_W": r.loaded.rhat_W}
     for n in (2, 3):
         for k, v in results[1].items():
             np.testing.assert_array_equal(results[n][k], v, err_msg=f"{k} differs between -n 1 and -n {n}")
@@ -94,7 +86,7 @@ def test_result_does_not_depend_on_the_number_of_ranks(tmp_path):
 
 def test_cli_process_bad_scene_is_one_line_exit_2(tmp_path):
     scene = tmp_path / "bad.toml"
-    scene.write_text(SCENE.replace("mu = 0.5", "mu = 1.5"))
+    scene.write_text(scene_text("e2e", packing={**PACKING, "mu": 1.5}, load={"overload": 3.0}, sampler=SAMPLER))
     proc = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(scene)], capture_output=True, text=True,
                           env=mpi_env(), timeout=120)
     assert proc.returncode == 2
@@ -153,9 +145,9 @@ def test_kill_9_at_random_moments_then_resume_on_other_rank_counts(tmp_path):
     assert len(list(out.with_name(out.name + ".ckpt").glob("*.npz"))) > 0
     proc = run_mpi(3, scene, out, "--resume")
     assert proc.returncode == 0, proc.stderr
-    got, got_attrs = read(out)
+    got, got_result = read(out)
     assert_same(got, want)
-    assert got_attrs["steps"] == attrs["steps"] and got_attrs["stop_reason"] == "sweeps"
+    assert got_result.steps == attrs.steps and got_result.stop_reason == "sweeps"
 
 
 @needs_mpirun
@@ -172,8 +164,7 @@ def test_sigusr1_checkpoints_exits_3_and_resume_finishes_identically(tmp_path):
     job.send_signal(signal.SIGUSR1)  # mpirun forwards SIGUSR1 to every rank
     _, err = job.communicate(timeout=120)
     assert job.returncode == 3, err
-    with h5py.File(out) as f:
-        assert f.attrs["stop_reason"] == "signal"
+    assert read_result(out).stop_reason == "signal"
     proc = run_mpi(2, scene, out, "--resume")
     assert proc.returncode == 0, proc.stderr
     got, _ = read(out)

@@ -3,19 +3,19 @@
 The observables are every contact force ``f = D t + d0`` (``W`` of the second
 rectangular layer is constant, so forces test more): their exact mean is
 ``D c + d0`` for the polytope's centroid ``c``, computed by exact cone
-decomposition (tests/exact.py).  ``sigma`` is the run's own batch-means MCSE.
+decomposition (mpiforce.harness.exact_centroid).  ``sigma`` is the run's own batch-means MCSE.
 """
 
 import dataclasses
 
 import numpy as np
 import pytest
-from exact import exact_centroid
 
 from mpiforce import hexagonal_packing, rectangular_packing
 from mpiforce.analysis import summarize_chains
 from mpiforce.chains import ChainSettings, run_chains
 from mpiforce.chains import samplers as samplers_mod
+from mpiforce.harness import exact_centroid
 
 K_SIGMA = 4.0
 SWEEPS = {"coordinate-hit-and-run": 20000, "hit-and-run": 8000, "ball-walk": 20000}
@@ -65,21 +65,9 @@ def test_random_scan_matches_exact_centroid(case, seed):
 class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
     """Negative control: never uses the top 3% of each chord (a one-sided safety margin)."""
 
-    def __init__(self, polytope, scan="systematic"):
-        super().__init__(polytope, scan)
-
-    def step(self, state, n_sweeps, record=None):
-        n = n_sweeps * self.d
-        state_rng = state.rng
-        coords = state_rng.integers(0, self.d, size=n)
-        uniforms = 0.97 * state_rng.random(n)
-        rec = record or self._idle
-        from mpiforce.kernels.coordinate import coordinate_sweeps
-        coordinate_sweeps(state.t, state.slack, self.indptr, self.split, self.c_indices, self.c_data, self.neg_inv,
-                          coords, uniforms,
-                          n_sweeps, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count, rec.mean,
-                          rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
-        return {"steps": n, "degenerate": 0, "accepted": n}
+    def draw(self, rng, n_sweeps):
+        fair = super().draw(rng, n_sweeps)
+        return fair._replace(uniforms=0.97 * fair.uniforms)
 
 
 @pytest.mark.parametrize("seed", [11, 12])
@@ -94,7 +82,7 @@ def test_negative_control_wrong_model_is_caught(case):
     """A model whose free parameters have the wrong range gives the wrong mean."""
     name, P, exact = case
     wrong = POLYTOPES[name]()
-    wrong = (hexagonal_packing(wrong.layers, 3, overload=wrong.params["overload"], lateral=1.05 * wrong.params["lateral"])
+    wrong = (hexagonal_packing(wrong.layers, 3, overload=wrong.load.overload, lateral=1.05 * wrong.packing.lateral)
              if name.startswith("hex") else rectangular_packing(2, 3, mu=0.48, overload=2.0))
     z, _ = z_scores(with_force_observables(wrong), exact, "coordinate-hit-and-run", 11, 20000)
     assert np.max(np.abs(z)) > K_SIGMA

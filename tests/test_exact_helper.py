@@ -1,7 +1,8 @@
 """The exact-centroid helper itself, on polytopes whose centroid is known."""
 
 import numpy as np
-from exact import exact_centroid
+
+from mpiforce.harness import exact_centroid
 
 
 def test_cube_centroid_and_volume():

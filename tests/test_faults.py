@@ -9,30 +9,18 @@ import h5py
 import numpy as np
 import pytest
 
-from mpiforce import SceneError, load_scene, run_scene
+from mpiforce import SceneError, load_scene, read_result, run_scene
 from mpiforce.cli import main
-from mpiforce.store.checkpoint import checkpoint_dir
+from mpiforce.store import Checkpoint, checkpoint_dir
 
-SCENE = """
-[packing]
-kind = "hexagonal"
-layers = 5
-[load]
-overload = 5.0
-[sampler]
-chains = 2
-sweeps = 4000
-burn_in = 10
-seed = 1
-checkpoint_every = 200
-trace_draws = 512
-"""
+SAMPLER = dict(chains=2, sweeps=4000, burn_in=10, seed=1, checkpoint_every=200, trace_draws=512)
 
 
-def scene(tmp_path, **kw):
-    p = tmp_path / "s.toml"
-    p.write_text(SCENE)
-    return load_scene(p, [f"{k}={v}" for k, v in kw.items()])
+@pytest.fixture
+def scene(write_scene):
+    """``scene(**overrides)``: the plan of a hexagonal L = 5 scene of 2 chains x 4000 sweeps."""
+    path = write_scene(packing={"layers": 5}, sampler=SAMPLER)
+    return lambda **kw: load_scene(path, [f"{k}={v}" for k, v in kw.items()])
 
 
 @pytest.fixture
@@ -49,35 +37,31 @@ def small_disk(tmp_path):
     subprocess.run(["umount", "-l", str(mnt)], check=False)
 
 
-def test_full_disk_keeps_the_previous_checkpoint_and_says_so(tmp_path, comm, small_disk):
-    from mpiforce.store.checkpoint import Checkpoint
-    from mpiforce.job import identity
-    sc = scene(tmp_path)
+def test_full_disk_keeps_the_previous_checkpoint_and_says_so(tmp_path, comm, small_disk, scene):
+    sc = scene()
     out = small_disk / "o.h5"
     with pytest.raises(SceneError, match="checkpoint write failed.*previous checkpoint is still valid"):
         run_scene(sc, comm, out_path=out)
-    ck = Checkpoint(checkpoint_dir(out), identity(sc))
+    ck = Checkpoint(checkpoint_dir(out), sc.identity())
     ck.validate()
     from mpiforce.chains import Chain
     chain = Chain.from_arrays(ck.load(0, 0))
     assert chain.done > 0
     assert not list(checkpoint_dir(out).glob("*.tmp"))
     # The saved state is a point of the polytope, and resuming elsewhere finishes the run.
-    from mpiforce.job import build_polytope
-    assert build_polytope(sc).max_violation(chain.state.t) <= 1e-12
+    assert sc.polytope().max_violation(chain.state.t) <= 1e-12
     big = tmp_path / "big"
     shutil.copytree(checkpoint_dir(out), checkpoint_dir(big / "o.h5"))
-    assert run_scene(sc, comm, out_path=big / "o.h5", resume=True)["status"] == "complete"
+    assert run_scene(sc, comm, out_path=big / "o.h5", resume=True).status == "complete"
     ref = run_scene(sc, comm, out_path=tmp_path / "ref.h5")
-    with h5py.File(big / "o.h5") as a, h5py.File(tmp_path / "ref.h5") as b:
-        np.testing.assert_array_equal(a["/response/G"][()], b["/response/G"][()])
-    assert ref["status"] == "complete"
+    np.testing.assert_array_equal(read_result(big / "o.h5").G, read_result(tmp_path / "ref.h5").G)
+    assert ref.status == "complete"
 
 
 @pytest.fixture
-def run_file(tmp_path, comm):
+def run_file(tmp_path, comm, scene):
     out = tmp_path / "good.h5"
-    run_scene(scene(tmp_path, **{"sampler.sweeps": 300}), comm, out_path=out)
+    run_scene(scene(**{"sampler.sweeps": 300}), comm, out_path=out)
     return out
 
 
@@ -108,8 +92,8 @@ def test_bad_files_for_report_and_export_arviz(run_file, tmp_path, capsys, comma
         assert (bad.read_bytes() if bad.exists() else None) == before
 
 
-def test_resume_over_a_damaged_or_foreign_output(run_file, tmp_path, comm):
-    sc = scene(tmp_path, **{"sampler.sweeps": 300})
+def test_resume_over_a_damaged_or_foreign_output(run_file, tmp_path, comm, scene):
+    sc = scene(**{"sampler.sweeps": 300})
     for bad in damaged_copies(run_file, tmp_path)[:4]:
         before = bad.read_bytes()
         with pytest.raises(SceneError):
@@ -117,17 +101,16 @@ def test_resume_over_a_damaged_or_foreign_output(run_file, tmp_path, comm):
         assert bad.read_bytes() == before
 
 
-def test_resume_over_another_scenes_finished_output_is_refused(run_file, tmp_path, comm):
-    other = scene(tmp_path, **{"sampler.sweeps": 300, "sampler.seed": 2})
+def test_resume_over_another_scenes_finished_output_is_refused(run_file, tmp_path, comm, scene):
+    other = scene(**{"sampler.sweeps": 300, "sampler.seed": 2})
     before = run_file.read_bytes()
     with pytest.raises(SceneError, match="another scene"):
         run_scene(other, comm, out_path=run_file, resume=True)
     assert run_file.read_bytes() == before
 
 
-def test_two_runs_on_one_output_the_second_is_refused(tmp_path):
-    p = tmp_path / "s.toml"
-    p.write_text(SCENE.replace("sweeps = 4000", "sweeps = 400000"))
+def test_two_runs_on_one_output_the_second_is_refused(tmp_path, write_scene):
+    p = write_scene(packing={"layers": 5}, sampler={**SAMPLER, "sweeps": 400000})
     out = tmp_path / "o.h5"
     env = dict(os.environ)
     first = subprocess.Popen([sys.executable, "-m", "mpiforce", "run", str(p), "-o", str(out)], env=env,

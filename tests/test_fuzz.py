@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from mpiforce.cli import main
 from mpiforce.errors import SceneError
+from mpiforce.run import plan_scene
 from mpiforce.scene import SCHEMA, validate
 
 KEYS = [f"{s}.{k}" if s else k for s, keys in SCHEMA.items() for k in keys] + ["packing.colour", "load.extra", "bogus"]
@@ -36,7 +37,7 @@ def test_validate_accepts_or_names_a_key(flat):
     flat.setdefault("load.overload", 1.0)
     COUNTS["tried"] += 1
     try:
-        scene = validate(flat)
+        scene = plan_scene(validate(flat)).scene
     except SceneError as exc:
         COUNTS["refused"] += 1
         msg = str(exc)

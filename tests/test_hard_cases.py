@@ -1,4 +1,4 @@
-"""The hard cases of MODEL.md at CI size (larger versions: analysis/hard_cases.py).
+"""The hard cases of MODEL.md at CI size (larger versions: studies/hard_cases.py).
 
 For each case: no point outside the polytope beyond 1e-12 of its rows'
 scale, slack drift below 1e-12, the sum rule and mirror symmetry in the
@@ -23,9 +23,8 @@ def sample(P, method="coordinate-hit-and-run", sweeps=20000, seed=3, chains=4):
     rows = np.arange(P.layers * P.width)
     out = run_chains(P, ChainSettings(method, sweeps, sweeps // 10, seed, refresh_every=25), range(chains), 0, rows)
     s = summarize_chains(out)
-    F = P.params["overload"]
-    ref = exact_summary(np.repeat(P.params["pressure"] + np.arange(P.layers) * P.params["gravity"], P.width))
-    G, G_err = response(s, ref, F)
+    ref = exact_summary(P.exact_baseline().ravel())
+    G, G_err = response(s, ref, P.load.overload)
     return out, s, G.reshape(P.layers, P.width), G_err.reshape(P.layers, P.width)
 
 
@@ -106,7 +105,7 @@ def test_L60_stays_sparse_and_samples(build):
 
 
 def test_a_long_chain_stays_inside_and_does_not_drift():
-    """1e7 coordinate steps on the F = 1000 hexagonal packing (1e8: analysis/hard_cases.py)."""
+    """1e7 coordinate steps on the F = 1000 hexagonal packing (1e8: studies/hard_cases.py)."""
     P = hexagonal_packing(4, overload=1000.0)
     sweeps = int(1e7 // P.dim)
     out = run_chains(P, ChainSettings("coordinate-hit-and-run", sweeps, 0, 9, refresh_every=1000), [0], 0,

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 from conftest import interior_points
-from exact import exact_centroid
 from scipy.optimize import linprog
 
 from mpiforce import SceneError, hexagonal_packing, rectangular_packing
 from mpiforce.analysis import lattice_line_response
+from mpiforce.harness import exact_centroid
 
 HEX_CASES = [dict(layers=4), dict(layers=3, width=7, lateral=0.3, overload=-0.5),
              dict(layers=5, width=5, lateral=3.0, overload=100.0, gravity=0.5)]
@@ -19,7 +19,7 @@ RECT_CASES = [dict(layers=4), dict(layers=3, width=7, mu=0.9, angle=45.0, overlo
 
 
 def _loads(P):
-    p, F, M = P.params["pressure"], P.params["overload"], P.width
+    p, F, M = P.load.pressure, P.load.overload, P.width
     load = np.full(M, p)
     load[(M - 1) // 2] += F
     return load
@@ -39,7 +39,7 @@ def hexagonal_net_force(P, t):
         net[i + 1] -= np.roll(a[i], -1)[:, None] * up    # (i, j) a-contact is with (i+1, j-1)
         net[i + 1] -= b[i][:, None] * up_l
     net[0, :, 1] -= _loads(P)
-    net[..., 1] -= P.params["gravity"]
+    net[..., 1] -= P.load.gravity
     return net
 
 
@@ -48,7 +48,7 @@ def rectangular_net_force_and_torque(P, t):
     f = P.forces(t)
     Na, Ta, Nb, Tb = (f[..., q] for q in range(4))
     L, M = P.layers, P.width
-    th = math.radians(P.params["angle"])
+    th = math.radians(P.packing.angle)
     c, s = math.cos(th), math.sin(th)
 
     def cross(r, F):
@@ -64,14 +64,14 @@ def rectangular_net_force_and_torque(P, t):
         net[i + 1] += Fa_low + Fb_low
         torque[i + 1] += cross(np.array([c, s]), Fa_low) + cross(np.array([-c, s]), Fb_low)
     net[0, :, 1] -= _loads(P)
-    net[..., 1] -= P.params["gravity"]
+    net[..., 1] -= P.load.gravity
     return net, torque
 
 
 @pytest.mark.parametrize("kw", HEX_CASES)
 def test_hexagonal_balance_on_sampled_networks(kw):
     P = hexagonal_packing(**kw)
-    scale = P.width * P.params["pressure"] + abs(P.params["overload"]) + P.layers * P.params["gravity"]
+    scale = P.width * P.load.pressure + abs(P.load.overload) + P.layers * P.load.gravity
     for t in interior_points(P, 5):
         assert P.max_violation(t) <= 0
         assert np.abs(hexagonal_net_force(P, t)).max() <= 1e-12 * scale
@@ -80,7 +80,7 @@ def test_hexagonal_balance_on_sampled_networks(kw):
 @pytest.mark.parametrize("kw", RECT_CASES)
 def test_rectangular_balance_and_torque_on_sampled_networks(kw):
     P = rectangular_packing(**kw)
-    scale = P.width * P.params["pressure"] + abs(P.params["overload"]) + P.layers * P.params["gravity"]
+    scale = P.width * P.load.pressure + abs(P.load.overload) + P.layers * P.load.gravity
     for t in interior_points(P, 5):
         assert P.max_violation(t) <= 0
         net, torque = rectangular_net_force_and_torque(P, t)
@@ -102,7 +102,7 @@ def test_negative_control_balance_check_catches_a_wrong_sign():
                          [(rectangular_packing, k) for k in RECT_CASES])
 def test_sum_rule_every_layer(build, kw):
     P = build(**kw)
-    p, F, w, M = P.params["pressure"], P.params["overload"], P.params["gravity"], P.width
+    p, F, w, M = P.load.pressure, P.load.overload, P.load.gravity, P.width
     for t in interior_points(P, 5, seed=1):
         sums = P.W(t).sum(axis=1)
         expect = M * p + F + np.arange(P.layers) * M * w
@@ -153,7 +153,7 @@ def test_hexagonal_interior_point_sends_overload_down_two_lattice_lines():
 
 def test_rectangular_mu_zero_is_a_single_point_on_the_lattice_lines():
     P = rectangular_packing(5, mu=0.0, overload=3.0)
-    assert P.exact_point
+    assert P.is_single_point
     G = (P.W(P.t0) - 1.0) / 3.0
     np.testing.assert_allclose(G, lattice_line_response(P.x), atol=1e-12)
     # Every direction is blocked: T = 0 is forced.

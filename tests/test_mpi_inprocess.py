@@ -8,26 +8,14 @@ on how many ranks there are.
 import tempfile
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
+from conftest import scene_text
 
-from mpiforce import load_scene, run_scene
+from mpiforce import load_scene, read_result, run_scene
 
-SCENE = """
-[packing]
-kind = "hexagonal"
-layers = 4
-[load]
-overload = 5.0
-[sampler]
-chains = 3
-sweeps = 400
-burn_in = 20
-seed = 77
-baseline = "sampled"
-trace_draws = 32
-"""
+SCENE = scene_text(packing={"kind": "hexagonal", "layers": 4}, load={"overload": 5.0},
+                   sampler=dict(chains=3, sweeps=400, burn_in=20, seed=77, baseline="sampled", trace_draws=32))
 
 
 @pytest.fixture
@@ -53,14 +41,16 @@ def test_world_run_equals_self_run(world, shared_dir, writer):
     scene = load_scene(scene_file, [f"output.writer={writer}"])
     out_world = shared_dir / f"world-{writer}.h5"
     res = run_scene(scene, world, out_path=out_world, force=True)
-    assert res["status"] == "complete"
+    assert res.status == "complete"
     if world.rank == 0:
         out_self = shared_dir / f"self-{writer}.h5"
         run_scene(scene, MPI.COMM_SELF, out_path=out_self, force=True)
-        with h5py.File(out_world) as a, h5py.File(out_self) as b:
-            assert a.attrs["ranks"] == world.size
-            for k in ("/response/G", "/response/G_err", "/chains/loaded/trace", "/chains/reference/final_t"):
-                np.testing.assert_array_equal(a[k][()], b[k][()], err_msg=k)
+        a, b = read_result(out_world), read_result(out_self)
+        assert a.ranks == world.size
+        np.testing.assert_array_equal(a.G, b.G)
+        np.testing.assert_array_equal(a.G_err, b.G_err)
+        np.testing.assert_array_equal(a.loaded.chains.trace, b.loaded.chains.trace)
+        np.testing.assert_array_equal(a.reference.chains.final_t, b.reference.chains.final_t)
     world.barrier()
 
 

@@ -1,16 +1,13 @@
-"""The analysis of analysis/paper: the delta variables, and the crossover definition."""
-
-import sys
-from pathlib import Path
+"""The paper analysis' definitions: the delta variables, and the crossover."""
 
 import numpy as np
 import pytest
 from conftest import interior_points
 
 from mpiforce import hexagonal_packing, rectangular_packing
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis" / "paper"))
-from delta import crossing, fluctuation_rows  # noqa: E402
+from mpiforce.analysis.profile import SIGNIFICANCE, crossing, crossover
+from mpiforce.harness.fluctuations import profiles
+from mpiforce.model import horizontal_fluctuation as fluctuation_rows
 
 
 @pytest.mark.parametrize("build, expected", [
@@ -51,7 +48,6 @@ def _two_peaks_then_flat(err, bump):
 
 @pytest.mark.parametrize("seed", range(3))
 def test_crossover_counts_only_significant_peaks(seed):
-    from figures import SIGNIFICANCE, crossover
     err = 0.002
     rng = np.random.default_rng(seed)
     errors = np.full((6, 13), err)
@@ -69,7 +65,6 @@ def test_crossover_counts_only_significant_peaks(seed):
 
 
 def test_profiles_use_within_chain_variance_and_subtract_the_background():
-    from delta import profiles
     P = hexagonal_packing(3, 5, overload=2.0)
     k = P.layers * P.width
     # Two "chains" with the same spread but different means: delta must not see the gap.

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mpiforce.analysis.qmodel import qmodel_monte_carlo, qmodel_response
-from mpiforce.model.polytope import grain_positions
+from mpiforce.model import grain_positions
 
 
 def test_mean_is_binomial_on_the_lattice():

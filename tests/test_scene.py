@@ -22,17 +22,41 @@ def write(tmp_path, text, name="s.toml"):
 
 
 def test_defaults_are_filled_and_round_trip(tmp_path):
-    s = load_scene(write(tmp_path, BASE.format(kind="hexagonal", extra="")))
+    plan = load_scene(write(tmp_path, BASE.format(kind="hexagonal", extra="")))
+    s = plan.scene
     assert s["packing.width"] == 7 and s["packing.lateral"] == 1.0 and s["name"] == "s"
+    assert plan.packing.width == 7 and plan.packing.lateral == 1.0 and plan.name == "s"
     assert "packing.mu" not in s.values
     again = load_scene(write(tmp_path, s.to_toml(), "again.toml"))
-    assert again.values == s.values
+    assert again.scene.values == s.values and again == plan
 
 
 def test_override_sets_one_key(tmp_path):
-    s = load_scene(write(tmp_path, BASE.format(kind="rectangular", extra="mu = 0.3")),
-                   ["sampler.sweeps=500", "sampler.method=ball-walk", "packing.mu=0.7"])
-    assert s["sampler.sweeps"] == 500 and s["sampler.method"] == "ball-walk" and s["packing.mu"] == 0.7
+    plan = load_scene(write(tmp_path, BASE.format(kind="rectangular", extra="mu = 0.3")),
+                      ["sampler.sweeps=500", "sampler.method=ball-walk", "packing.mu=0.7"])
+    assert plan.sampler.sweeps == 500 and plan.sampler.method == "ball-walk" and plan.packing.mu == 0.7
+
+
+def test_model_errors_name_the_scene_key(tmp_path):
+    """The model names its parameters its own way; the scene says them as keys."""
+    from mpiforce import ParameterError, rectangular_packing
+    with pytest.raises(ParameterError, match=r"^mu = 1.0 must be < tan\(angle\)") as caught:
+        rectangular_packing(3, mu=1.0)
+    assert caught.value.parameter == "mu"
+    with pytest.raises(SceneError, match=r"^packing.mu = 1.0 must be < tan\(packing.angle\)"):
+        load_scene(write(tmp_path, BASE.format(kind="rectangular", extra="mu = 1.0")))
+    with pytest.raises(SceneError, match=r"^load.overload = -2.0 must be > -load.pressure"):
+        load_scene(write(tmp_path, BASE.format(kind="hexagonal", extra="")), ["load.overload=-2.0"])
+
+
+def test_defaults_have_one_owner():
+    """The physical defaults of the schema are the model classes' own."""
+    from mpiforce.model import HexagonalPacking, Load, RectangularPacking
+    from mpiforce.scene import SCHEMA
+    assert SCHEMA["packing"]["lateral"][1] == HexagonalPacking(1).lateral
+    assert SCHEMA["packing"]["mu"][1] == RectangularPacking(1).mu
+    assert SCHEMA["packing"]["angle"][1] == RectangularPacking(1).angle
+    assert SCHEMA["load"]["pressure"][1] == Load(1.0).pressure and SCHEMA["load"]["gravity"][1] == Load(1.0).gravity
 
 
 @pytest.mark.parametrize("kind,extra,match", [

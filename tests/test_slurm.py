@@ -8,10 +8,12 @@ import sys
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
+from conftest import scene_text
+from slurm_cluster import SlurmCluster, available
 
+from mpiforce import read_result
 from mpiforce.slurm import render_sbatch
 
 GOLDEN = Path(__file__).parent.parent / "slurm" / "examples"
@@ -59,29 +61,16 @@ def test_cli_renders_with_this_environment(tmp_path, capsys):
 
 # ---------------------------------------------------------------- real cluster
 
-sys.path.insert(0, str(Path(__file__).parent))
-from slurm_cluster import SlurmCluster, available  # noqa: E402
 
-SCENE = """
-name = "slurm-test"
-[packing]
-kind = "rectangular"
-layers = 6
-mu = 0.5
-[load]
-overload = 3.0
-[sampler]
-chains = 4
-sweeps = {sweeps}
-burn_in = 100
-seed = 31
-baseline = "sampled"
-checkpoint_every = 1500
-trace_draws = 64
-[output]
-path = "{out}"
-"""
-COMPARED = ["/response/G", "/response/G_err", "/ensembles/loaded/rhat_W", "/chains/loaded/trace"]
+def scene_for(sweeps, out):
+    return scene_text("slurm-test", packing={"kind": "rectangular", "layers": 6, "mu": 0.5}, load={"overload": 3.0},
+                      sampler=dict(chains=4, sweeps=sweeps, burn_in=100, seed=31, baseline="sampled",
+                                   checkpoint_every=1500, trace_draws=64), output={"path": str(out)})
+
+
+def compared(path):
+    r = read_result(path)
+    return {"G": r.G, "G_err": r.G_err, "loaded rhat_W": r.loaded.rhat_W, "loaded trace": r.loaded.chains.trace}, r
 
 
 @pytest.fixture(scope="module")
@@ -100,14 +89,13 @@ def mpirun_reference(scene, out):
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     cmd = ["mpirun", "-n", "2", sys.executable, "-m", "mpi4py", "-m", "mpiforce", "run", str(scene), "-o", str(out)]
     subprocess.run(cmd, env=env, check=True, capture_output=True, timeout=600)
-    with h5py.File(out) as f:
-        return {k: f[k][()] for k in COMPARED}
+    return compared(out)[0]
 
 
 def submit(cluster, tmp_path, sweeps):
     scene = tmp_path / "scene.toml"
     out = tmp_path / "slurm.h5"
-    scene.write_text(SCENE.format(sweeps=sweeps, out=out))
+    scene.write_text(scene_for(sweeps, out))
     from mpiforce.cli import cmd_slurm
     import argparse
     import io
@@ -131,10 +119,10 @@ def test_slurm_job_gives_the_mpirun_result(cluster, tmp_path):
     log = "".join(p.read_text() for p in tmp_path.glob("mpiforce-*.log"))
     assert f["JobState"] == "COMPLETED", log
     want = mpirun_reference(scene, tmp_path / "ref.h5")
-    with h5py.File(out) as h:
-        assert h.attrs["stop_reason"] == "sweeps" and h.attrs["ranks"] == 2
-        for k in COMPARED:
-            np.testing.assert_array_equal(h[k][()], want[k], err_msg=k)
+    got, r = compared(out)
+    assert r.stop_reason == "sweeps" and r.ranks == 2
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
 
 
 def test_slurm_signal_checkpoints_requeues_and_finishes_identically(cluster, tmp_path):
@@ -152,7 +140,7 @@ def test_slurm_signal_checkpoints_requeues_and_finishes_identically(cluster, tmp
     assert int(f["Restarts"]) >= 1, log
     assert "requeueing" in log and "restart 1" in log
     want = mpirun_reference(scene, tmp_path / "ref.h5")
-    with h5py.File(out) as h:
-        assert h.attrs["stop_reason"] == "sweeps"
-        for k in COMPARED:
-            np.testing.assert_array_equal(h[k][()], want[k], err_msg=k)
+    got, r = compared(out)
+    assert r.stop_reason == "sweeps"
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)

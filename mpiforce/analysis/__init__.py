@@ -1,10 +1,21 @@
-"""Analysis layer: estimates, diagnostics, the response and figures.
+"""Analysis layer: estimates, diagnostics, convergence criteria, the response, its features, the report.
 
-Dependency rule: may use ``chains`` results and numpy; reads files only
-through ``store``.  Never runs a sampler.
+Dependency rule: numpy, scipy, arviz and matplotlib; the results of
+``chains`` (accumulators, chains) and ``model`` (polytopes) as inputs; files
+only through ``store``.  Never runs a sampler.
+
+- :mod:`~mpiforce.analysis.diagnostics`: batch-means MCSE and ESS, split R-hat, exact summaries;
+- :mod:`~mpiforce.analysis.convergence`: arviz's rank R-hat and bulk/tail ESS, Sokal's tau;
+- :mod:`~mpiforce.analysis.criteria`: the thresholds of the stopping rule, the warnings and the report;
+- :mod:`~mpiforce.analysis.response`: ``G``, its error, its width;
+- :mod:`~mpiforce.analysis.profile`: peaks, the crossover depth, the width's slope;
+- :mod:`~mpiforce.analysis.bootstrap`: chain-level bootstrap errors of derived observables;
+- :mod:`~mpiforce.analysis.qmodel`: the q-model's mean response;
+- :mod:`~mpiforce.analysis.report`, :mod:`~mpiforce.analysis.interop`: the report, the arviz export.
 """
 
-from .diagnostics import EnsembleSummary, exact_summary, summarize_chains
+from .diagnostics import EnsembleSummary, exact_summary, summarize_chains, summarize_ensemble
 from .response import broadening, lattice_line_response, response
 
-__all__ = ["EnsembleSummary", "broadening", "exact_summary", "lattice_line_response", "response", "summarize_chains"]
+__all__ = ["EnsembleSummary", "broadening", "exact_summary", "lattice_line_response", "response",
+           "summarize_chains", "summarize_ensemble"]

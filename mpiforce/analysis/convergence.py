@@ -130,3 +130,35 @@ def autocorrelation_times(traces, thin: int) -> tuple[np.ndarray, list[str]]:
         taus[k] = r.tau * thin
         status.append(r.status)
     return taus, status
+
+
+@dataclass
+class TraceDiagnostics:
+    """arviz's rank R-hat and bulk and tail ESS, and ``tau`` in sweeps, of every recorded ``W``.
+
+    All arrays have shape (n_obs,) and are NaN where the traces cannot
+    support them; ``tau_status`` says why, per observable.
+    """
+
+    rhat: np.ndarray
+    ess_bulk: np.ndarray
+    ess_tail: np.ndarray
+    tau: np.ndarray
+    tau_status: list
+
+
+def trace_diagnostics(chains, n_obs: int) -> TraceDiagnostics:
+    """Diagnostics of a sampled ensemble from its chains' thinned traces (chain order).
+
+    The traces are cut to the shortest chain's draws; chains thinned
+    differently (or fewer than 4 draws) give no diagnostics.
+    """
+    draws = min(c.trace.n_draws for c in chains)
+    thin = {c.trace.thin for c in chains}
+    nan = np.full(n_obs, np.nan)
+    if draws < 4 or len(thin) != 1:
+        return TraceDiagnostics(nan, nan.copy(), nan.copy(), nan.copy(), ["no trace"] * n_obs)
+    traces = np.stack([c.trace.values[:draws] for c in chains])
+    rank = rank_diagnostics(traces)
+    tau, status = autocorrelation_times(traces, thin.pop())
+    return TraceDiagnostics(rank["rhat"], rank["ess_bulk"], rank["ess_tail"], tau, status)

@@ -96,3 +96,18 @@ def exact_summary(values) -> EnsembleSummary:
     z = np.zeros_like(values)
     return EnsembleSummary(mean=values, var=z, mcse=z.copy(), ess=np.full_like(values, np.inf),
                            rhat=np.full_like(values, np.nan), draws=0, exact=True)
+
+
+def summarize_ensemble(chains, polytope, rows) -> EnsembleSummary:
+    """Estimates for the recorded rows of one ensemble from its chains (chain order).
+
+    A single-point ensemble is exact; an ensemble none of whose chains has
+    recorded a sweep yet gives NaN estimates.
+    """
+    if polytope.is_single_point:
+        return exact_summary(polytope.C[rows] @ polytope.t0 + polytope.w0[rows])
+    recorded = [c for c in chains if c.batches.recorded > 0]
+    if not recorded:
+        nan = np.full(len(rows), np.nan)
+        return EnsembleSummary(nan, nan.copy(), nan.copy(), np.zeros(len(rows)), nan.copy(), 0)
+    return summarize_chains(recorded)

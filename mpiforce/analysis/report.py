@@ -13,27 +13,22 @@ from pathlib import Path
 
 import numpy as np
 
-from ..store.hdf5 import read_run
+from ..store import read_result
 from .convergence import autocorrelation, integrated_time
+from .criteria import RHAT_LIMIT, rhat_too_large
 from .response import broadening
 
 N_SLOWEST = 3
 
 
-def _warnings(run):
-    w = run["attrs"].get("warnings", [])
-    return [w] if isinstance(w, str) else list(w)
-
-
 def layer_table(run) -> list[dict]:
     """Per recorded depth: sum G, worst G_err, worst R-hats, smallest ESS, broadening."""
-    G, G_err, x = run["/response/G"], run["/response/G_err"], run["/geometry/x"]
-    z = run["/geometry/z"]
-    rec = run.get("/geometry/recorded", np.ones(len(z), bool))
+    G, G_err, x, z, rec = run.G, run.G_err, run.x, run.z, run.recorded
     dx = broadening(np.where(np.isfinite(G), G, 0.0), x)
+    loaded = run.loaded
 
     def worst(name, i, fn):
-        a = run.get(name)
+        a = getattr(loaded, name)
         if a is None:
             return np.nan
         v = a[i][np.isfinite(a[i])]
@@ -45,11 +40,9 @@ def layer_table(run) -> list[dict]:
             continue
         rows.append(dict(
             z=int(depth), sum_G=float(np.nansum(G[i])), max_G_err=float(np.nanmax(G_err[i])),
-            rhat=worst("/ensembles/loaded/rhat_W", i, np.max),
-            rhat_rank=worst("/ensembles/loaded/rhat_rank_W", i, np.max),
-            ess=worst("/ensembles/loaded/ess_W", i, np.min),
-            ess_bulk=worst("/ensembles/loaded/ess_bulk_W", i, np.min),
-            tau=worst("/ensembles/loaded/tau_W", i, np.max), dx=float(dx[i])))
+            rhat=worst("rhat_W", i, np.max), rhat_rank=worst("rhat_rank_W", i, np.max),
+            ess=worst("ess_W", i, np.min), ess_bulk=worst("ess_bulk_W", i, np.min),
+            tau=worst("tau_W", i, np.max), dx=float(dx[i])))
     return rows
 
 
@@ -59,11 +52,10 @@ def _fmt(v, spec):
 
 def summary_text(run: dict) -> str:
     """Plain-text convergence and response summary of a run file's contents."""
-    a = run["attrs"]
     lines = [
-        f"mpiforce {a['version']} run: method {a.get('method', '?')}, baseline {a['baseline']}, "
-        f"estimator {a['estimator']}, stop {a['stop_reason']}, writer {a.get('writer', '?')}",
-        f"ranks {a['ranks']}, steps {a['steps']}, sampling {a['wall_seconds']:.2f} s",
+        f"mpiforce {run.version} run: method {run.method or '?'}, baseline {run.baseline}, "
+        f"estimator {run.estimator}, stop {run.stop_reason}, writer {run.writer or '?'}",
+        f"ranks {run.ranks}, steps {run.steps}, sampling {run.wall_seconds:.2f} s",
         "",
         f"{'z':>4} {'sum G':>9} {'max G_err':>10} {'worst rhat':>10} {'rank rhat':>10} "
         f"{'min ess':>8} {'bulk ess':>9} {'max tau':>8} {'dx':>7}",
@@ -76,7 +68,7 @@ def summary_text(run: dict) -> str:
     lines.append("rhat: split R-hat from the Welford batches; rank rhat, bulk ess: arviz on the thinned traces;")
     lines.append("ess: batch means (the estimator behind G_err); tau: sweeps, n/a where the trace cannot support it.")
     lines.append("")
-    lines.extend([f"WARNING: {w}" for w in _warnings(run)] or ["no warnings"])
+    lines.extend([f"WARNING: {w}" for w in run.warnings] or ["no warnings"])
     return "\n".join(lines) + "\n"
 
 
@@ -98,9 +90,7 @@ def _plt():
 def fig_profiles(run, qmodel=False):
     """G(x, z) with one-sigma bands; with ``qmodel``, the q-model's mean dashed beside it."""
     plt = _plt()
-    G, G_err, x = run["/response/G"], run["/response/G_err"], run["/geometry/x"]
-    z = run["/geometry/z"]
-    rec = run.get("/geometry/recorded", np.ones(len(z), bool))
+    G, G_err, x, z, rec = run.G, run.G_err, run.x, run.z, run.recorded
     q_mean = None
     if qmodel:
         from .qmodel import qmodel_response
@@ -125,15 +115,14 @@ def fig_profiles(run, qmodel=False):
 
 def fig_maps(run):
     plt = _plt()
-    x, z = run["/geometry/x"], run["/geometry/z"]
-    panels = [(k, t) for k, t in (("/ensembles/loaded/rhat_W", "split R-hat (Welford)"),
-                                  ("/ensembles/loaded/rhat_rank_W", "rank R-hat (arviz)"),
-                                  ("/ensembles/loaded/ess_W", "ESS (batch means)"),
-                                  ("/ensembles/loaded/ess_bulk_W", "bulk ESS (arviz)")) if k in run]
+    x, z = run.x, run.z
+    panels = [(k, t) for k, t in (("rhat_W", "split R-hat (Welford)"), ("rhat_rank_W", "rank R-hat (arviz)"),
+                                  ("ess_W", "ESS (batch means)"), ("ess_bulk_W", "bulk ESS (arviz)"))
+              if getattr(run.loaded, k) is not None]
     fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
     zz = np.repeat(z[:, None], x.shape[1], axis=1)
     for ax, (key, title) in zip(axes[0], panels):
-        v = run[key]
+        v = getattr(run.loaded, key)
         ok = np.isfinite(v)
         sc = ax.scatter(x[ok], zz[ok], c=v[ok], s=18, cmap="viridis_r" if "R-hat" in title else "viridis")
         fig.colorbar(sc, ax=ax)
@@ -147,26 +136,27 @@ def fig_maps(run):
 
 def slowest(run, n=N_SLOWEST):
     """Flat grain indices of the ``n`` observables with the smallest ESS, and their trace columns."""
-    ess = run.get("/ensembles/loaded/ess_bulk_W", run["/ensembles/loaded/ess_W"]).ravel()
-    rec = run.get("/chains/loaded/recorded_grains")
-    if rec is None:
+    loaded = run.loaded
+    ess = (loaded.ess_bulk_W if loaded.ess_bulk_W is not None else loaded.ess_W).ravel()
+    if loaded.chains is None:
         return []
+    rec = loaded.chains.recorded_grains
     order = [g for g in np.argsort(np.where(np.isfinite(ess), ess, np.inf)) if np.isfinite(ess[g])][:n]
     column = {g: k for k, g in enumerate(rec)}
     return [(int(g), column[g]) for g in order if g in column]
 
 
 def _trace(run):
-    tr = run.get("/chains/loaded/trace")
-    if tr is None:
+    chains = run.loaded.chains
+    if chains is None:
         return None, 1
-    draws = int(np.min(run["/chains/loaded/trace_draws"]))
-    return tr[:, :draws], int(run["/chains/loaded/trace_thin"][0])
+    draws = int(np.min(chains.trace_draws))
+    return chains.trace[:, :draws], int(chains.trace_thin[0])
 
 
 def _label(run, g):
-    M = run["/geometry/x"].shape[1]
-    return f"W at z = {g // M + 1}, x = {run['/geometry/x'].ravel()[g]:+.1f}"
+    M = run.x.shape[1]
+    return f"W at z = {g // M + 1}, x = {run.x.ravel()[g]:+.1f}"
 
 
 def fig_traces(run):
@@ -232,7 +222,7 @@ def write_report(run_path, out_dir=None, qmodel=False) -> tuple[str, list[Path]]
     """
     from matplotlib.backends.backend_pdf import PdfPages
     plt = _plt()
-    run = read_run(run_path)
+    run = read_result(run_path)
     run_path = Path(run_path)
     out_dir = Path(out_dir) if out_dir else run_path.with_name(run_path.stem + "_report")
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -260,19 +250,18 @@ def write_report(run_path, out_dir=None, qmodel=False) -> tuple[str, list[Path]]
 
 
 def _html(run, text, figures, images, acf_notes) -> str:
-    a = run["attrs"]
-    warn = _warnings(run)
+    warn = run.warnings
     rows = layer_table(run)
     head = ("<tr><th>z</th><th>sum G</th><th>max G_err</th><th>worst R-hat</th><th>worst rank R-hat</th>"
             "<th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th><th>dx</th></tr>")
     body = "".join(
         f"<tr><td>{r['z']}</td><td>{r['sum_G']:.5f}</td><td>{r['max_G_err']:.2e}</td>"
-        f"<td class='{'bad' if np.isfinite(r['rhat']) and r['rhat'] > 1.01 else ''}'>{_fmt(r['rhat'], '.4f')}</td>"
-        f"<td class='{'bad' if np.isfinite(r['rhat_rank']) and r['rhat_rank'] > 1.01 else ''}'>"
+        f"<td class='{'bad' if rhat_too_large(r['rhat']) else ''}'>{_fmt(r['rhat'], '.4f')}</td>"
+        f"<td class='{'bad' if rhat_too_large(r['rhat_rank']) else ''}'>"
         f"{_fmt(r['rhat_rank'], '.4f')}</td><td>{_fmt(r['ess'], '.0f')}</td><td>{_fmt(r['ess_bulk'], '.0f')}</td>"
         f"<td>{_fmt(r['tau'], '.1f')}</td><td>{r['dx']:.3f}</td></tr>" for r in rows)
     banner = ("<div class='warn'><b>Warnings</b><ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warn)
-              + "</ul></div>") if warn else "<p class='ok'>No warnings: R-hat at most 1.01 everywhere.</p>"
+              + "</ul></div>") if warn else f"<p class='ok'>No warnings: R-hat at most {RHAT_LIMIT} everywhere.</p>"
     figs = "".join(
         f"<h2>{html.escape(title)}</h2><img alt='{name}' src='data:image/png;base64,"
         f"{base64.b64encode(images[name]).decode()}'>" for name, title, _ in figures)
@@ -284,9 +273,9 @@ td,th{{border:1px solid #999;padding:2px 8px;text-align:right}} .bad{{background
 .warn{{background:#fdd;border:2px solid #c00;padding:0.5em}} .ok{{color:#060}} img{{max-width:100%}}
 pre{{background:#f4f4f4;padding:0.5em}}</style></head><body>
 <h1>mpiforce report</h1>
-<p>mpiforce {html.escape(str(a['version']))}; method {html.escape(str(a.get('method', '?')))};
-stop reason <b>{html.escape(str(a['stop_reason']))}</b>; baseline {html.escape(str(a['baseline']))};
-{a['ranks']} ranks; {a['steps']} steps; {a['wall_seconds']:.2f} s sampling.</p>
+<p>mpiforce {html.escape(str(run.version))}; method {html.escape(str(run.method or '?'))};
+stop reason <b>{html.escape(str(run.stop_reason))}</b>; baseline {html.escape(str(run.baseline))};
+{run.ranks} ranks; {run.steps} steps; {run.wall_seconds:.2f} s sampling.</p>
 {banner}
 <h2>Per layer</h2><table>{head}{body}</table>
 <p>R-hat: split, from the Welford batches; rank R-hat and bulk ESS: arviz on the thinned traces; ESS: batch
@@ -294,6 +283,6 @@ means, the estimator behind G_err; tau: integrated autocorrelation time with Sok
 trace is too short or too thinned to support it.</p>
 <ul>{notes}</ul>
 {figs}
-<h2>Scene</h2><pre>{html.escape(str(a['scene']))}</pre>
+<h2>Scene</h2><pre>{html.escape(str(run.scene))}</pre>
 </body></html>
 """

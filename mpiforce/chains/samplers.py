@@ -1,20 +1,24 @@
-"""The three samplers as a state plus ``step(state, n_sweeps, record)``.
+"""The three samplers as a state plus ``step(state, n_sweeps, record) -> StepInfo``.
 
 Each sampler draws its random numbers from the chain's own
-``numpy.random.Generator`` (held in the state) and hands them to a numba
-kernel, which only computes.  A sweep is ``d`` steps of any method.
+``numpy.random.Generator`` (held in the state) and hands them, with its
+geometry (the arrays of ``A`` it needs), to the one sweep driver
+:func:`~mpiforce.kernels.run_sweeps`, which only computes.  A sweep is ``d``
+steps of any method.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ..kernels.ball_walk import ball_walk_sweeps
-from ..kernels.coordinate import coordinate_sweeps
-from ..kernels.hit_and_run import hit_and_run_sweeps
-from ..kernels.linalg import refresh_slack
+from ..kernels import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Geometry, Recorder, idle_recorder, refresh_slack, \
+    run_sweeps
+
+_NO_INTS = np.zeros(0, dtype=np.int64)
+_NO_FLOATS = np.zeros(0)
 
 METHODS = ("coordinate-hit-and-run", "hit-and-run", "ball-walk")
 SCANS = ("random", "systematic")
@@ -43,21 +47,12 @@ class ChainState:
     radius: float = float("nan")
 
 
-@dataclass
-class Recorder:
-    """Where a block of sweeps writes ``W = C_rec t + w0_rec`` (one Welford batch)."""
+class StepInfo(NamedTuple):
+    """What a block of sweeps did: Markov steps, degenerate chords, accepted moves."""
 
-    c_indptr: np.ndarray
-    c_indices: np.ndarray
-    c_data: np.ndarray
-    w0: np.ndarray
-    count: np.ndarray  # shape (1,), a view
-    mean: np.ndarray
-    m2: np.ndarray
-    work: np.ndarray
-    trace: np.ndarray  # (max_draws, n_obs)
-    thin: int
-    k0: int  # recorded-sweep index of the block's first sweep
+    steps: int
+    degenerate: int
+    accepted: int
 
 
 class _Sampler:
@@ -75,9 +70,7 @@ class _Sampler:
         self.b = np.ascontiguousarray(polytope.b, dtype=np.float64)
         self.d = polytope.dim
         self.m = polytope.n_constraints
-        self._idle = Recorder(np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0),
-                              np.zeros(0), np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0),
-                              np.zeros((0, 0)), 1, 0)
+        self._idle = idle_recorder()
 
     def init(self, t0, rng) -> ChainState:
         t = np.array(t0, dtype=np.float64)
@@ -94,8 +87,16 @@ class _Sampler:
         """Sweeps whose random numbers fit one block."""
         return max(1, RANDOM_BLOCK // self.numbers_per_sweep())
 
-    def step(self, state, n_sweeps, record=None) -> dict:
-        raise NotImplementedError
+    def step(self, state: ChainState, n_sweeps: int, record: Recorder | None = None) -> StepInfo:
+        """Advance ``state`` by ``n_sweeps`` sweeps in place, recording ``W`` into ``record`` if given."""
+        draws = self.draw(state.rng, n_sweeps)
+        count = int(run_sweeps(self.kernel, state.t, state.slack, self.geometry(state), draws, n_sweeps,
+                               record or self._idle))
+        return self.info(n_sweeps * self.d, count)
+
+    def info(self, n: int, count: int) -> StepInfo:
+        """The kernels count degenerate chords; the ball walk counts acceptances instead."""
+        return StepInfo(n, count, n - count)
 
 
 class CoordinateHitAndRun(_Sampler):
@@ -107,6 +108,7 @@ class CoordinateHitAndRun(_Sampler):
     """
 
     method = "coordinate-hit-and-run"
+    kernel = COORDINATE
 
     def __init__(self, polytope, scan="systematic"):
         super().__init__(polytope)
@@ -122,28 +124,26 @@ class CoordinateHitAndRun(_Sampler):
             raise ValueError(f"unknown scan {scan!r}; choose one of {', '.join(SCANS)}")
         self.scan = scan
         self._order = np.zeros(0, dtype=np.int64)
+        self._geometry = Geometry(self.indptr, self.c_indices, self.c_data, self.split, self.neg_inv, _NO_FLOATS,
+                                  float("nan"))
+        self._no_directions = np.zeros((0, self.d))
 
     def numbers_per_sweep(self):
         return 2 * self.d
 
-    def _coords(self, rng, n_sweeps):
+    def geometry(self, state):
+        return self._geometry
+
+    def draw(self, rng, n_sweeps) -> Draws:
+        """The coordinate of every step (drawn, or in order), and its uniform."""
         n = n_sweeps * self.d
         if self.scan == "random":
-            return rng.integers(0, self.d, size=n)
-        if len(self._order) < n:
-            self._order = np.tile(np.arange(self.d, dtype=np.int64), n_sweeps)
-        return self._order[:n]
-
-    def step(self, state, n_sweeps, record=None):
-        rec = record or self._idle
-        n = n_sweeps * self.d
-        coords = self._coords(state.rng, n_sweeps)
-        uniforms = state.rng.random(n)
-        degenerate = coordinate_sweeps(
-            state.t, state.slack, self.indptr, self.split, self.c_indices, self.c_data, self.neg_inv, coords, uniforms,
-            n_sweeps, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count, rec.mean,
-            rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
-        return {"steps": n, "degenerate": int(degenerate), "accepted": n - int(degenerate)}
+            coords = rng.integers(0, self.d, size=n)
+        else:
+            if len(self._order) < n:
+                self._order = np.tile(np.arange(self.d, dtype=np.int64), n_sweeps)
+            coords = self._order[:n]
+        return Draws(coords, rng.random(n), self._no_directions)
 
 
 class _RandomDirection(_Sampler):
@@ -156,30 +156,28 @@ class _RandomDirection(_Sampler):
     def numbers_per_sweep(self):
         return self.d * (self.d + 1)
 
-    def draw(self, rng, n_sweeps):
+    def draw(self, rng, n_sweeps) -> Draws:
+        """A standard normal direction and a uniform per step."""
         n = n_sweeps * self.d
-        return n, rng.standard_normal((n, self.d)), rng.random(n)
+        directions = rng.standard_normal((n, self.d))
+        return Draws(_NO_INTS, rng.random(n), directions)
+
+    def geometry(self, state) -> Geometry:
+        return Geometry(self.indptr, self.indices, self.data, _NO_INTS, _NO_FLOATS, self.work, float(state.radius))
 
 
 class HitAndRun(_RandomDirection):
     """Random-direction hit-and-run (Smith 1984)."""
 
     method = "hit-and-run"
-
-    def step(self, state, n_sweeps, record=None):
-        rec = record or self._idle
-        n, directions, uniforms = self.draw(state.rng, n_sweeps)
-        degenerate = hit_and_run_sweeps(
-            state.t, state.slack, self.indptr, self.indices, self.data, directions, uniforms,
-            n_sweeps, self.work, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0, rec.count,
-            rec.mean, rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
-        return {"steps": n, "degenerate": int(degenerate), "accepted": n - int(degenerate)}
+    kernel = HIT_AND_RUN
 
 
 class BallWalk(_RandomDirection):
     """The ball walk, with a radius that is frozen outside burn-in."""
 
     method = "ball-walk"
+    kernel = BALL_WALK
     target_acceptance = 0.25
 
     def __init__(self, polytope):
@@ -195,14 +193,8 @@ class BallWalk(_RandomDirection):
         state.radius = self.initial_radius
         return state
 
-    def step(self, state, n_sweeps, record=None):
-        rec = record or self._idle
-        n, directions, radial = self.draw(state.rng, n_sweeps)
-        accepted = ball_walk_sweeps(
-            state.t, state.slack, self.indptr, self.indices, self.data, directions, radial,
-            state.radius, n_sweeps, self.work, rec.c_indptr, rec.c_indices, rec.c_data, rec.w0,
-            rec.count, rec.mean, rec.m2, rec.work, rec.trace, rec.thin, rec.k0)
-        return {"steps": n, "degenerate": 0, "accepted": int(accepted)}
+    def info(self, n, count):
+        return StepInfo(n, 0, count)
 
     def adapt(self, state, acceptance: float, round_: int) -> None:
         """Robbins-Monro step on ``log(radius)`` toward the target acceptance."""

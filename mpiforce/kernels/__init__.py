@@ -7,11 +7,17 @@ style).  That makes every kernel deterministic under injected randomness.
 
 All kernels keep the slack vector ``s = A t + b`` up to date incrementally;
 :func:`refresh_slack` recomputes it from scratch and reports the drift.
+A block of sweeps of any method runs through the one driver
+:func:`run_sweeps`, which records ``W`` into a :class:`Recorder`.
 """
 
 from .ball_walk import ball_walk
-from .coordinate import coordinate_hit_and_run
+from .coordinate import coordinate_hit_and_run, coordinate_hit_and_run_split
 from .hit_and_run import hit_and_run
-from .linalg import refresh_slack
+from .linalg import chord, refresh_slack
+from .record import Recorder, idle_recorder, record_welford
+from .sweeps import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Geometry, run_sweeps
 
-__all__ = ["ball_walk", "coordinate_hit_and_run", "hit_and_run", "refresh_slack"]
+__all__ = ["BALL_WALK", "COORDINATE", "Draws", "Geometry", "HIT_AND_RUN", "Recorder", "ball_walk", "chord",
+           "coordinate_hit_and_run", "coordinate_hit_and_run_split", "hit_and_run", "idle_recorder",
+           "record_welford", "refresh_slack", "run_sweeps"]

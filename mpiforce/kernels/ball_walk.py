@@ -16,7 +16,7 @@ Vempala, S. (2005).  Geometric random walks: a survey.  MSRI Publications 52.
 import numpy as np
 from numba import njit
 
-from .linalg import csc_matvec, record_welford
+from .linalg import csc_matvec
 
 
 @njit(cache=True, nogil=True)
@@ -66,21 +66,4 @@ def ball_walk(t, slack, indptr, indices, data, directions, radial, delta, Av):
                 t[k] += step * u[k]
             for r in range(m):
                 slack[r] += step * Av[r]
-    return accepted
-
-
-@njit(cache=True, nogil=True)
-def ball_walk_sweeps(t, slack, indptr, indices, data, directions, radial, delta, n_sweeps, Av,
-                     c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0):
-    """``n_sweeps`` sweeps of ``d`` proposals, recording ``W`` after each sweep.
-
-    ``k0`` is the recorded-sweep index of the first sweep (see ``record_welford``).
-    """
-    d = t.shape[0]
-    accepted = 0
-    for sw in range(n_sweeps):
-        accepted += ball_walk(t, slack, indptr, indices, data,
-                              directions[sw * d:(sw + 1) * d], radial[sw * d:(sw + 1) * d], delta, Av)
-        if w0.shape[0] > 0:
-            record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0 + sw)
     return accepted

@@ -16,7 +16,6 @@ convergence in hit-and-run sampling.  Operations Research 46, 84.
 import numpy as np
 from numba import njit
 
-from .linalg import record_welford
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -102,22 +101,4 @@ def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv
             v = slack[indices[p]] * neg_inv[p]
             hi = min(hi, v)
         degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s])
-    return degenerate
-
-
-@njit(cache=True, nogil=True)
-def coordinate_sweeps(t, slack, indptr, split, indices, data, neg_inv, coords, uniforms, n_sweeps,
-                      c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0):
-    """``n_sweeps`` sweeps of ``d`` steps, recording ``W`` after each sweep.
-
-    ``k0`` is the recorded-sweep index of the first sweep (see ``record_welford``).
-    """
-    d = t.shape[0]
-    degenerate = 0
-    for sw in range(n_sweeps):
-        degenerate += coordinate_hit_and_run_split(
-            t, slack, indptr, split, indices, data, neg_inv,
-            coords[sw * d:(sw + 1) * d], uniforms[sw * d:(sw + 1) * d])
-        if w0.shape[0] > 0:
-            record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0 + sw)
     return degenerate

@@ -15,7 +15,7 @@ Comput. 35, 985.
 import numpy as np
 from numba import njit
 
-from .linalg import chord, csc_matvec, record_welford
+from .linalg import chord, csc_matvec
 
 
 @njit(cache=True, nogil=True)
@@ -53,21 +53,4 @@ def hit_and_run(t, slack, indptr, indices, data, directions, uniforms, Au):
             t[k] += lam * u[k]
         for r in range(slack.shape[0]):
             slack[r] += lam * Au[r]
-    return degenerate
-
-
-@njit(cache=True, nogil=True)
-def hit_and_run_sweeps(t, slack, indptr, indices, data, directions, uniforms, n_sweeps, Au,
-                       c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0):
-    """``n_sweeps`` sweeps of ``d`` steps, recording ``W`` after each sweep.
-
-    ``k0`` is the recorded-sweep index of the first sweep (see ``record_welford``).
-    """
-    d = t.shape[0]
-    degenerate = 0
-    for sw in range(n_sweeps):
-        degenerate += hit_and_run(t, slack, indptr, indices, data,
-                                  directions[sw * d:(sw + 1) * d], uniforms[sw * d:(sw + 1) * d], Au)
-        if w0.shape[0] > 0:
-            record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k0 + sw)
     return degenerate

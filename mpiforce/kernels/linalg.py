@@ -81,28 +81,3 @@ def refresh_slack(t, slack, indptr, indices, data, b, absdata):
             violation = v
         slack[r] = exact[r]
     return drift, violation
-
-
-@njit(cache=True, nogil=True)
-def record_welford(t, c_indptr, c_indices, c_data, w0, count, mean, m2, work, trace, thin, k):
-    """Add ``W = C t + w0`` to a Welford accumulator (Welford 1962), and to a trace.
-
-    ``C`` is in CSR form, one row per recorded observable.  ``count`` is an
-    array of shape (1,) so it can be updated in place.  ``k`` is the chain's
-    recorded-sweep index; when ``(k + 1) % thin == 0`` the values also go to
-    row ``(k + 1) // thin - 1`` of ``trace``.
-    """
-    n = count[0] + 1.0
-    count[0] = n
-    for r in range(w0.shape[0]):
-        v = w0[r]
-        for p in range(c_indptr[r], c_indptr[r + 1]):
-            v += c_data[p] * t[c_indices[p]]
-        work[r] = v
-        delta = v - mean[r]
-        mean[r] += delta / n
-        m2[r] += delta * (v - mean[r])
-    if (k + 1) % thin == 0:
-        row = (k + 1) // thin - 1
-        for r in range(w0.shape[0]):
-            trace[row, r] = work[r]

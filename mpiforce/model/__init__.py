@@ -1,15 +1,25 @@
 """Model layer: a packing under a load, as a sparse H-polytope.
 
-Dependency rule: numpy and scipy.sparse only.  Nothing here knows about
-sampling, MPI, files or the command line.
+Dependency rule: numpy, scipy.sparse and ``mpiforce.errors`` only.  Nothing
+here knows about sampling, MPI, files, scene keys or the command line.  Each
+packing validates its own parameters and names them as it spells them
+(:class:`~mpiforce.errors.ParameterError`); it also answers the physics
+questions asked of it: is the ensemble a single point, and what is the
+exact baseline.
 """
 
 # Bumped whenever a packing's parametrisation or constraints change, so that
 # a checkpoint of the old model is refused.
 MODEL_VERSION = 1
 
-from .hexagonal import hexagonal_packing  # noqa: E402
+from .hexagonal import HexagonalPacking, hexagonal_packing  # noqa: E402
+from .lattice import grain_positions  # noqa: E402
+from .load import Load  # noqa: E402
+from .observables import horizontal_fluctuation  # noqa: E402
 from .polytope import ForcePolytope  # noqa: E402
-from .rectangular import rectangular_packing  # noqa: E402
+from .rectangular import RectangularPacking, rectangular_packing  # noqa: E402
 
-__all__ = ["MODEL_VERSION", "ForcePolytope", "hexagonal_packing", "rectangular_packing"]
+PACKINGS = {cls.kind: cls for cls in (HexagonalPacking, RectangularPacking)}
+
+__all__ = ["MODEL_VERSION", "PACKINGS", "ForcePolytope", "HexagonalPacking", "Load", "RectangularPacking",
+           "grain_positions", "hexagonal_packing", "horizontal_fluctuation", "rectangular_packing"]

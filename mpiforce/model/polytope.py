@@ -8,7 +8,7 @@ result of that construction; the packings that build it live in
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -17,6 +17,11 @@ import scipy.sparse as sp
 @dataclass(frozen=True)
 class ForcePolytope:
     """Uniform ensemble ``{t : A t + b >= 0}`` with observables ``W = C t + w0``.
+
+    Built by a packing (:class:`~mpiforce.model.HexagonalPacking`,
+    :class:`~mpiforce.model.RectangularPacking`) under a
+    :class:`~mpiforce.model.Load`; both are kept, so the physics questions
+    (is the ensemble one point, what is the exact baseline) are asked of it.
 
     Attributes
     ----------
@@ -32,17 +37,10 @@ class ForcePolytope:
     d0 : ndarray, shape (n_forces,)
     t0 : ndarray, shape (d,)
         A strictly interior point.
-    layers, width : int
-        ``L`` and ``M``.
     x : ndarray, shape (L, M)
         Horizontal position of each grain relative to the loaded one.
-    force_names : tuple of str
-        Names of the forces owned by one grain, in the order of ``D``.
-    params : dict
-        The physical parameters the polytope was built from.
-    exact_point : bool
-        True where the ensemble is a single point (``mu = 0``): ``t0`` is then
-        the whole ensemble and nothing needs sampling.
+    packing : HexagonalPacking or RectangularPacking
+    load : Load
     """
 
     A: sp.csc_array
@@ -52,12 +50,33 @@ class ForcePolytope:
     D: sp.csr_array
     d0: np.ndarray
     t0: np.ndarray
-    layers: int
-    width: int
     x: np.ndarray
-    force_names: tuple
-    params: dict = field(default_factory=dict)
-    exact_point: bool = False
+    packing: object
+    load: object
+
+    @property
+    def layers(self) -> int:
+        """``L``."""
+        return self.packing.layers
+
+    @property
+    def width(self) -> int:
+        """``M``."""
+        return self.packing.width
+
+    @property
+    def force_names(self) -> tuple:
+        """Names of the forces owned by one grain, in the order of ``D``."""
+        return self.packing.force_names
+
+    @property
+    def is_single_point(self) -> bool:
+        """True where the ensemble is one point (``mu = 0``): ``t0`` is all of it, nothing needs sampling."""
+        return self.packing.is_single_point()
+
+    def exact_baseline(self):
+        """``<W>`` of the reference ensemble where symmetry fixes it exactly, shape (L, M); else None."""
+        return self.packing.exact_baseline(self.load)
 
     @property
     def dim(self) -> int:
@@ -92,14 +111,6 @@ class ForcePolytope:
     def max_violation(self, t: np.ndarray) -> float:
         """Worst ``-(A t + b) / scale`` over all rows (negative when inside)."""
         return float(np.max(-self.slack(t) / np.maximum(self.row_scale(t), 1e-300)))
-
-
-def grain_positions(layers: int, width: int) -> np.ndarray:
-    """``x`` of grain ``(i, j)``, wrapped into ``[-M/2, M/2)``; shape (L, M)."""
-    i = np.arange(layers)[:, None]
-    j = np.arange(width)[None, :]
-    x = j - (width - 1) / 2 + i / 2
-    return (x + width / 2) % width - width / 2
 
 
 class AffineLayer:

@@ -8,109 +8,125 @@ contact, so ``4 L M`` rows.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
 
-from ._checks import check_friction, check_lattice_and_load
-from .polytope import AffineLayer, ForcePolytope, assemble, grain_positions, split_affine
+from ..errors import ParameterError
+from .lattice import grain_positions, lattice_width, translation_invariant_baseline
+from .load import Load
+from .polytope import AffineLayer, ForcePolytope, assemble, split_affine
 
 
-def rectangular_packing(
-    layers: int,
-    width: int | None = None,
-    *,
-    mu: float = 0.5,
-    angle: float = 45.0,
-    pressure: float = 1.0,
-    overload: float = 3.0,
-    gravity: float = 0.0,
-) -> ForcePolytope:
-    """Force network ensemble of a periodic rectangular frictional packing.
+@dataclass(frozen=True)
+class RectangularPacking:
+    """A periodic rectangular packing of frictional grains, validated.
 
-    Parameters
+    Attributes
     ----------
     layers : int
         ``L >= 1``.
-    width : int, optional
-        ``M``, odd and ``>= 3``; default ``2 L + 1``.
+    width : int
+        ``M``, odd and ``>= 3``; ``None`` gives ``2 L + 1``.
     mu : float
-        Coulomb coefficient, ``0 <= mu < tan(angle)``.  At ``mu = 0`` the
-        ensemble is the single point ``t = 0``.
+        Coulomb coefficient, ``0 <= mu < tan(angle)`` (bounded only below
+        ``tan(angle)``).  At ``mu = 0`` the ensemble is the single point ``t = 0``.
     angle : float
         Contact angle from the horizontal, in degrees, strictly in (0, 90).
-    pressure, overload, gravity : float
-        ``p``, ``F`` and ``w`` of MODEL.md.
-
-    Returns
-    -------
-    ForcePolytope
-        ``A`` has shape ``(4 L M, L M)``; forces per grain are
-        ``(Na, Ta, Nb, Tb)``; constraint rows per grain are
-        ``mu Na - Ta, mu Na + Ta, mu Nb - Tb, mu Nb + Tb``.
     """
-    width = 2 * layers + 1 if width is None else width
-    check_lattice_and_load(layers, width, pressure, overload, gravity)
-    check_friction(mu, angle)
-    theta = math.radians(angle)
-    c, s = math.cos(theta), math.sin(theta)
-    L, M = layers, width
-    d = L * M
-    j0 = (M - 1) // 2
 
-    per_grain = []
-    w_rows = []
-    up = None
-    for i in range(L):
-        Ta = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
-        if i == 0:
-            load = np.full(M, pressure)
-            load[j0] += overload
-            W = AffineLayer.constant(load, d)
-            zero = AffineLayer.constant(np.zeros(M), d)
-            Ux = tau = zero
-        else:
-            Na_u, Ta_u, Nb_u, Tb_u = up
-            NbUL, TbUL = Nb_u, Tb_u
-            NaUR, TaUR = Na_u.shift(1), Ta_u.shift(1)
-            Ux = c * NbUL + s * TbUL - c * NaUR + s * TaUR
-            W = s * NbUL - c * TbUL + s * NaUR + c * TaUR
-            tau = TbUL + TaUR
-        w_rows.append(W.mat)
-        passed = W + AffineLayer.constant(np.full(M, gravity), d) if gravity else W
-        Tb = -tau - Ta
-        diff = (-Ux - s * tau) * (1 / c)
-        total = (passed - c * (Ta - Tb)) * (1 / s)
-        Na = 0.5 * (total + diff)
-        Nb = 0.5 * (total - diff)
-        up = (Na, Ta, Nb, Tb)
-        per_grain.append([Na, Ta, Nb, Tb])
+    layers: int
+    width: int | None = None
+    mu: float = 0.5
+    angle: float = 45.0
 
-    D, d0 = assemble(per_grain, d)
-    # Coulomb rows: mu N -/+ T for each contact, grain by grain.
-    n = D.shape[0] // 4
-    Dr = [D[np.arange(n) * 4 + q] for q in range(4)]
-    dr = [d0[np.arange(n) * 4 + q] for q in range(4)]
-    blocks = [mu * Dr[0] - Dr[1], mu * Dr[0] + Dr[1], mu * Dr[2] - Dr[3], mu * Dr[2] + Dr[3]]
-    consts = [mu * dr[0] - dr[1], mu * dr[0] + dr[1], mu * dr[2] - dr[3], mu * dr[2] + dr[3]]
-    order = (np.arange(4)[None, :] * n + np.arange(n)[:, None]).ravel()
-    A = sp.vstack(blocks, format="csr")[order]
-    A.eliminate_zeros()
-    b = np.concatenate(consts)[order]
-    C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
-    return ForcePolytope(
-        A=sp.csc_array(A),
-        b=b,
-        C=C,
-        w0=w0,
-        D=D,
-        d0=d0,
-        t0=np.zeros(d),
-        layers=L,
-        width=M,
-        x=grain_positions(L, M),
-        force_names=("Na", "Ta", "Nb", "Tb"),
-        params=dict(kind="rectangular", layers=L, width=M, mu=mu, angle=angle,
-                    pressure=pressure, overload=overload, gravity=gravity),
-        exact_point=(mu == 0),
-    )
+    kind: ClassVar[str] = "rectangular"
+    force_names: ClassVar[tuple] = ("Na", "Ta", "Nb", "Tb")
+
+    def __post_init__(self):
+        object.__setattr__(self, "width", lattice_width(self.layers, self.width))
+        for name in ("mu", "angle"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(value):
+                raise ParameterError(name, f"{{{name}}} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if not 0 < self.angle < 90:
+            raise ParameterError("angle", f"{{angle}} must lie strictly between 0 and 90 degrees, got {self.angle!r}")
+        if self.mu < 0:
+            raise ParameterError("mu", f"{{mu}} must be >= 0, got {self.mu!r}")
+        limit = math.tan(math.radians(self.angle))
+        if self.mu >= limit:
+            raise ParameterError("mu", f"{{mu}} = {self.mu!r} must be < tan({{angle}}) = {limit:.6g}: "
+                                 "the ensemble would be unbounded")
+
+    def is_single_point(self) -> bool:
+        """At ``mu = 0`` every tangential force is zero: the ensemble is one point."""
+        return self.mu == 0
+
+    def exact_baseline(self, load: Load) -> np.ndarray:
+        """``<W[i, j]>_p = p + i w``: translation invariance of the periodic packing; shape (L, M)."""
+        return translation_invariant_baseline(load, self.layers, self.width)
+
+    def polytope(self, load: Load) -> ForcePolytope:
+        """The ensemble under ``load``.
+
+        Returns
+        -------
+        ForcePolytope
+            ``A`` has shape ``(4 L M, L M)``; forces per grain are
+            ``(Na, Ta, Nb, Tb)``; constraint rows per grain are
+            ``mu Na - Ta, mu Na + Ta, mu Nb - Tb, mu Nb + Tb``.
+        """
+        theta = math.radians(self.angle)
+        c, s = math.cos(theta), math.sin(theta)
+        L, M, mu, w = self.layers, self.width, self.mu, load.gravity
+        d = L * M
+        per_grain, w_rows = [], []
+        up = None
+        for i in range(L):
+            Ta = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
+            if i == 0:
+                W = AffineLayer.constant(load.top(M), d)
+                Ux = tau = AffineLayer.constant(np.zeros(M), d)
+            else:
+                Na_u, Ta_u, Nb_u, Tb_u = up
+                NbUL, TbUL = Nb_u, Tb_u
+                NaUR, TaUR = Na_u.shift(1), Ta_u.shift(1)
+                Ux = c * NbUL + s * TbUL - c * NaUR + s * TaUR
+                W = s * NbUL - c * TbUL + s * NaUR + c * TaUR
+                tau = TbUL + TaUR
+            w_rows.append(W.mat)
+            passed = W + AffineLayer.constant(np.full(M, w), d) if w else W
+            Tb = -tau - Ta
+            diff = (-Ux - s * tau) * (1 / c)
+            total = (passed - c * (Ta - Tb)) * (1 / s)
+            Na = 0.5 * (total + diff)
+            Nb = 0.5 * (total - diff)
+            up = (Na, Ta, Nb, Tb)
+            per_grain.append([Na, Ta, Nb, Tb])
+
+        D, d0 = assemble(per_grain, d)
+        # Coulomb rows: mu N -/+ T for each contact, grain by grain.
+        n = D.shape[0] // 4
+        Dr = [D[np.arange(n) * 4 + q] for q in range(4)]
+        dr = [d0[np.arange(n) * 4 + q] for q in range(4)]
+        blocks = [mu * Dr[0] - Dr[1], mu * Dr[0] + Dr[1], mu * Dr[2] - Dr[3], mu * Dr[2] + Dr[3]]
+        consts = [mu * dr[0] - dr[1], mu * dr[0] + dr[1], mu * dr[2] - dr[3], mu * dr[2] + dr[3]]
+        order = (np.arange(4)[None, :] * n + np.arange(n)[:, None]).ravel()
+        A = sp.vstack(blocks, format="csr")[order]
+        A.eliminate_zeros()
+        b = np.concatenate(consts)[order]
+        C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
+        return ForcePolytope(A=sp.csc_array(A), b=b, C=C, w0=w0, D=D, d0=d0, t0=np.zeros(d),
+                             x=grain_positions(L, M), packing=self, load=load)
+
+
+def rectangular_packing(layers: int, width: int | None = None, *, mu: float = 0.5, angle: float = 45.0,
+                        pressure: float = 1.0, overload: float = 3.0, gravity: float = 0.0) -> ForcePolytope:
+    """Force network ensemble of a periodic rectangular frictional packing.
+
+    Shorthand for ``RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))``.
+    """
+    return RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))

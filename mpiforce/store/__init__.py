@@ -1,13 +1,19 @@
-"""Store layer: the HDF5 output file (INTERFACE.md, "Output file").
+"""Store layer: the files of a run, and nothing about sampling.
 
-Dependency rule: h5py and numpy only; knows the file layouts (the run file
-and the checkpoint directory of named arrays), nothing about sampling.  A file is written to ``PATH.partial`` and renamed over ``PATH``
-only when complete, so a crash never leaves a half-written result where a
-good one was.
+Dependency rule: h5py, numpy and ``mpiforce.errors`` only.  This layer alone
+knows the layouts: the run file (:mod:`~mpiforce.store.result`, the only
+code that spells its dataset and attribute names) and the checkpoint
+directory (:mod:`~mpiforce.store.checkpoint`).  Every file is written to
+``PATH.partial`` (or a temporary name) and renamed over ``PATH`` only when
+complete, so a crash never leaves a half-written result where a good one
+was.  The communicator, where one is needed, is passed in.
 """
 
 from .checkpoint import Checkpoint, CheckpointError, checkpoint_dir
-from .hdf5 import OutputFileError, read_run, write_run, write_run_mpio
+from .files import OutputFileError, check_writable, partial_path
+from .result import (ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, has_parallel_hdf5,
+                     identity_text, read_result, read_status, write_result)
 
-__all__ = ["Checkpoint", "CheckpointError", "OutputFileError", "checkpoint_dir", "read_run", "write_run",
-           "write_run_mpio"]
+__all__ = ["ENSEMBLES", "ChainTables", "Checkpoint", "CheckpointError", "EnsembleResult", "OutputFileError", "PerRank",
+           "RunResult", "SamplingInfo", "check_writable", "checkpoint_dir", "has_parallel_hdf5", "identity_text",
+           "partial_path", "read_result", "read_status", "write_result"]

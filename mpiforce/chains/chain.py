@@ -1,4 +1,4 @@
-"""Seeded chains of one ensemble: advance, snapshot, gather across ranks.
+"""Seeded chains of one ensemble: advance and snapshot.
 
 Every chain has a *global* index ``c``; its random stream is
 ``SeedSequence(seed, spawn_key=(ensemble, c))``.  A chain's trajectory
@@ -7,20 +7,21 @@ at boundaries that are functions of the sweep index alone (the end of
 burn-in, slack refreshes, batch and trace boundaries, the random-number
 budget).  So a chain gives the same numbers whichever rank runs it, however
 often it is stopped at a block boundary and resumed, and merging chains in
-order of ``c`` makes results independent of the number of ranks.
+order of ``c`` makes results independent of the number of ranks (the
+gathering itself is the run layer's: ``mpiforce.run.collective``).
 """
 
 from __future__ import annotations
 
 import json
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from .accumulate import BatchWelford, ThinnedTrace
-from .samplers import ChainState, Recorder, make_sampler
+from ..kernels import Recorder
+from .samplers import ChainState, make_sampler
 
 ENSEMBLES = ("loaded", "reference")
 
@@ -148,6 +149,19 @@ class ChainRunner:
     def total(self) -> int:
         return self.settings.burn_in + self.settings.sweeps
 
+    def warm_up(self) -> None:
+        """Compile the kernels (or load them from numba's cache): a throwaway chain of 2 sweeps.
+
+        Run it before a clock starts, so that timings do not count compilation.
+        A single-point polytope needs nothing.
+        """
+        if self.polytope.is_single_point:
+            return
+        s = self.settings
+        settings = ChainSettings(s.method, 2, 1, 0, n_batches=1, refresh_every=1, trace_draws=2, scan=s.scan)
+        probe = ChainRunner(self.polytope, settings, 0, np.arange(1))
+        probe.advance(probe.new_chain(0))
+
     def advance(self, chain: Chain, until: int | None = None, should_stop=None, on_block=None) -> bool:
         """Run ``chain`` to ``until`` sweeps (default: burn-in plus sweeps).
 
@@ -189,14 +203,14 @@ class ChainRunner:
             if adaptive and not recording:
                 block = 1
             info = sampler.step(chain.state, block, record)
-            chain.steps += info["steps"]
+            chain.steps += info.steps
             if recording:
-                chain.degenerate += info["degenerate"]
-                chain.accepted += info["accepted"]
+                chain.degenerate += info.degenerate
+                chain.accepted += info.accepted
                 chain.batches.recorded += block
                 chain.trace.recorded += block
             elif adaptive:
-                sampler.adapt(chain.state, info["accepted"] / info["steps"], chain.adapt_round)
+                sampler.adapt(chain.state, info.accepted / info.steps, chain.adapt_round)
                 chain.adapt_round += 1
             chain.done += block
             if chain.done % s.refresh_every == 0 or chain.done == self.total():
@@ -218,24 +232,3 @@ def run_chains(polytope, settings: ChainSettings, chain_ids, ensemble: int, reco
         runner.advance(chain, on_block=progress)
         out.append(chain)
     return out
-
-
-def gather_chains(comm, local: list[Chain]) -> list[Chain]:
-    """All chains of all ranks, on every rank, in order of global chain index."""
-    everything = comm.allgather(local) if comm.size > 1 else [local]
-    return sorted((c for part in everything for c in part), key=lambda c: c.index)
-
-
-class ProgressLine:
-    """Prints one progress line to ``stream`` at most every ``every`` seconds."""
-
-    def __init__(self, label: str, n_chains: int, total: int, stream, every: float = 10.0):
-        self.label, self.n_chains, self.total, self.stream, self.every = label, n_chains, total, stream, every
-        self.start = self.last = time.monotonic()
-
-    def __call__(self, chain):
-        now = time.monotonic()
-        if now - self.last >= self.every:
-            self.last = now
-            print(f"mpiforce: {self.label} chain {chain.index + 1}/{self.n_chains}: "
-                  f"sweep {chain.done}/{self.total} ({now - self.start:.0f} s)", file=self.stream, flush=True)

@@ -1,0 +1,61 @@
+"""A finished run file, as the science scripts use it: its scene, ``G``, convergence and a chain bootstrap."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.bootstrap import ChainBootstrap
+from ..analysis.criteria import finite_max, finite_min
+from ..store import read_result
+
+
+class RunFile:
+    """One run file (read through :func:`~mpiforce.store.read_result`).
+
+    Attributes
+    ----------
+    path : Path
+    result : RunResult
+    scene : dict
+        The scene's TOML, parsed (``scene["packing"]["mu"]``).
+    G, G_err, x : ndarray, shape (L, M)
+    L, M : int
+    F : float
+    rhat : float
+        Worst split R-hat of the loaded ensemble.
+    min_ess : float
+        Smallest batch-means ESS of the loaded ensemble.
+    warnings : list of str
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.result = r = read_result(path)
+        self.scene = tomllib.loads(r.scene)
+        self.G, self.G_err, self.x = r.G, r.G_err, r.x
+        self.L, self.M = self.G.shape
+        self.F = float(self.scene["load"]["overload"])
+        self.rhat = finite_max(r.loaded.rhat_W, default=np.nan)
+        self.min_ess = finite_min(r.loaded.ess_W, default=np.nan)
+        self.warnings = r.warnings
+        self.final_t = r.loaded.chains.final_t if r.loaded.chains is not None else None
+        self._bootstrap = None
+
+    @property
+    def precision(self) -> str:
+        """``"chains x sweeps"`` of the run, from its scene."""
+        s = self.scene["sampler"]
+        return f"{s['chains']} x {s['sweeps']}"
+
+    @property
+    def kind(self) -> str:
+        return self.scene["packing"]["kind"]
+
+    def bootstrap(self, fn, n: int, rng):
+        """``fn(G)`` and its standard deviation over ``n`` chain-bootstrap resamples."""
+        if self._bootstrap is None:
+            self._bootstrap = ChainBootstrap(self.result, self.F)
+        return self._bootstrap.estimate(fn, n, rng)

@@ -1,0 +1,115 @@
+"""One sweep driver for every method (numba).
+
+A block of sweeps of any method runs through :func:`run_sweeps`: the
+method is an integer (:data:`COORDINATE`, :data:`HIT_AND_RUN`,
+:data:`BALL_WALK`), the polytope's arrays are a :class:`Geometry` and the
+random numbers a :class:`Draws`, both with the same types for every method
+(unused fields are empty), so that the driver compiles once and is cached.
+After each sweep of ``d`` steps it records ``W`` into a
+:class:`~mpiforce.kernels.record.Recorder`.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .ball_walk import ball_walk
+from .coordinate import coordinate_hit_and_run_split
+from .hit_and_run import hit_and_run
+from .record import record_welford
+
+COORDINATE, HIT_AND_RUN, BALL_WALK = 0, 1, 2
+
+
+class Geometry(NamedTuple):
+    """The arrays of ``A`` a method reads, and its work space.
+
+    Attributes
+    ----------
+    indptr, indices, data : ndarray
+        ``A`` in CSC form; for coordinate moves each column's entries are
+        stored positives first.
+    split : ndarray of int, shape (d,)
+        Coordinate moves: where each column's negative entries start (else empty).
+    neg_inv : ndarray
+        Coordinate moves: ``-1 / data`` (else empty).
+    work : ndarray, shape (m,)
+        Random-direction moves: room for ``A u`` (else empty).
+    radius : float
+        The ball walk's radius (else NaN).
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+    split: np.ndarray
+    neg_inv: np.ndarray
+    work: np.ndarray
+    radius: float
+
+
+class Draws(NamedTuple):
+    """The random numbers of a block of ``n`` steps, drawn by the caller.
+
+    Attributes
+    ----------
+    coords : ndarray of int, shape (n,)
+        Coordinate moves: the coordinate of each step (else empty).
+    uniforms : ndarray, shape (n,)
+        A ``U(0, 1)`` number per step: the point on the chord, or the ball
+        walk's radial draw.
+    directions : ndarray, shape (n, d)
+        Random-direction moves: a standard normal direction per step (else shape (0, d)).
+    """
+
+    coords: np.ndarray
+    uniforms: np.ndarray
+    directions: np.ndarray
+
+
+@njit(cache=True, nogil=True)
+def sweep(method, t, slack, g, dr, s):
+    """Sweep ``s`` of a block: ``d`` steps of ``method``, reading that sweep's share of ``dr``.
+
+    Returns the method's count: degenerate chords, or accepted ball-walk proposals.
+    """
+    d = t.shape[0]
+    a, b = s * d, (s + 1) * d
+    if method == COORDINATE:
+        return coordinate_hit_and_run_split(t, slack, g.indptr, g.split, g.indices, g.data, g.neg_inv,
+                                            dr.coords[a:b], dr.uniforms[a:b])
+    if method == HIT_AND_RUN:
+        return hit_and_run(t, slack, g.indptr, g.indices, g.data, dr.directions[a:b], dr.uniforms[a:b], g.work)
+    return ball_walk(t, slack, g.indptr, g.indices, g.data, dr.directions[a:b], dr.uniforms[a:b], g.radius,
+                     g.work)
+
+
+@njit(cache=True, nogil=True)
+def run_sweeps(method, t, slack, geometry, draws, n_sweeps, rec):
+    """``n_sweeps`` sweeps of ``method``, recording ``W`` after each one.
+
+    Parameters
+    ----------
+    method : int
+        :data:`COORDINATE`, :data:`HIT_AND_RUN` or :data:`BALL_WALK`.
+    t : ndarray, shape (d,)
+    slack : ndarray, shape (m,)
+    geometry : Geometry
+    draws : Draws
+        For ``n_sweeps * d`` steps.
+    n_sweeps : int
+    rec : Recorder
+        Records nothing when its ``w0`` is empty.
+
+    Returns
+    -------
+    int
+        The sum of the sweeps' counts.
+    """
+    total = 0
+    for s in range(n_sweeps):
+        total += sweep(method, t, slack, geometry, draws, s)
+        if rec.w0.shape[0] > 0:
+            record_welford(t, rec, rec.k0 + s)
+    return total

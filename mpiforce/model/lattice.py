@@ -1,0 +1,42 @@
+"""The lattice both packings share (MODEL.md, "Lattice, indices, positions")."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError
+
+
+def lattice_width(layers, width) -> int:
+    """Check ``L >= 1`` and ``M`` odd ``>= 3``; returns ``M`` (default ``2 L + 1``)."""
+    if not isinstance(layers, (int, np.integer)) or isinstance(layers, bool) or layers < 1:
+        raise ParameterError("layers", f"{{layers}} must be an integer >= 1, got {layers!r}")
+    width = 2 * int(layers) + 1 if width is None else width
+    if not isinstance(width, (int, np.integer)) or isinstance(width, bool) or width < 3 or width % 2 == 0:
+        raise ParameterError("width", f"{{width}} must be an odd integer >= 3, got {width!r}")
+    return int(width)
+
+
+def grain_positions(layers: int, width: int) -> np.ndarray:
+    """``x`` of grain ``(i, j)``, wrapped into ``[-M/2, M/2)``; shape (L, M)."""
+    i = np.arange(layers)[:, None]
+    j = np.arange(width)[None, :]
+    x = j - (width - 1) / 2 + i / 2
+    return (x + width / 2) % width - width / 2
+
+
+def check_positive(name: str, value, what: str) -> float:
+    """A finite number ``> 0``, as a float; ``what`` says why (for the message)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not np.isfinite(value) \
+            or value <= 0:
+        raise ParameterError(name, f"{{{name}}} must be > 0, got {value!r} ({what})")
+    return float(value)
+
+
+def translation_invariant_baseline(load, layers: int, width: int) -> np.ndarray:
+    """``<W[i, j]>_p = p + i w`` on every grain, shape (L, M): exact where the packing is periodic.
+
+    Without the overload the ensemble is invariant under ``j -> j + 1``, and
+    the sum rule ``sum_j W[i, j] = M p + i M w`` then fixes each mean (MODEL.md).
+    """
+    return np.repeat(load.background(layers)[:, None], width, axis=1)

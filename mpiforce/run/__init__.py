@@ -1,0 +1,19 @@
+"""Run layer: one scene, end to end, on the ranks of a communicator.
+
+Dependency rule: may use every layer below (model, kernels, chains, store,
+analysis) and the scene schema; never the command line.  The communicator
+is always passed in.
+
+- :mod:`~mpiforce.run.plan`: a scene resolved into a typed, immutable :class:`RunPlan`;
+- :mod:`~mpiforce.run.collective`: decisions on rank 0, maxima and gathering over ranks;
+- :mod:`~mpiforce.run.output`: the output's lock and the checks before a run;
+- :mod:`~mpiforce.run.ensemble`: the chains of a rank with their checkpoints, and their pooling;
+- :mod:`~mpiforce.run.assemble`: pooled chains to the run's result;
+- :mod:`~mpiforce.run.driver`: :func:`run_scene`.
+"""
+
+from .driver import EXIT_STOPPED, RunOutcome, run_scene
+from .plan import OutputPlan, RunPlan, SamplerPlan, load_scene, plan_scene
+
+__all__ = ["EXIT_STOPPED", "OutputPlan", "RunOutcome", "RunPlan", "SamplerPlan", "load_scene", "plan_scene",
+           "run_scene"]

@@ -1,0 +1,148 @@
+"""The chains of one ensemble on this rank, with their checkpoints, and their pooling over all ranks."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..analysis.convergence import TraceDiagnostics, trace_diagnostics
+from ..analysis.diagnostics import EnsembleSummary, exact_summary, summarize_ensemble
+from ..chains import Chain, ChainRunner, chains_of_rank
+from ..errors import SceneError
+from .collective import gather_chains, max_over_ranks
+
+
+class RankChains:
+    """The chains of one ensemble that this rank runs, and their checkpoints.
+
+    Parameters
+    ----------
+    polytope : ForcePolytope
+    sampler : SamplerPlan
+    ensemble : int
+        0 for the loaded ensemble, 1 for the reference one.
+    rows : ndarray of int
+        Recorded grains.
+    comm : communicator
+    ckpt : Checkpoint
+    resume : bool
+        Restore each chain from its checkpoint (a missing one starts from its seed).
+    """
+
+    def __init__(self, polytope, sampler, ensemble, rows, comm, ckpt, resume):
+        self.polytope, self.ensemble, self.comm, self.ckpt = polytope, ensemble, comm, ckpt
+        self.runner = ChainRunner(polytope, sampler.chain_settings(), ensemble, rows)
+        self.n_chains = sampler.chains
+        self.every = sampler.checkpoint_every
+        mine = chains_of_rank(self.n_chains, comm.rank, comm.size)
+        self.local = [self._restore(c) if resume else self.runner.new_chain(c) for c in mine]
+        self.saved = {c.index: c.done for c in self.local}
+
+    def _restore(self, index):
+        arrays = self.ckpt.load(self.ensemble, index)
+        if arrays is None:
+            return self.runner.new_chain(index)
+        try:
+            return Chain.from_arrays(arrays)
+        except (KeyError, ValueError) as exc:
+            raise SceneError(f"{self.ckpt.chain_path(self.ensemble, index)}: checkpoint file is damaged "
+                             f"({exc.__class__.__name__})") from None
+
+    @property
+    def sampled(self) -> bool:
+        return not self.polytope.is_single_point
+
+    def furthest(self) -> int:
+        """Most sweeps done by any chain of this ensemble, over all ranks."""
+        return max_over_ranks(self.comm, max((c.done for c in self.local), default=0))
+
+    def run(self, until, should_stop, progress) -> None:
+        """Advance every local chain to ``until`` sweeps, checkpointing as it goes."""
+        def on_block(chain):
+            if progress is not None:
+                progress(chain)
+            if chain.done // self.every > self.saved[chain.index] // self.every:
+                self.save(chain)
+
+        for chain in self.local:
+            if chain.done < until:
+                reached = self.runner.advance(chain, until=until, should_stop=should_stop, on_block=on_block)
+                chain.max_violation = max(chain.max_violation, self.polytope.max_violation(chain.state.t))
+                self.save(chain)
+                if not reached:
+                    return
+
+    def save(self, chain) -> None:
+        if self.saved[chain.index] != chain.done:
+            self.ckpt.save(chain.ensemble, chain.index, chain.to_arrays())
+            self.saved[chain.index] = chain.done
+
+    def gather(self) -> list:
+        """Copies of every rank's chains in chain order, on every rank, without their sampler state."""
+        return gather_chains(self.comm, [_light(c) for c in self.local])
+
+
+def _light(chain):
+    c = copy.copy(chain)
+    c.radius = chain.state.radius
+    c.state = None
+    return c
+
+
+@dataclass
+class Pooled:
+    """Both ensembles pooled over all ranks.
+
+    Attributes
+    ----------
+    chains : list of list of Chain
+        Per ensemble, every chain in chain order (empty where not sampled).
+    summaries : list of EnsembleSummary
+        Loaded, then reference (exact where the baseline is).
+    diagnostics : list of TraceDiagnostics or None
+        Per sampled ensemble.
+    """
+
+    chains: list
+    summaries: list
+    diagnostics: list
+
+
+def pool(ensembles: list, rows, exact_reference) -> Pooled:
+    """Pool all ranks' chains (a collective call).
+
+    Parameters
+    ----------
+    ensembles : list of RankChains
+        The loaded ensemble, and the reference one where it is sampled.
+    rows : ndarray of int
+    exact_reference : ndarray or None
+        ``<W>`` of the reference ensemble over ``rows`` when it is exact.
+    """
+    chains = [ens.gather() if ens.sampled else [] for ens in ensembles]
+    summaries: list[EnsembleSummary] = [summarize_ensemble(c, ens.polytope, rows) for c, ens in zip(chains, ensembles)]
+    if len(summaries) == 1:
+        summaries.append(exact_summary(exact_reference))
+    diagnostics: list[TraceDiagnostics | None] = [trace_diagnostics(c, len(rows)) if ens.sampled else None
+                                                  for c, ens in zip(chains, ensembles)]
+    return Pooled(chains, summaries, diagnostics)
+
+
+def rhats_and_bulk_ess(pooled: Pooled) -> tuple[list, list]:
+    """Every R-hat array and every bulk-ESS array of the sampled ensembles (for the criteria)."""
+    rhats, ess = [], []
+    for summary, diag in zip(pooled.summaries, pooled.diagnostics):
+        if summary.exact or diag is None:
+            continue
+        rhats += [summary.rhat, diag.rhat]
+        ess.append(diag.ess_bulk)
+    return rhats, ess
+
+
+def grid(values, rows, shape, fill=np.nan) -> np.ndarray:
+    """Values over ``rows`` placed on the ``(L, M)`` grid, ``fill`` elsewhere."""
+    out = np.full(shape[0] * shape[1], fill)
+    out[rows] = values
+    return out.reshape(shape)

@@ -1,0 +1,174 @@
+"""A scene resolved once into a typed, immutable run plan.
+
+:func:`plan_scene` turns a schema-checked :class:`~mpiforce.scene.Scene` into
+a :class:`RunPlan`: the model's packing and load (which validate the
+physics, with the model's own parameter names, here mapped back to the
+scene's keys), the sampler's plan and the output's.  Every default is
+applied once, here or where the concept lives, and each value keeps its
+name on the way down: ``packing.mu`` is ``RectangularPacking.mu``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..chains import ChainSettings
+from ..errors import ParameterError, SceneError
+from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load
+from ..scene import PARAMETER_KEYS, Scene, read_scene
+
+# Bumped whenever the checkpoint's contents change.
+CHECKPOINT_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class SamplerPlan:
+    """The ``[sampler]`` section, resolved.
+
+    Attributes
+    ----------
+    method, scan : str
+    chains, sweeps, burn_in, seed, batches, refresh_every, trace_draws, checkpoint_every : int
+    baseline : str
+        ``"exact-symmetry"`` or ``"sampled"`` (``"auto"`` resolved against the packing).
+    depths : tuple of int
+        Recorded depths ``z``.
+    target_G_err : float or None
+    max_sweeps : int or None
+        The cap of a target run (default ``20 x sweeps``).
+    """
+
+    method: str
+    chains: int
+    sweeps: int
+    burn_in: int
+    seed: int
+    baseline: str
+    depths: tuple
+    batches: int
+    refresh_every: int
+    trace_draws: int
+    checkpoint_every: int
+    scan: str
+    target_G_err: float | None
+    max_sweeps: int | None
+
+    @property
+    def target_run(self) -> bool:
+        return self.target_G_err is not None
+
+    def chain_settings(self) -> ChainSettings:
+        """What the chains need; a target run's chains may go to ``max_sweeps`` (rounds stop them earlier)."""
+        return ChainSettings(method=self.method, sweeps=self.max_sweeps if self.target_run else self.sweeps,
+                             burn_in=self.burn_in, seed=self.seed, n_batches=self.batches,
+                             refresh_every=self.refresh_every, trace_draws=self.trace_draws, scan=self.scan)
+
+    def round_ends(self) -> list[int]:
+        """Sweep counts (burn-in included) after which the chains are pooled: the end, or a target run's rounds."""
+        if not self.target_run:
+            return [self.burn_in + self.sweeps]
+        n = -(-self.max_sweeps // self.sweeps)
+        return [self.burn_in + min(k * self.sweeps, self.max_sweeps) for k in range(1, 1 + n)]
+
+
+@dataclass(frozen=True)
+class OutputPlan:
+    """The ``[output]`` section: the run file's path and the writer asked for (``auto``, ``gather``, ``mpio``)."""
+
+    path: str
+    writer: str
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """One scene, resolved: what to build, how to sample it, where to write.
+
+    Attributes
+    ----------
+    name : str
+    packing : HexagonalPacking or RectangularPacking
+    load : Load
+    sampler : SamplerPlan
+    output : OutputPlan
+    scene : Scene
+        The scene with every default filled in (its text is stored in the run file).
+    """
+
+    name: str
+    packing: object
+    load: Load
+    sampler: SamplerPlan
+    output: OutputPlan
+    scene: Scene
+
+    def polytope(self, reference: bool = False) -> ForcePolytope:
+        """The loaded ensemble, or with ``reference`` the same scene at ``F = 0``."""
+        return self.packing.polytope(self.load.reference() if reference else self.load)
+
+    @property
+    def recorded_rows(self) -> np.ndarray:
+        """Flat grain indices ``(z - 1) M + j`` of the recorded ``W``, shape (n_obs,)."""
+        M = self.packing.width
+        return np.concatenate([(z - 1) * M + np.arange(M) for z in self.sampler.depths])
+
+    def identity(self) -> dict:
+        """What a checkpoint or a finished output must match to belong to this run."""
+        values = {k: v for k, v in self.scene.values.items() if not k.startswith("output.")}
+        return {"format": CHECKPOINT_FORMAT, "model_version": MODEL_VERSION, "scene": values}
+
+    def with_output(self, path) -> "RunPlan":
+        """The same plan writing to ``path`` (``-o``); the scene's own ``output.path`` is kept in its text."""
+        return RunPlan(self.name, self.packing, self.load, self.sampler, OutputPlan(str(path), self.output.writer),
+                       self.scene)
+
+
+def _model(make):
+    """Build a model object; its :class:`ParameterError` is said in the scene's keys."""
+    try:
+        return make()
+    except ParameterError as exc:
+        raise SceneError(exc.render(PARAMETER_KEYS)) from None
+
+
+def plan_scene(scene: Scene) -> RunPlan:
+    """Resolve a schema-checked scene into a :class:`RunPlan`.
+
+    Raises
+    ------
+    SceneError
+        For physics no ensemble satisfies, naming the scene's key.
+    """
+    cls = PACKINGS[scene.kind]
+    packing_values = scene.section("packing")
+    packing_values.pop("kind")
+    packing = _model(lambda: cls(**packing_values))
+    load = _model(lambda: Load(**scene.section("load")))
+    scene = scene.with_values(**{"packing.width": packing.width})
+    s = scene.section("sampler")
+    baseline = s["baseline"]
+    if baseline == "auto":
+        baseline = "exact-symmetry" if packing.exact_baseline(load) is not None else "sampled"
+    depths = tuple(range(1, packing.layers + 1)) if s["layers"] is None else tuple(s["layers"])
+    sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
+                          seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],
+                          refresh_every=s["refresh_every"], trace_draws=s["trace_draws"],
+                          checkpoint_every=s["checkpoint_every"], scan=s["scan"], target_G_err=s["target_G_err"],
+                          max_sweeps=s["max_sweeps"])
+    output = OutputPlan(path=scene["output.path"], writer=scene["output.writer"])
+    return RunPlan(name=scene["name"], packing=packing, load=load, sampler=sampler, output=output, scene=scene)
+
+
+def load_scene(path, overrides=(), allow_reference: bool = False) -> RunPlan:
+    """Read a scene file, apply ``--set`` overrides, check it and resolve it into a :class:`RunPlan`.
+
+    Parameters
+    ----------
+    path : str or Path
+    overrides : iterable of str
+        ``KEY=VALUE`` strings, as given to ``--set``.
+    allow_reference : bool
+        Accept ``load.overload = 0``, the reference ensemble (for ``export``).
+    """
+    return plan_scene(read_scene(path, overrides, allow_reference=allow_reference))

@@ -1,0 +1,393 @@
+"""The run file (INTERFACE.md, "Output file"): the only code that spells its dataset and attribute names.
+
+A run's result is a :class:`RunResult`: geometry, the response, one
+:class:`EnsembleResult` per ensemble (estimates, diagnostics and, where the
+ensemble was sampled, its :class:`ChainTables`), and the run's identity.
+:func:`write_result` writes one, :func:`read_result` reads one back; every
+other module, script and test goes through them.
+
+Two writers give the same datasets and values (only the ``writer``
+attribute differs): ``"gather"`` (rank 0 collects every chain's rows and
+writes alone) and ``"mpio"`` (all ranks open the file with parallel HDF5;
+the structure is created collectively, each rank writes its own chains'
+rows).  Either writes ``PATH.partial`` and renames it over ``PATH`` when
+complete.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .files import OutputFileError, partial_path
+
+ENSEMBLES = ("loaded", "reference")
+
+
+@dataclass
+class PerRank:
+    """The rows of a one-row-per-chain dataset that this rank holds.
+
+    Attributes
+    ----------
+    shape : tuple
+        Shape of the whole dataset, ``(n_chains, ...)``.
+    rows : dict
+        ``{global chain index: row}``; rows no rank holds are NaN.
+    """
+
+    shape: tuple
+    rows: dict
+
+    def full(self) -> np.ndarray:
+        out = np.full(self.shape, np.nan)
+        for index, value in self.rows.items():
+            out[index] = value
+        return out
+
+
+@dataclass
+class ChainTables:
+    """``/chains/<ensemble>``: what each chain of a sampled ensemble ended with.
+
+    Shapes: ``C`` chains, ``B`` batches, ``n`` recorded grains, ``D`` trace
+    rows, ``d`` parameters.
+
+    Attributes
+    ----------
+    sweeps_done, batch_size, trace_thin, trace_draws : ndarray, shape (C,)
+        Sweeps done (burn-in included), the Welford batch size, the trace's
+        thinning and its number of real draws.
+    batch_count : ndarray, shape (C, B)
+    batch_mean, batch_m2 : ndarray, shape (C, B, n)
+        Each chain's per-batch Welford summaries of ``W``.
+    recorded_grains : ndarray of int, shape (n,)
+        Flat grain index ``i M + j`` of each recorded ``W``.
+    trace : ndarray, shape (C, D, n), or PerRank while writing
+        Thinned draws; rows past ``trace_draws`` are NaN.
+    final_t : ndarray, shape (C, d), or PerRank while writing
+        Each chain's last point.
+    radius : ndarray, shape (C,), or None
+        The ball walk's frozen radius (ball walk only).
+    """
+
+    sweeps_done: np.ndarray
+    batch_count: np.ndarray
+    batch_mean: np.ndarray
+    batch_m2: np.ndarray
+    batch_size: np.ndarray
+    trace_thin: np.ndarray
+    trace_draws: np.ndarray
+    recorded_grains: np.ndarray
+    trace: object
+    final_t: object
+    radius: np.ndarray | None = None
+
+
+@dataclass
+class SamplingInfo:
+    """Attributes of a sampled ensemble's group: accuracy of the points and the trace's verdicts.
+
+    Attributes
+    ----------
+    max_slack_drift : float
+        Largest relative drift of the incrementally updated slacks.
+    max_violation : float
+        Worst relative violation ``-s / scale`` of a checked point (negative: inside).
+    degenerate_chords : int
+    acceptance : float
+        Accepted moves per step over the recorded sweeps.
+    tau_status : list of str
+        Per recorded grain, why ``tau_W`` is or is not given.
+    """
+
+    max_slack_drift: float
+    max_violation: float
+    degenerate_chords: int
+    acceptance: float
+    tau_status: list
+
+
+@dataclass
+class EnsembleResult:
+    """``/ensembles/<name>``: estimates of ``W`` over the packing, each of shape (L, M).
+
+    ``mcse_W``, ``ess_W`` come from batch means (the estimator behind
+    ``G_err``); ``rhat_W`` is the split R-hat from the Welford batches.
+    ``rhat_rank_W``, ``ess_bulk_W``, ``ess_tail_W`` (arviz on the traces)
+    and ``tau_W`` (sweeps) exist only for a sampled ensemble, as do
+    ``info`` and ``chains``.  Unrecorded grains are NaN.
+    """
+
+    mean_W: np.ndarray
+    mcse_W: np.ndarray
+    ess_W: np.ndarray
+    rhat_W: np.ndarray
+    var_W: np.ndarray
+    sampled: bool
+    draws: int
+    rhat_rank_W: np.ndarray | None = None
+    ess_bulk_W: np.ndarray | None = None
+    ess_tail_W: np.ndarray | None = None
+    tau_W: np.ndarray | None = None
+    info: SamplingInfo | None = None
+    chains: ChainTables | None = None
+
+
+@dataclass
+class RunResult:
+    """Everything one run file holds.
+
+    Attributes
+    ----------
+    x : ndarray, shape (L, M)
+        Position of each grain relative to the loaded one.
+    z : ndarray of int, shape (L,)
+        Depths 1..L.
+    recorded : ndarray of bool, shape (L,)
+        Which depths were recorded.
+    G, G_err : ndarray, shape (L, M)
+        Mean response and its one-sigma Monte Carlo error.
+    loaded, reference : EnsembleResult
+    scene : str
+        The scene as TOML, every default filled in.
+    identity : str
+        What a checkpoint or a later ``--resume`` must match.
+    version : str
+    ranks, segments, steps : int
+    wall_seconds : float
+    baseline, writer, estimator, stop_reason, method : str
+    warnings : list of str
+    """
+
+    x: np.ndarray
+    z: np.ndarray
+    recorded: np.ndarray
+    G: np.ndarray
+    G_err: np.ndarray
+    loaded: EnsembleResult
+    reference: EnsembleResult
+    scene: str
+    identity: str
+    version: str
+    ranks: int
+    wall_seconds: float
+    segments: int
+    steps: int
+    baseline: str
+    writer: str
+    estimator: str
+    stop_reason: str
+    method: str
+    warnings: list = field(default_factory=list)
+
+    @property
+    def ensembles(self) -> dict:
+        """``{"loaded": ..., "reference": ...}``."""
+        return {"loaded": self.loaded, "reference": self.reference}
+
+
+_ROOT_ATTRS = ("scene", "identity", "version", "ranks", "wall_seconds", "segments", "steps", "baseline", "writer",
+               "estimator", "stop_reason", "warnings", "method")
+_ESTIMATES = ("mean_W", "mcse_W", "ess_W", "rhat_W", "var_W")
+_DIAGNOSTICS = ("rhat_rank_W", "ess_bulk_W", "ess_tail_W", "tau_W")
+_CHAIN_TABLES = ("sweeps_done", "batch_count", "batch_mean", "batch_m2", "batch_size", "trace_thin", "trace_draws",
+                 "recorded_grains")
+_PER_CHAIN = ("trace", "final_t")
+
+
+def _layout(result: RunResult):
+    """``(datasets, per_chain, root attributes, group attributes)`` of a result, by their paths in the file."""
+    datasets = {"/geometry/x": result.x, "/geometry/z": result.z, "/geometry/recorded": result.recorded,
+                "/response/G": result.G, "/response/G_err": result.G_err}
+    per_chain, groups = {}, {}
+    for name, ens in result.ensembles.items():
+        g = f"/ensembles/{name}"
+        for key in _ESTIMATES:
+            datasets[f"{g}/{key}"] = getattr(ens, key)
+        attrs = {"sampled": ens.sampled, "draws": ens.draws}
+        if ens.chains is not None:
+            for key in _DIAGNOSTICS:
+                datasets[f"{g}/{key}"] = getattr(ens, key)
+            c = f"/chains/{name}"
+            for key in _CHAIN_TABLES:
+                datasets[f"{c}/{key}"] = getattr(ens.chains, key)
+            if ens.chains.radius is not None:
+                datasets[f"{c}/radius"] = ens.chains.radius
+            for key in _PER_CHAIN:
+                per_chain[f"{c}/{key}"] = getattr(ens.chains, key)
+            attrs.update(dataclasses.asdict(ens.info))
+        groups[g] = attrs
+    root = {key: getattr(result, key) for key in _ROOT_ATTRS}
+    return datasets, per_chain, root, groups
+
+
+def _attr(value):
+    """A list of strings stays one, even when empty (h5py would store [] as float64)."""
+    if isinstance(value, (list, tuple)):
+        return np.array([str(v) for v in value], dtype=h5py.string_dtype())
+    return value
+
+
+def _set_attrs(f, root, groups):
+    for key, value in root.items():
+        f.attrs[key] = _attr(value)
+    for group, items in groups.items():
+        for key, value in items.items():
+            f[group].attrs[key] = _attr(value)
+
+
+def write_result(path, result: RunResult, comm=None) -> None:
+    """Write ``result`` to ``path`` with the writer ``result.writer`` names.
+
+    Parameters
+    ----------
+    path : str or Path
+    result : RunResult
+        Its per-chain datasets (``trace``, ``final_t``) may be
+        :class:`PerRank`: each rank gives only its own chains' rows.
+    comm : communicator, optional
+        Needed for the ``"mpio"`` writer, and for ``"gather"`` on more than
+        one rank (rank 0 then collects the rows and writes alone).  Call on
+        every rank.
+    """
+    datasets, per_chain, root, groups = _layout(result)
+    if result.writer == "mpio":
+        _write_mpio(Path(path), comm, datasets, per_chain, root, groups)
+        return
+    size = 1 if comm is None else comm.size
+    gathered = {}
+    for name, rows in per_chain.items():
+        if isinstance(rows, PerRank):
+            parts = comm.gather(rows.rows, root=0) if size > 1 else [rows.rows]
+            if parts is not None:
+                merged = {}
+                for part in parts:
+                    merged.update(part)
+                rows = PerRank(rows.shape, merged).full()
+        gathered[name] = rows
+    if comm is None or comm.rank == 0:
+        _write_gather(Path(path), datasets, gathered, root, groups)
+
+
+def _write_gather(path, datasets, per_chain, root, groups):
+    tmp = partial_path(path)
+    try:
+        with h5py.File(tmp, "w") as f:
+            for name, value in datasets.items():
+                f.create_dataset(name, data=value)
+            for name, value in per_chain.items():
+                f.create_dataset(name, data=value)
+            _set_attrs(f, root, groups)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputFileError(f"{path}: writing failed: {exc}") from None
+
+
+def _write_mpio(path, comm, datasets, per_chain, root, groups):
+    """All ranks: structure collectively, in the same order; rank 0 the shared data, each rank its rows."""
+    tmp = partial_path(path)
+    error = None
+    try:
+        with h5py.File(tmp, "w", driver="mpio", comm=comm) as f:
+            handles = {name: f.create_dataset(name, shape=np.shape(value), dtype=np.asarray(value).dtype)
+                       for name, value in datasets.items()}
+            chain_sets = {name: f.create_dataset(name, shape=rows.shape, dtype="f8", fillvalue=np.nan)
+                          for name, rows in per_chain.items()}
+            _set_attrs(f, root, groups)
+            if comm.rank == 0:
+                for name, value in datasets.items():
+                    handles[name][...] = value
+            for name, rows in per_chain.items():
+                for index, value in rows.rows.items():
+                    chain_sets[name][index] = value
+    except OSError as exc:
+        error = f"{path}: writing failed: {exc}"
+    errors = comm.allgather(error)
+    if any(errors):
+        if comm.rank == 0:
+            tmp.unlink(missing_ok=True)
+        raise OutputFileError(next(e for e in errors if e))
+    if comm.rank == 0:
+        os.replace(tmp, path)
+    comm.barrier()
+
+
+def has_parallel_hdf5() -> bool:
+    """True if this h5py was built against parallel HDF5 (the ``mpio`` driver)."""
+    return bool(h5py.get_config().mpi)
+
+
+def identity_text(identity: dict) -> str:
+    """Canonical text of a run's identity (scene values and model version)."""
+    return json.dumps(identity, sort_keys=True)
+
+
+def read_status(path) -> dict | None:
+    """``stop_reason`` and ``identity`` of an existing run file, or None if it is not one."""
+    try:
+        with h5py.File(path, "r") as f:
+            return {"stop_reason": _plain(f.attrs.get("stop_reason")), "identity": _plain(f.attrs.get("identity"))}
+    except (OSError, ValueError):
+        return None
+
+
+def read_result(path) -> RunResult:
+    """Read a run file written by :func:`write_result`.
+
+    Raises
+    ------
+    OutputFileError
+        If the file is not readable HDF5, or not an mpiforce run file.
+    """
+    path = Path(path)
+    try:
+        f = h5py.File(path, "r")
+    except (OSError, ValueError) as exc:
+        raise OutputFileError(f"{path}: not a readable HDF5 file ({exc.__class__.__name__})") from None
+    with f:
+        if "response/G" not in f or "scene" not in f.attrs:
+            raise OutputFileError(f"{path}: not an mpiforce run file (no /response/G or scene attribute)")
+        ensembles = {name: _read_ensemble(f, name) for name in ENSEMBLES}
+        root = {key: _plain(f.attrs.get(key)) for key in _ROOT_ATTRS}
+        warnings = root.pop("warnings")
+        return RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
+                         recorded=f["geometry/recorded"][()] if "geometry/recorded" in f
+                         else np.ones(len(f["geometry/z"]), bool),
+                         G=f["response/G"][()], G_err=f["response/G_err"][()], **ensembles,
+                         warnings=[] if warnings is None else ([warnings] if isinstance(warnings, str) else
+                                                               list(warnings)), **root)
+
+
+def _read_ensemble(f, name) -> EnsembleResult:
+    g = f[f"ensembles/{name}"]
+    values = {key: g[key][()] for key in _ESTIMATES}
+    values.update({key: g[key][()] for key in _DIAGNOSTICS if key in g})
+    attrs = {k: _plain(v) for k, v in g.attrs.items()}
+    info = None
+    if "tau_status" in attrs:
+        info = SamplingInfo(**{fld.name: attrs[fld.name] for fld in dataclasses.fields(SamplingInfo)})
+    chains = None
+    if f"chains/{name}" in f:
+        c = f[f"chains/{name}"]
+        chains = ChainTables(**{key: c[key][()] for key in _CHAIN_TABLES + _PER_CHAIN},
+                             radius=c["radius"][()] if "radius" in c else None)
+    return EnsembleResult(sampled=bool(attrs.get("sampled")), draws=int(attrs.get("draws", 0)), info=info,
+                          chains=chains, **values)
+
+
+def _plain(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.ndarray) and v.dtype.kind in "OS":
+        return [x.decode() if isinstance(x, bytes) else x for x in v.tolist()]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
