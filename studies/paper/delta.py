@@ -1,0 +1,88 @@
+"""The paper's last claim: the crossover happens where ``W ~ delta``.
+
+Usage: .venv/bin/python studies/paper/delta.py SCENE.toml [SCENE.toml ...]
+       [--chains 4] [--sweeps 20000] [--bootstrap 200] [--out studies/paper/figures] [--name delta]
+
+``delta`` is "the typical size of fluctuations in the horizontal forces on
+the grains" (Ostojic and Panja 2006, discussion); its definition, ``z_x``
+and the chains that measure them are :mod:`mpiforce.harness.fluctuations`'s
+(the variables: :func:`mpiforce.model.horizontal_fluctuation`).
+
+Writes ``{out}/{name}.md`` (a table per scene), ``{name}.csv`` and
+``{name}.png``/``.pdf`` (``excess / delta`` on the lattice line against ``z``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mpiforce import load_scene
+from mpiforce.harness import pyplot, save_figure, write_table
+from mpiforce.harness.fluctuations import measure
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("scenes", nargs="+")
+    ap.add_argument("--chains", type=int, default=4)
+    ap.add_argument("--sweeps", type=int, default=20000)
+    ap.add_argument("--bootstrap", type=int, default=200)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "figures"))
+    ap.add_argument("--name", default="delta")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(2006)
+    lines = [f"# W against delta ({args.chains} chains x {args.sweeps} sweeps per scene, "
+             f"errors: chain bootstrap, {args.bootstrap} resamples)", "",
+             "delta = standard deviation of the horizontal-force fluctuation variable (dh for hexagonal, "
+             "Ta for rectangular) in the loaded ensemble. 'line': mirror average on the lattice lines "
+             "x = +-(z-1)/2; 'centre': the grain(s) nearest x = 0.", ""]
+    rows = []
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    cpu = 0.0
+    for path in args.scenes:
+        t0 = time.process_time()
+        P, value, err, zx, zx_err, never = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng)
+        cpu += time.process_time() - t0
+        name = Path(path).stem
+        zx_text = "never below 1" if np.isnan(zx) else f"{zx:.0f} +- {zx_err:.1f}"
+        lines += [f"## {name}", "", f"z_x (first z >= 2 with excess/delta < 1 on the line): {zx_text}"
+                  f" (bootstrap: never in {never:.0%} of resamples)", "",
+                  "| z | W line | delta line | excess/delta line | W centre | delta centre |",
+                  "|---|---|---|---|---|---|"]
+        for i in range(P.layers):
+            lines.append(f"| {i + 1} | {value[0, i]:.3f} +- {err[0, i]:.3f} | {value[1, i]:.3f} +- {err[1, i]:.3f}"
+                         f" | {value[4, i]:.2f} +- {err[4, i]:.2f} | {value[2, i]:.3f} +- {err[2, i]:.3f}"
+                         f" | {value[3, i]:.3f} +- {err[3, i]:.3f} |")
+            rows.append(dict(scene=name, z=i + 1, W_line=value[0, i], W_line_err=err[0, i],
+                             delta_line=value[1, i], delta_line_err=err[1, i], excess_over_delta=value[4, i],
+                             excess_over_delta_err=err[4, i], W_centre=value[2, i], W_centre_err=err[2, i],
+                             delta_centre=value[3, i], delta_centre_err=err[3, i], z_x=zx, z_x_err=zx_err))
+        lines.append("")
+        zs = np.arange(2, P.layers + 1)
+        ax.errorbar(zs, value[4, 1:], yerr=err[4, 1:], marker="o", ms=3, capsize=2, label=name)
+        print(f"{name}: done ({time.process_time() - t0:.0f} CPU s)", flush=True)
+    lines.append(f"Sampling: {cpu:.0f} CPU s in all, one core.")
+    ax.axhline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_yscale("log")
+    ax.set_xlabel("z")
+    ax.set_ylabel("(W - p - i w) / delta on the lattice line")
+    ax.set_title(f"W against delta ({args.chains} x {args.sweeps} sweeps)", fontsize=9)
+    ax.legend(fontsize=7)
+    save_figure(fig, out / args.name)
+    with open(out / f"{args.name}.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    write_table(out / args.name, lines)
+
+
+if __name__ == "__main__":
+    main()
