@@ -23,13 +23,13 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from .chains import METHODS, SCANS
+from .chains import METHODS, SCANS, ChainSettings
 from .errors import SceneError
 from .model import PACKINGS, HexagonalPacking, Load, RectangularPacking
 
 
 def _model_default(cls, name):
-    """The default of a model class's field: the model owns the physical defaults."""
+    """The default of a dataclass field: the model owns the physical defaults, the chains the sampler's."""
     return next(f.default for f in dataclasses.fields(cls) if f.name == name)
 
 
@@ -59,11 +59,12 @@ SCHEMA = {
         "seed": ((int,), 1),
         "baseline": ((str,), "auto"),
         "layers": ((list,), None),
-        "batches": ((int,), 32),
-        "refresh_every": ((int,), 50),
-        "trace_draws": ((int,), 512),
+        "batches": ((int,), _model_default(ChainSettings, "n_batches")),
+        "refresh_every": ((int,), _model_default(ChainSettings, "refresh_every")),
+        "trace_draws": ((int,), _model_default(ChainSettings, "trace_draws")),
         "checkpoint_every": ((int,), 1000),
-        "scan": ((str,), "systematic"),
+        "scan": ((str,), _model_default(ChainSettings, "scan")),
+        "overrelaxation": (_NUM, _model_default(ChainSettings, "overrelaxation")),
         "target_G_err": (_NUM, None),
         "max_sweeps": ((int,), None),
     },
@@ -238,8 +239,12 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
         raise SceneError(f"sampler.method must be one of {', '.join(METHODS)}, got {values['sampler.method']!r}")
     if values["sampler.scan"] not in SCANS:
         raise SceneError(f"sampler.scan must be one of {', '.join(SCANS)}, got {values['sampler.scan']!r}")
-    if "sampler.scan" in flat and values["sampler.method"] != "coordinate-hit-and-run":
-        raise SceneError("sampler.scan applies to coordinate-hit-and-run only")
+    for key in ("sampler.scan", "sampler.overrelaxation"):
+        if key in flat and values["sampler.method"] != "coordinate-hit-and-run":
+            raise SceneError(f"{key} applies to coordinate-hit-and-run only")
+    q = values["sampler.overrelaxation"]
+    if not math.isfinite(q) or not 0 <= q < 1:
+        raise SceneError(f"sampler.overrelaxation must lie in [0, 1) (the probability of a reflected step), got {q!r}")
     if values["sampler.baseline"] not in BASELINES:
         raise SceneError(f"sampler.baseline must be one of {', '.join(BASELINES)}, got {values['sampler.baseline']!r}")
     if values["output.writer"] not in WRITERS:

@@ -4,8 +4,18 @@ R independent replicas (seeds) of a small hexagonal scene; the exact ``G``
 comes from the exact centroid of the loaded ensemble and the exact baseline.
 The z-scores ``(G - G_exact) / G_err`` must have mean about 0, standard
 deviation about 1 and about 68% coverage of one sigma.  The tolerances
-follow from the number of z-scores.  A negative control uses the naive iid
-error ``sqrt(var / N)``, which ignores autocorrelation, and must fail.
+follow from the number of replicas.  ``G_err`` is the run's own estimator:
+batch means with the traces' floor (``estimate_ensemble``).
+
+- Converged runs (about 300 tau), plain: the negative control is the naive
+  iid error ``sqrt(var / N)``, which ignores autocorrelation.
+- Converged runs, overrelaxed (``q = 0.9``): reflections make lag-1
+  correlations negative, so the naive error is no longer too small; the
+  negative control is the exact answer of a slightly wrong model (lateral
+  stress 3% off), which the same check must reject.
+- Short runs (60 sweeps, 6 to 25 tau: the slowest W has tau of about 9
+  sweeps): the negative control is the batch means alone, whose batches
+  (one or two sweeps) are far shorter than tau.
 """
 
 import numpy as np
@@ -13,31 +23,43 @@ import pytest
 
 from mpiforce import hexagonal_packing
 from mpiforce.analysis import exact_summary, response, summarize_chains
+from mpiforce.analysis.diagnostics import estimate_ensemble
 from mpiforce.chains import ChainSettings, run_chains
 from mpiforce.harness import exact_centroid
 
 REPLICAS = 60
+CASES = {"converged": dict(sweeps=3000, overrelaxation=0.0), "converged, overrelaxed": dict(sweeps=3000, overrelaxation=0.9),
+         "short": dict(sweeps=60, overrelaxation=0.0)}
 
 
-@pytest.fixture(scope="module")
-def replicas():
+@pytest.fixture(scope="module", params=list(CASES))
+def replicas(request):
     P = hexagonal_packing(3, 3, overload=4.0)
     c, _ = exact_centroid(P.A.toarray(), P.b, P.t0)
     rows = np.arange(3, 9)  # depths 2 and 3: the random ones
     G_exact = ((P.C @ c + P.w0)[rows] - 1.0) / 4.0
     ref = exact_summary(np.ones(len(rows)))
-    z, z_naive = [], []
+    W = hexagonal_packing(3, 3, overload=4.0, lateral=1.03)
+    G_wrong = ((W.C @ exact_centroid(W.A.toarray(), W.b, W.t0)[0] + W.w0)[rows] - 1.0) / 4.0
+    case = CASES[request.param]
+    z, z_naive, z_batch, z_wrong = [], [], [], []
     for r in range(REPLICAS):
-        chains = run_chains(P, ChainSettings("coordinate-hit-and-run", 3000, 200, 1000 + r), range(4), 0, rows)
-        s = summarize_chains(chains)
+        settings = ChainSettings("coordinate-hit-and-run", case["sweeps"], 50 if case["sweeps"] < 200 else 200,
+                                 1000 + r, overrelaxation=case["overrelaxation"])
+        chains = run_chains(P, settings, range(4), 0, rows)
+        s, _, _ = estimate_ensemble(chains, P, rows)
         G, G_err = response(s, ref, 4.0)
         z.append((G - G_exact) / G_err)
         z_naive.append((G - G_exact) / (np.sqrt(s.var / s.draws) / 4.0))
-    return np.array(z), np.array(z_naive)
+        batches = summarize_chains(chains)
+        z_batch.append((G - G_exact) / response(batches, ref, 4.0)[1])
+        z_wrong.append((G - G_wrong) / G_err)
+    controls = {"converged": z_naive, "converged, overrelaxed": z_wrong, "short": z_batch}
+    return request.param, np.array(z), np.array(controls[request.param])
 
 
 def calibrated(z):
-    """Mean, sd and coverage within tolerances set by the effective number of z-scores."""
+    """Mean, sd and coverage within tolerances set by the number of replicas."""
     # The 6 observables of a replica are correlated; count replicas, not z-scores, to be safe.
     n = z.shape[0]
     flat = z.ravel()
@@ -48,12 +70,13 @@ def calibrated(z):
 
 
 def test_error_bars_are_calibrated(replicas):
-    z, _ = replicas
+    name, z, _ = replicas
     ok, (mean, sd, cover) = calibrated(z)
-    assert ok, f"z mean {mean:.3f}, sd {sd:.3f}, coverage {cover:.3f}"
+    assert ok, f"{name}: z mean {mean:.3f}, sd {sd:.3f}, coverage {cover:.3f}"
 
 
-def test_negative_control_naive_error_bars_are_caught(replicas):
-    _, z_naive = replicas
-    ok, (mean, sd, cover) = calibrated(z_naive)
-    assert not ok, f"iid error bars passed: sd {sd:.3f}, coverage {cover:.3f}"
+def test_negative_control_is_caught(replicas):
+    """Naive iid errors, a wrong model's answer, or the batch means alone (short runs) fail the same check."""
+    name, _, control = replicas
+    ok, (mean, sd, cover) = calibrated(control)
+    assert not ok, f"{name}: the negative control passed: sd {sd:.3f}, coverage {cover:.3f}"

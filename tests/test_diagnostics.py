@@ -19,7 +19,7 @@ def welford_of(x, max_batches=8):
     trace = np.zeros((1, 1))
     for k, v in enumerate(x):
         b, _ = bw.open_batch()
-        rec = Recorder(*IDENTITY, bw.count[b:b + 1], bw.mean[b], bw.m2[b], np.zeros(1), trace, 10 ** 9, k)
+        rec = Recorder(*IDENTITY, bw.count[b:b + 1], bw.mean[b], bw.m2[b], np.zeros(1), trace, 10 ** 9, k, False)
         record_welford(np.array([v]), rec, k)
         bw.recorded += 1
     return bw
@@ -55,7 +55,7 @@ def test_numba_recorder_writes_the_thinned_trace_rows():
     for k, v in enumerate(x):
         b, _ = bw.open_batch()
         record_welford(np.array([v]), Recorder(*IDENTITY, bw.count[b:b + 1], bw.mean[b], bw.m2[b], np.zeros(1),
-                                               trace, 3, k), k)
+                                               trace, 3, k, False), k)
         bw.recorded += 1
     np.testing.assert_array_equal(trace[:, 0], [2.0, 5.0, 8.0, 11.0])  # recorded sweeps 3r + 2
 

@@ -6,7 +6,6 @@ rectangular layer is constant, so forces test more): their exact mean is
 decomposition (mpiforce.harness.exact_centroid).  ``sigma`` is the run's own batch-means MCSE.
 """
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -35,12 +34,13 @@ def case(request):
 
 def with_force_observables(P):
     """The same polytope, recording every contact force in place of W."""
-    return dataclasses.replace(P, C=P.D, w0=P.d0)
+    return P.with_observables(P.D, P.d0)
 
 
-def z_scores(P, exact, method, seed, sweeps, scan="systematic"):
+def z_scores(P, exact, method, seed, sweeps, scan="systematic", overrelaxation=0.0):
     rows = np.arange(P.C.shape[0])
-    res = run_chains(P, ChainSettings(method, sweeps, 500, seed, scan=scan), range(4), 0, rows)
+    res = run_chains(P, ChainSettings(method, sweeps, 500, seed, scan=scan, overrelaxation=overrelaxation),
+                     range(4), 0, rows)
     s = summarize_chains(res)
     varying = s.mcse > 0
     return (s.mean[varying] - exact[varying]) / s.mcse[varying], s
@@ -60,6 +60,14 @@ def test_random_scan_matches_exact_centroid(case, seed):
     name, P, exact = case
     z, _ = z_scores(P, exact, "coordinate-hit-and-run", seed, 20000, scan="random")
     assert np.max(np.abs(z)) < K_SIGMA, f"{name}: worst |z| = {np.max(np.abs(z)):.2f}"
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+@pytest.mark.parametrize("q", [0.9, 0.98])
+def test_overrelaxed_moves_match_exact_centroid(case, seed, q):
+    name, P, exact = case
+    z, _ = z_scores(P, exact, "coordinate-hit-and-run", seed, 20000, overrelaxation=q)
+    assert np.max(np.abs(z)) < K_SIGMA, f"{name} q = {q}: worst |z| = {np.max(np.abs(z)):.2f}"
 
 
 class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):

@@ -124,3 +124,41 @@ def test_split_kernel_makes_the_same_moves_as_the_plain_one():
         col = s.c_data[s.indptr[k]:s.indptr[k + 1]]
         cut = s.split[k] - s.indptr[k]
         assert np.all(col[:cut] > 0) and np.all(col[cut:] < 0)
+
+
+def test_overrelaxed_step_reflects_through_the_chord_midpoint_and_is_its_own_inverse():
+    A, b = box()
+    t = np.array([0.3, 0.5])
+    slack = A @ t + b
+    # u = 0 < q: reflect.  The chord along e0 is [0, 1]: 0.3 goes to 0.7, and back.
+    coordinate_hit_and_run(t, slack, *parts(A), np.array([0]), np.array([0.0]), 0.5)
+    np.testing.assert_allclose(t, [0.7, 0.5])
+    np.testing.assert_allclose(slack, A @ t + b)
+    coordinate_hit_and_run(t, slack, *parts(A), np.array([0]), np.array([0.0]), 0.5)
+    np.testing.assert_allclose(t, [0.3, 0.5], atol=1e-15)
+    # u >= q: a uniform point, placed by (u - q) / (1 - q): u = 0.75, q = 0.5 is the chord's middle.
+    coordinate_hit_and_run(t, slack, *parts(A), np.array([1]), np.array([0.75]), 0.5)
+    np.testing.assert_allclose(t, [0.3, 0.5], atol=1e-15)
+
+
+@pytest.mark.parametrize("build", [lambda: hexagonal_packing(4, overload=8.0), lambda: rectangular_packing(4, mu=0.6)])
+def test_each_reflection_stays_inside_and_a_second_one_undoes_it(build):
+    """At 300 points along a chain, on a random coordinate each: reflect, check, reflect back."""
+    from mpiforce.chains import make_sampler
+    from mpiforce.kernels import coordinate_hit_and_run_split
+    P = build()
+    g = make_sampler("coordinate-hit-and-run", P, overrelaxation=0.5).move(None)
+    rng = np.random.default_rng(1)
+    t = P.t0.copy()
+    slack = P.slack(t)
+    moved = 0.0
+    for k in rng.integers(0, P.dim, 300):
+        before = t.copy()
+        step = (t, slack, g.indptr, g.split, g.indices, g.data, g.neg_inv, np.array([k]))
+        coordinate_hit_and_run_split(*step, np.zeros(1), g.overrelaxation)  # u = 0 < q: reflect
+        assert P.max_violation(t) <= 1e-12
+        moved = max(moved, abs(t[k] - before[k]))
+        coordinate_hit_and_run_split(*step, np.zeros(1), g.overrelaxation)
+        np.testing.assert_allclose(t, before, rtol=0, atol=1e-12 * (1 + np.abs(before).max()))
+        coordinate_hit_and_run_split(*step, rng.uniform(0.5, 1.0, 1), g.overrelaxation)  # a uniform step on
+    assert moved > 1e-2  # negative control: the reflections did move the point

@@ -137,7 +137,8 @@ class TraceDiagnostics:
     """arviz's rank R-hat and bulk and tail ESS, and ``tau`` in sweeps, of every recorded ``W``.
 
     All arrays have shape (n_obs,) and are NaN where the traces cannot
-    support them; ``tau_status`` says why, per observable.
+    support them; ``tau_status`` says why, per observable.  ``draws`` is
+    the number of trace draws behind them, all chains together.
     """
 
     rhat: np.ndarray
@@ -145,6 +146,7 @@ class TraceDiagnostics:
     ess_tail: np.ndarray
     tau: np.ndarray
     tau_status: list
+    draws: int = 0
 
 
 def trace_diagnostics(chains, n_obs: int) -> TraceDiagnostics:
@@ -161,4 +163,4 @@ def trace_diagnostics(chains, n_obs: int) -> TraceDiagnostics:
     traces = np.stack([c.trace.values[:draws] for c in chains])
     rank = rank_diagnostics(traces)
     tau, status = autocorrelation_times(traces, thin.pop())
-    return TraceDiagnostics(rank["rhat"], rank["ess_bulk"], rank["ess_tail"], tau, status)
+    return TraceDiagnostics(rank["rhat"], rank["ess_bulk"], rank["ess_tail"], tau, status, draws * len(chains))

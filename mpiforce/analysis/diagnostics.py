@@ -1,7 +1,8 @@
 """Means, MCSE, ESS and R-hat of ``W`` from per-batch Welford summaries.
 
 One estimator gives ``mcse_W``, ``ess_W`` and hence ``G_err`` (INTERFACE.md):
-batch means over each chain, pooled over chains.  With ``B`` batches of
+batch means over each chain, pooled over chains, with a floor from the
+traces (:func:`with_trace_floor`) where a run is too short for its batches.  With ``B`` batches of
 sizes ``n_b`` and means ``m_b`` in a chain of mean ``m``, the chain's
 asymptotic variance is estimated as ``sum_b n_b (m_b - m)^2 / (B - 1)``
 (Flegal and Jones 2010, "Batch means and spectral variance estimators in
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..chains.accumulate import merge_many
+from .convergence import trace_diagnostics
 
 
 @dataclass
@@ -98,8 +100,29 @@ def exact_summary(values) -> EnsembleSummary:
                            rhat=np.full_like(values, np.nan), draws=0, exact=True)
 
 
+def estimate_ensemble(chains, polytope, rows):
+    """Everything a run reports about one ensemble, from its chains (chain order).
+
+    Returns
+    -------
+    summary : EnsembleSummary
+        Batch means with the traces' floor (:func:`with_trace_floor`); exact
+        for a single-point ensemble.
+    diagnostics : TraceDiagnostics or None
+        None where nothing is sampled.
+    floored : ndarray of bool, shape (n_obs,)
+        Where the traces' floor raised the MCSE.
+    """
+    summary = summarize_ensemble(chains, polytope, rows)
+    if summary.exact:
+        return summary, None, np.zeros(len(rows), bool)
+    diagnostics = trace_diagnostics(chains, len(rows))
+    summary, floored = with_trace_floor(summary, diagnostics.ess_bulk, diagnostics.draws)
+    return summary, diagnostics, floored
+
+
 def summarize_ensemble(chains, polytope, rows) -> EnsembleSummary:
-    """Estimates for the recorded rows of one ensemble from its chains (chain order).
+    """Batch-means estimates for the recorded rows of one ensemble from its chains (chain order).
 
     A single-point ensemble is exact; an ensemble none of whose chains has
     recorded a sweep yet gives NaN estimates.
@@ -111,3 +134,50 @@ def summarize_ensemble(chains, polytope, rows) -> EnsembleSummary:
         nan = np.full(len(rows), np.nan)
         return EnsembleSummary(nan, nan.copy(), nan.copy(), np.zeros(len(rows)), nan.copy(), 0)
     return summarize_chains(recorded)
+
+
+# The trace resolves a W's correlation when its bulk ESS is at most this fraction of its draws.
+TRACE_RESOLVES = 0.5
+
+
+def with_trace_floor(summary: EnsembleSummary, ess_bulk, trace_draws: int) -> tuple[EnsembleSummary, np.ndarray]:
+    """The MCSE raised, where needed, to what the traces' rank-normalised bulk ESS implies.
+
+    Batch means underestimate the MCSE when the batches are not much longer
+    than the autocorrelation time, which happens in runs of a few tens of
+    ``tau``; the thinned traces (arviz's bulk ESS, Vehtari et al. 2021)
+    then still see the correlation.  Where a trace resolves it -- its bulk
+    ESS is at most :data:`TRACE_RESOLVES` of its draws, so the correlation
+    spans at least two stored draws -- the MCSE is at least
+    ``sqrt(var / ess_bulk)``.  Where the draws are nearly independent the
+    trace only bounds ``tau`` by the thinning, and says nothing the batch
+    means do not; no floor then, so converged runs keep their error bars.
+
+    Parameters
+    ----------
+    summary : EnsembleSummary
+        From the batch means.
+    ess_bulk : ndarray, shape (n_obs,)
+        Bulk ESS of every observable over the pooled traces (NaN where none).
+    trace_draws : int
+        Trace draws per chain behind ``ess_bulk``, all chains together.
+
+    Returns
+    -------
+    EnsembleSummary
+        With ``mcse = max(batch means, trace floor)`` and ``ess = var / mcse^2``.
+    floored : ndarray of bool, shape (n_obs,)
+        Where the floor is larger than the batch-means MCSE.
+    """
+    ess_bulk = np.asarray(ess_bulk, dtype=float)
+    resolves = np.isfinite(ess_bulk) & (ess_bulk > 0) & (ess_bulk <= TRACE_RESOLVES * trace_draws)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        floor = np.where(resolves, np.sqrt(summary.var / np.where(resolves, ess_bulk, 1.0)), 0.0)
+    floored = floor > summary.mcse
+    if not floored.any():
+        return summary, floored
+    mcse = np.where(floored, floor, summary.mcse)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ess = np.where(mcse > 0, summary.var / mcse**2, summary.ess)
+    return EnsembleSummary(mean=summary.mean, var=summary.var, mcse=mcse, ess=ess, rhat=summary.rhat,
+                           draws=summary.draws, exact=summary.exact), floored

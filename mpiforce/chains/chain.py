@@ -43,7 +43,13 @@ def chains_of_rank(n_chains: int, rank: int, size: int) -> range:
 
 @dataclass(frozen=True)
 class ChainSettings:
-    """Sampler settings of a scene, as the chains need them."""
+    """Sampler settings of a scene, as the chains need them.
+
+    ``overrelaxation`` (coordinate moves) defaults to 0.95, chosen by
+    measurement (studies/results/overrelaxation.md): against plain moves it
+    cuts the slowest ``W``'s variance x tau by 2-3.3x at the same cost per
+    step, and 0.9-0.98 do about equally well.
+    """
 
     method: str
     sweeps: int
@@ -53,6 +59,7 @@ class ChainSettings:
     refresh_every: int = 50
     trace_draws: int = 512
     scan: str = "systematic"
+    overrelaxation: float = 0.95
 
 
 class Chain:
@@ -133,12 +140,16 @@ class ChainRunner:
 
     def __init__(self, polytope, settings: ChainSettings, ensemble: int, record_rows):
         self.polytope, self.settings, self.ensemble = polytope, settings, ensemble
-        self.sampler = make_sampler(settings.method, polytope, settings.scan)
-        C = polytope.C[np.asarray(record_rows)]
-        self.c_parts = (np.ascontiguousarray(C.indptr, dtype=np.int64),
-                        np.ascontiguousarray(C.indices, dtype=np.int64),
-                        np.ascontiguousarray(C.data, dtype=np.float64))
-        self.w0 = np.ascontiguousarray(polytope.w0[np.asarray(record_rows)], dtype=np.float64)
+        self.sampler = make_sampler(settings.method, polytope, settings.scan, settings.overrelaxation)
+        rows = np.asarray(record_rows)
+        # W from the slacks where the model says how (a few nonzeros a grain), else from t.
+        self.from_slack = polytope.W_from_slack is not None
+        R, w0 = polytope.W_from_slack if self.from_slack else (polytope.C, polytope.w0)
+        R = R[rows]
+        self.c_parts = (np.ascontiguousarray(R.indptr, dtype=np.int64),
+                        np.ascontiguousarray(R.indices, dtype=np.int64),
+                        np.ascontiguousarray(R.data, dtype=np.float64))
+        self.w0 = np.ascontiguousarray(w0[rows], dtype=np.float64)
         self.work = np.zeros(len(self.w0))
 
     def new_chain(self, index: int) -> Chain:
@@ -158,7 +169,8 @@ class ChainRunner:
         if self.polytope.is_single_point:
             return
         s = self.settings
-        settings = ChainSettings(s.method, 2, 1, 0, n_batches=1, refresh_every=1, trace_draws=2, scan=s.scan)
+        settings = ChainSettings(s.method, 2, 1, 0, n_batches=1, refresh_every=1, trace_draws=2, scan=s.scan,
+                                 overrelaxation=s.overrelaxation)
         probe = ChainRunner(self.polytope, settings, 0, np.arange(1))
         probe.advance(probe.new_chain(0))
 
@@ -194,7 +206,7 @@ class ChainRunner:
                 stop = s.burn_in + min(batch_end, trace_end)
                 record = Recorder(*self.c_parts, self.w0, chain.batches.count[batch:batch + 1],
                                   chain.batches.mean[batch], chain.batches.m2[batch], self.work,
-                                  chain.trace.values, chain.trace.thin, k)
+                                  chain.trace.values, chain.trace.thin, k, self.from_slack)
             else:
                 stop = s.burn_in
             next_refresh = (chain.done // s.refresh_every + 1) * s.refresh_every

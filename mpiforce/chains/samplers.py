@@ -2,7 +2,7 @@
 
 Each sampler draws its random numbers from the chain's own
 ``numpy.random.Generator`` (held in the state) and hands them, with its
-geometry (the arrays of ``A`` it needs), to the one sweep driver
+its :class:`~mpiforce.kernels.Move` (the arrays of ``A`` and the parameters it needs), to the one sweep driver
 :func:`~mpiforce.kernels.run_sweeps`, which only computes.  A sweep is ``d``
 steps of any method.
 """
@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..kernels import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Geometry, Recorder, idle_recorder, refresh_slack, \
+from ..kernels import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Move, Recorder, idle_recorder, refresh_slack, \
     run_sweeps
 
 _NO_INTS = np.zeros(0, dtype=np.int64)
@@ -90,7 +90,7 @@ class _Sampler:
     def step(self, state: ChainState, n_sweeps: int, record: Recorder | None = None) -> StepInfo:
         """Advance ``state`` by ``n_sweeps`` sweeps in place, recording ``W`` into ``record`` if given."""
         draws = self.draw(state.rng, n_sweeps)
-        count = int(run_sweeps(self.kernel, state.t, state.slack, self.geometry(state), draws, n_sweeps,
+        count = int(run_sweeps(self.kernel, state.t, state.slack, self.move(state), draws, n_sweeps,
                                record or self._idle))
         return self.info(n_sweeps * self.d, count)
 
@@ -100,18 +100,23 @@ class _Sampler:
 
 
 class CoordinateHitAndRun(_Sampler):
-    """Coordinate hit-and-run (Smith 1984), with a random or a systematic scan.
+    """Coordinate hit-and-run (Smith 1984), with a random or a systematic scan, optionally overrelaxed.
 
     A random scan draws the coordinate of every step; a systematic scan
-    visits the coordinates ``0 .. d-1`` in order in every sweep.  Each step
-    leaves the uniform measure invariant, so both scans do.
+    visits the coordinates ``0 .. d-1`` in order in every sweep.  With
+    ``overrelaxation = q``, each step reflects through its chord's midpoint
+    with probability ``q`` instead of drawing a uniform point of it (Adler
+    1981; Neal 1998).  Each step leaves the uniform measure invariant, so
+    every combination does.
     """
 
     method = "coordinate-hit-and-run"
     kernel = COORDINATE
 
-    def __init__(self, polytope, scan="systematic"):
+    def __init__(self, polytope, scan="systematic", overrelaxation=0.0):
         super().__init__(polytope)
+        if not 0.0 <= overrelaxation < 1.0:
+            raise ValueError(f"overrelaxation must lie in [0, 1), got {overrelaxation!r}")
         # Each column positives first, for the branch-free chord of the split kernel.
         order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
         self.c_indices = self.indices[order]
@@ -124,15 +129,15 @@ class CoordinateHitAndRun(_Sampler):
             raise ValueError(f"unknown scan {scan!r}; choose one of {', '.join(SCANS)}")
         self.scan = scan
         self._order = np.zeros(0, dtype=np.int64)
-        self._geometry = Geometry(self.indptr, self.c_indices, self.c_data, self.split, self.neg_inv, _NO_FLOATS,
-                                  float("nan"))
+        self._move = Move(self.indptr, self.c_indices, self.c_data, self.split, self.neg_inv, _NO_FLOATS,
+                          float("nan"), float(overrelaxation))
         self._no_directions = np.zeros((0, self.d))
 
     def numbers_per_sweep(self):
         return 2 * self.d
 
-    def geometry(self, state):
-        return self._geometry
+    def move(self, state) -> Move:
+        return self._move
 
     def draw(self, rng, n_sweeps) -> Draws:
         """The coordinate of every step (drawn, or in order), and its uniform."""
@@ -162,8 +167,8 @@ class _RandomDirection(_Sampler):
         directions = rng.standard_normal((n, self.d))
         return Draws(_NO_INTS, rng.random(n), directions)
 
-    def geometry(self, state) -> Geometry:
-        return Geometry(self.indptr, self.indices, self.data, _NO_INTS, _NO_FLOATS, self.work, float(state.radius))
+    def move(self, state) -> Move:
+        return Move(self.indptr, self.indices, self.data, _NO_INTS, _NO_FLOATS, self.work, float(state.radius), 0.0)
 
 
 class HitAndRun(_RandomDirection):
@@ -205,10 +210,10 @@ class BallWalk(_RandomDirection):
 _SAMPLERS = {cls.method: cls for cls in (CoordinateHitAndRun, HitAndRun, BallWalk)}
 
 
-def make_sampler(method: str, polytope, scan: str = "systematic") -> _Sampler:
-    """The sampler for ``method``, one of :data:`METHODS`; ``scan`` applies to coordinate moves."""
+def make_sampler(method: str, polytope, scan: str = "systematic", overrelaxation: float = 0.0) -> _Sampler:
+    """The sampler for ``method``, one of :data:`METHODS`; ``scan`` and ``overrelaxation`` apply to coordinate moves."""
     if method not in _SAMPLERS:
         raise ValueError(f"unknown sampler method {method!r}; choose one of {', '.join(METHODS)}")
     if method == "coordinate-hit-and-run":
-        return _SAMPLERS[method](polytope, scan=scan)
+        return _SAMPLERS[method](polytope, scan=scan, overrelaxation=overrelaxation)
     return _SAMPLERS[method](polytope)

@@ -37,7 +37,7 @@ def scene_chains(plan, chains: int, sweeps: int):
     """
     P = plan.polytope()
     D_fl, d0_fl = horizontal_fluctuation(P)
-    both = dataclasses.replace(P, C=sp.csr_array(sp.vstack([P.C, D_fl])), w0=np.concatenate([P.w0, d0_fl]))
+    both = P.with_observables(sp.vstack([P.C, D_fl]), np.concatenate([P.w0, d0_fl]))
     settings = dataclasses.replace(plan.sampler.chain_settings(), sweeps=sweeps, burn_in=max(1, sweeps // 10))
     done = run_chains(both, settings, range(chains), ANALYSIS_STREAM, np.arange(2 * P.layers * P.width))
     return P, [merge_many(*chain.batches.used()) for chain in done]

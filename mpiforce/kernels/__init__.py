@@ -16,8 +16,8 @@ from .coordinate import coordinate_hit_and_run, coordinate_hit_and_run_split
 from .hit_and_run import hit_and_run
 from .linalg import chord, refresh_slack
 from .record import Recorder, idle_recorder, record_welford
-from .sweeps import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Geometry, run_sweeps
+from .sweeps import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Move, run_sweeps
 
-__all__ = ["BALL_WALK", "COORDINATE", "Draws", "Geometry", "HIT_AND_RUN", "Recorder", "ball_walk", "chord",
+__all__ = ["BALL_WALK", "COORDINATE", "Draws", "HIT_AND_RUN", "Move", "Recorder", "ball_walk", "chord",
            "coordinate_hit_and_run", "coordinate_hit_and_run_split", "hit_and_run", "idle_recorder",
            "record_welford", "refresh_slack", "run_sweeps"]

@@ -1,9 +1,18 @@
-"""Coordinate hit-and-run on a sparse H-polytope.
+"""Coordinate hit-and-run on a sparse H-polytope, with optional overrelaxation.
 
-A step picks one coordinate ``k`` and moves ``t_k`` to a uniform point of the
-chord ``{t + lam e_k}`` inside the polytope.  Only the nonzeros of column
-``k`` of ``A`` bound the chord and change the slacks, so a step costs
-O(nnz of the column), not O(m): the light cone of one parameter.
+A step picks one coordinate ``k`` and moves ``t_k`` on the chord ``{t + lam
+e_k}`` inside the polytope: to a uniform point of it, or (with probability
+``q``, overrelaxation) to the current point's mirror image through the
+chord's midpoint, ``lam = lo + hi``.  Both moves leave the uniform measure
+on the chord invariant (the reflection is a measure-preserving bijection of
+the chord, its own inverse), hence on the polytope; the uniform steps keep
+the chain ergodic for any ``q < 1``.  Only the nonzeros of column ``k`` of
+``A`` bound the chord and change the slacks, so a step costs O(nnz of the
+column), not O(m): the light cone of one parameter.
+
+One uniform ``u`` decides and places a step: ``u < q`` reflects, otherwise
+the point is ``lo + ((u - q) / (1 - q)) (hi - lo)``, uniform on the chord.
+At ``q = 0`` this is exactly the plain move.
 
 References
 ----------
@@ -11,19 +20,28 @@ Smith, R. L. (1984).  Efficient Monte Carlo procedures for generating points
 uniformly distributed over bounded regions.  Operations Research 32, 1296.
 Kaufman, D. E. and Smith, R. L. (1998).  Direction choice for accelerated
 convergence in hit-and-run sampling.  Operations Research 46, 84.
+Adler, S. L. (1981).  Over-relaxation method for the Monte Carlo evaluation
+of the partition function for multiquadratic actions.  Phys. Rev. D 23, 2901.
+Neal, R. M. (1998).  Suppressing random walks in Markov chain Monte Carlo
+using ordered overrelaxation.  In Learning in Graphical Models, 205.
 """
 
 import numpy as np
 from numba import njit
 
 
-
 @njit(cache=True, nogil=True, inline="always")
-def _move(t, slack, indptr, indices, data, k, lo, hi, u):
-    """Move ``t_k`` to ``lo + u (hi - lo)`` and update column ``k``'s slacks; 1 if the chord is empty."""
+def _move(t, slack, indptr, indices, data, k, lo, hi, u, q):
+    """Move ``t_k`` on the chord ``[lo, hi]`` (reflect if ``u < q``) and update column ``k``'s slacks.
+
+    Returns 1 if the chord is empty (the point stays), else 0.
+    """
     if not hi > lo:
         return 1
-    lam = lo + u * (hi - lo)
+    if u < q:
+        lam = lo + hi
+    else:
+        lam = lo + ((u - q) / (1.0 - q)) * (hi - lo)
     t[k] += lam
     for p in range(indptr[k], indptr[k + 1]):
         slack[indices[p]] += lam * data[p]
@@ -31,7 +49,7 @@ def _move(t, slack, indptr, indices, data, k, lo, hi, u):
 
 
 @njit(cache=True, nogil=True)
-def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
+def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms, q=0.0):
     """Run ``len(coords)`` coordinate hit-and-run steps in place (the reference kernel).
 
     The chains use :func:`coordinate_hit_and_run_split`, the same moves on a
@@ -48,8 +66,10 @@ def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
     coords : int64 ndarray, shape (n,)
         Coordinate of each step.
     uniforms : ndarray, shape (n,)
-        ``U(0, 1)`` number of each step: the new point is
+        ``U(0, 1)`` number of each step: with ``q = 0`` the new point is
         ``lo + u (hi - lo)`` on the chord ``[lo, hi]``.
+    q : float
+        Probability of an overrelaxed (reflected) step, ``0 <= q < 1``.
 
     Returns
     -------
@@ -70,12 +90,12 @@ def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms):
                     lo = v
             elif v < hi:
                 hi = v
-        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s])
+        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s], q)
     return degenerate
 
 
 @njit(cache=True, nogil=True)
-def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv, coords, uniforms):
+def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv, coords, uniforms, q=0.0):
     """The same moves as :func:`coordinate_hit_and_run`, faster, on a column-split ``A``.
 
     Each column's entries are stored positives first: ``indptr[k] <=
@@ -100,5 +120,5 @@ def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv
         for p in range(split[k], indptr[k + 1]):
             v = slack[indices[p]] * neg_inv[p]
             hi = min(hi, v)
-        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s])
+        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s], q)
     return degenerate

@@ -13,12 +13,17 @@ from numba import njit
 
 
 class Recorder(NamedTuple):
-    """Where a block of sweeps records ``W = C_rec t + w0_rec`` (one Welford batch, one trace).
+    """Where a block of sweeps records ``W = R x + w0`` (one Welford batch, one trace).
+
+    ``x`` is the point ``t`` (``R`` = rows of ``C``) or, with ``from_slack``,
+    the slack vector ``s = A t + b``: most packings' ``W`` is a short
+    combination of the forces just above, which the slacks hold, so ``R``
+    then has a few nonzeros per row instead of a light cone's.
 
     Attributes
     ----------
     c_indptr, c_indices, c_data : ndarray
-        The recorded rows of ``C`` in CSR form, ``n_obs`` rows.
+        ``R`` in CSR form, ``n_obs`` rows.
     w0 : ndarray, shape (n_obs,)
         An empty ``w0`` records nothing (burn-in).
     count : ndarray, shape (1,)
@@ -32,6 +37,8 @@ class Recorder(NamedTuple):
         Sweeps between stored trace rows.
     k0 : int
         Recorded-sweep index of the block's first sweep.
+    from_slack : bool
+        ``R`` acts on the slacks, not on ``t``.
     """
 
     c_indptr: np.ndarray
@@ -45,21 +52,23 @@ class Recorder(NamedTuple):
     trace: np.ndarray
     thin: int
     k0: int
+    from_slack: bool
 
 
 def idle_recorder() -> Recorder:
     """A recorder that records nothing (``w0`` is empty): for burn-in."""
     return Recorder(np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(1),
-                    np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 0)), 1, 0)
+                    np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 0)), 1, 0, False)
 
 
 @njit(cache=True, nogil=True)
-def record_welford(t, rec, k):
-    """Add ``W = C t + w0`` to the recorder's Welford batch, and to its trace.
+def record_welford(x, rec, k):
+    """Add ``W = R x + w0`` to the recorder's Welford batch, and to its trace.
 
     Parameters
     ----------
-    t : ndarray, shape (d,)
+    x : ndarray
+        The point ``t``, shape (d,), or the slacks, shape (m,) (``rec.from_slack``).
     rec : Recorder
     k : int
         The chain's recorded-sweep index; when ``(k + 1) % thin == 0`` the
@@ -71,7 +80,7 @@ def record_welford(t, rec, k):
     for r in range(rec.w0.shape[0]):
         v = rec.w0[r]
         for p in range(rec.c_indptr[r], rec.c_indptr[r + 1]):
-            v += rec.c_data[p] * t[rec.c_indices[p]]
+            v += rec.c_data[p] * x[rec.c_indices[p]]
         work[r] = v
         delta = v - mean[r]
         mean[r] += delta / n

@@ -2,8 +2,9 @@
 
 A block of sweeps of any method runs through :func:`run_sweeps`: the
 method is an integer (:data:`COORDINATE`, :data:`HIT_AND_RUN`,
-:data:`BALL_WALK`), the polytope's arrays are a :class:`Geometry` and the
-random numbers a :class:`Draws`, both with the same types for every method
+:data:`BALL_WALK`), what the method reads (the polytope's arrays, work
+space, its parameters) is a :class:`Move` and the random numbers a
+:class:`Draws`, both with the same types for every method
 (unused fields are empty), so that the driver compiles once and is cached.
 After each sweep of ``d`` steps it records ``W`` into a
 :class:`~mpiforce.kernels.record.Recorder`.
@@ -22,8 +23,8 @@ from .record import record_welford
 COORDINATE, HIT_AND_RUN, BALL_WALK = 0, 1, 2
 
 
-class Geometry(NamedTuple):
-    """The arrays of ``A`` a method reads, and its work space.
+class Move(NamedTuple):
+    """What a method reads besides the point and the random numbers: ``A``, work space, its parameters.
 
     Attributes
     ----------
@@ -38,6 +39,8 @@ class Geometry(NamedTuple):
         Random-direction moves: room for ``A u`` (else empty).
     radius : float
         The ball walk's radius (else NaN).
+    overrelaxation : float
+        Coordinate moves: the probability ``q`` of a reflected step (else 0).
     """
 
     indptr: np.ndarray
@@ -47,6 +50,7 @@ class Geometry(NamedTuple):
     neg_inv: np.ndarray
     work: np.ndarray
     radius: float
+    overrelaxation: float
 
 
 class Draws(NamedTuple):
@@ -78,7 +82,7 @@ def sweep(method, t, slack, g, dr, s):
     a, b = s * d, (s + 1) * d
     if method == COORDINATE:
         return coordinate_hit_and_run_split(t, slack, g.indptr, g.split, g.indices, g.data, g.neg_inv,
-                                            dr.coords[a:b], dr.uniforms[a:b])
+                                            dr.coords[a:b], dr.uniforms[a:b], g.overrelaxation)
     if method == HIT_AND_RUN:
         return hit_and_run(t, slack, g.indptr, g.indices, g.data, dr.directions[a:b], dr.uniforms[a:b], g.work)
     return ball_walk(t, slack, g.indptr, g.indices, g.data, dr.directions[a:b], dr.uniforms[a:b], g.radius,
@@ -86,7 +90,7 @@ def sweep(method, t, slack, g, dr, s):
 
 
 @njit(cache=True, nogil=True)
-def run_sweeps(method, t, slack, geometry, draws, n_sweeps, rec):
+def run_sweeps(method, t, slack, move, draws, n_sweeps, rec):
     """``n_sweeps`` sweeps of ``method``, recording ``W`` after each one.
 
     Parameters
@@ -95,7 +99,7 @@ def run_sweeps(method, t, slack, geometry, draws, n_sweeps, rec):
         :data:`COORDINATE`, :data:`HIT_AND_RUN` or :data:`BALL_WALK`.
     t : ndarray, shape (d,)
     slack : ndarray, shape (m,)
-    geometry : Geometry
+    move : Move
     draws : Draws
         For ``n_sweeps * d`` steps.
     n_sweeps : int
@@ -109,7 +113,7 @@ def run_sweeps(method, t, slack, geometry, draws, n_sweeps, rec):
     """
     total = 0
     for s in range(n_sweeps):
-        total += sweep(method, t, slack, geometry, draws, s)
+        total += sweep(method, t, slack, move, draws, s)
         if rec.w0.shape[0] > 0:
-            record_welford(t, rec, rec.k0 + s)
+            record_welford(slack if rec.from_slack else t, rec, rec.k0 + s)
     return total

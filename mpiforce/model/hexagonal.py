@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from .lattice import check_positive, grain_positions, lattice_width, translation_invariant_baseline
 from .load import Load
-from .polytope import AffineLayer, ForcePolytope, assemble, split_affine
+from .polytope import AffineLayer, ForcePolytope, assemble, slack_map, split_affine
 
 SQRT3 = math.sqrt(3.0)
 
@@ -104,7 +104,21 @@ class HexagonalPacking:
         C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
         t0 = np.concatenate([np.full(nfree, k * (p + (i + 0.5) * w) / SQRT3) for i in range(L)])
         return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
-                             x=grain_positions(L, M), packing=self, load=load)
+                             x=grain_positions(L, M), packing=self, load=load,
+                             W_from_slack=slack_map(*self._W_from_forces(load), C, w0))
+
+    def _W_from_forces(self, load: Load):
+        """``W[i, j] = (sqrt(3)/2) (b[i-1, j] + a[i-1, j+1])``; the slacks are the forces ``(h, a, b)``."""
+        L, M = self.layers, self.width
+        i, j = np.meshgrid(np.arange(1, L), np.arange(M), indexing="ij")
+        row = (i * M + j).ravel()
+        b_ul = (((i - 1) * M + j) * 3 + 2).ravel()
+        a_ur = (((i - 1) * M + (j + 1) % M) * 3 + 1).ravel()
+        E = sp.csr_array((np.full(2 * row.size, SQRT3 / 2), (np.concatenate([row, row]), np.concatenate([b_ul, a_ur]))),
+                         shape=(L * M, 3 * L * M))
+        e0 = np.zeros(L * M)
+        e0[:M] = load.top(M)
+        return E, e0
 
 
 def hexagonal_packing(layers: int, width: int | None = None, *, lateral: float = 1.0, pressure: float = 1.0,

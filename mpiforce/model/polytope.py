@@ -8,6 +8,7 @@ result of that construction; the packings that build it live in
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +42,12 @@ class ForcePolytope:
         Horizontal position of each grain relative to the loaded one.
     packing : HexagonalPacking or RectangularPacking
     load : Load
+    W_from_slack : tuple or None
+        ``(E, e0)`` with ``W = E (A t + b) + e0``, ``E`` a sparse CSR of
+        shape (L*M, m) with a few nonzeros per row (the forces just above a
+        grain), where the packing can say it without amplifying rounding;
+        else None.  Recording ``W`` from the slacks costs a few operations per
+        grain instead of a light cone of ``t``.
     """
 
     A: sp.csc_array
@@ -53,6 +60,7 @@ class ForcePolytope:
     x: np.ndarray
     packing: object
     load: object
+    W_from_slack: tuple | None = None
 
     @property
     def layers(self) -> int:
@@ -73,6 +81,14 @@ class ForcePolytope:
     def is_single_point(self) -> bool:
         """True where the ensemble is one point (``mu = 0``): ``t0`` is all of it, nothing needs sampling."""
         return self.packing.is_single_point()
+
+    def with_observables(self, C, w0) -> "ForcePolytope":
+        """The same ensemble recording other affine observables ``C t + w0`` in place of ``W``.
+
+        ``W_from_slack`` describes ``W`` only, so it is dropped: the chains then
+        record ``C t + w0``.
+        """
+        return dataclasses.replace(self, C=sp.csr_array(C), w0=np.asarray(w0, dtype=float), W_from_slack=None)
 
     def exact_baseline(self):
         """``<W>`` of the reference ensemble where symmetry fixes it exactly, shape (L, M); else None."""
@@ -184,3 +200,18 @@ def split_affine(mat, d: int, rel: float = 1e-15):
     mat.data[linear & (np.abs(mat.data) <= rel * row_max[rows])] = 0.0
     mat.eliminate_zeros()
     return sp.csr_array(mat[:, :d]), mat[:, [d]].toarray().ravel()
+
+
+def slack_map(E, e0, C, w0):
+    """``(E, e0)`` of ``W = E s + e0``, with every structurally constant ``W`` (an empty row of ``C``) kept exact.
+
+    A grain whose load does not depend on ``t`` (layer 0; the second
+    rectangular layer) must not pick up the slacks' rounding: its row of
+    ``E`` is emptied and its constant is ``w0``'s.
+    """
+    constant = np.diff(C.indptr) == 0
+    E = sp.csr_array(E)
+    keep = np.repeat(~constant, np.diff(E.indptr))
+    E = sp.csr_array((E.data[keep], E.indices[keep],
+                      np.concatenate([[0], np.cumsum(np.where(constant, 0, np.diff(E.indptr)))])), shape=E.shape)
+    return E, np.where(constant, w0, e0)

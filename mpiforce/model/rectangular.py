@@ -17,7 +17,7 @@ import scipy.sparse as sp
 from ..errors import ParameterError
 from .lattice import grain_positions, lattice_width, translation_invariant_baseline
 from .load import Load
-from .polytope import AffineLayer, ForcePolytope, assemble, split_affine
+from .polytope import AffineLayer, ForcePolytope, assemble, slack_map, split_affine
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,35 @@ class RectangularPacking:
         b = np.concatenate(consts)[order]
         C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
         return ForcePolytope(A=sp.csc_array(A), b=b, C=C, w0=w0, D=D, d0=d0, t0=np.zeros(d),
-                             x=grain_positions(L, M), packing=self, load=load)
+                             x=grain_positions(L, M), packing=self, load=load,
+                             W_from_slack=self._W_from_coulomb_rows(load, C, w0))
+
+    # Below this mu, N = (s0 + s1) / (2 mu) would amplify the slacks' rounding too much to read W from them.
+    SLACK_W_MIN_MU = 0.01
+
+    def _W_from_coulomb_rows(self, load: Load, C, w0):
+        """``W`` from the Coulomb rows ``mu N -/+ T`` of the two contacts above each grain (None for small mu).
+
+        ``N = (s0 + s1) / (2 mu)`` and ``T = (s1 - s0) / 2`` for a contact's
+        rows ``s0 = mu N - T``, ``s1 = mu N + T``; then ``W = s Nb_UL - c Tb_UL
+        + s Na_UR + c Ta_UR`` (MODEL.md).
+        """
+        if self.mu < self.SLACK_W_MIN_MU:
+            return None
+        c, s = math.cos(math.radians(self.angle)), math.sin(math.radians(self.angle))
+        L, M, mu = self.layers, self.width, self.mu
+        i, j = np.meshgrid(np.arange(1, L), np.arange(M), indexing="ij")
+        row = (i * M + j).ravel()
+        ul = (((i - 1) * M + j) * 4).ravel()            # its Nb, Tb: rows 2, 3
+        ur = (((i - 1) * M + (j + 1) % M) * 4).ravel()  # its Na, Ta: rows 0, 1
+        plus, minus = s / (2 * mu) + c / 2, s / (2 * mu) - c / 2
+        cols = np.concatenate([ul + 2, ul + 3, ur, ur + 1])
+        vals = np.concatenate([np.full(row.size, plus), np.full(row.size, minus), np.full(row.size, minus),
+                               np.full(row.size, plus)])
+        E = sp.csr_array((vals, (np.tile(row, 4), cols)), shape=(L * M, 4 * L * M))
+        e0 = np.zeros(L * M)
+        e0[:M] = load.top(M)
+        return slack_map(E, e0, C, w0)
 
 
 def rectangular_packing(layers: int, width: int | None = None, *, mu: float = 0.5, angle: float = 45.0,

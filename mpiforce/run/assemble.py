@@ -29,7 +29,7 @@ def _trace_rows(trace, draws):
     return out
 
 
-def _sampled_ensemble(summary, ens, chains, diag, rows, shape, method) -> EnsembleResult:
+def _sampled_ensemble(summary, ens, chains, diag, floored, rows, shape, method) -> EnsembleResult:
     """A sampled ensemble's estimates, trace diagnostics and chain tables; this rank's rows only."""
     draws = ens.runner.settings.trace_draws
     tables = ChainTables(
@@ -48,7 +48,7 @@ def _sampled_ensemble(summary, ens, chains, diag, rows, shape, method) -> Ensemb
         max_slack_drift=max(c.max_drift for c in chains), max_violation=max(c.max_violation for c in chains),
         degenerate_chords=sum(c.degenerate for c in chains),
         acceptance=sum(c.accepted for c in chains) / max(1, sum(c.batches.recorded for c in chains) * ens.polytope.dim),
-        tau_status=diag.tau_status)
+        tau_status=diag.tau_status, trace_floor_grains=int(np.count_nonzero(floored)))
     return EnsembleResult(
         mean_W=grid(summary.mean, rows, shape), mcse_W=grid(summary.mcse, rows, shape),
         ess_W=grid(summary.ess, rows, shape), rhat_W=grid(summary.rhat, rows, shape),
@@ -89,8 +89,8 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
     for e, summary in enumerate(pooled.summaries):
         if e < len(ensembles) and ensembles[e].sampled:
             chains = pooled.chains[e]
-            results.append(_sampled_ensemble(summary, ensembles[e], chains, pooled.diagnostics[e], rows, (L, M),
-                                             plan.sampler.method))
+            results.append(_sampled_ensemble(summary, ensembles[e], chains, pooled.diagnostics[e], pooled.floored[e],
+                                             rows, (L, M), plan.sampler.method))
             steps += sum(c.steps for c in chains)
         else:
             results.append(EnsembleResult(

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.convergence import TraceDiagnostics, trace_diagnostics
-from ..analysis.diagnostics import EnsembleSummary, exact_summary, summarize_ensemble
+from ..analysis.convergence import TraceDiagnostics
+from ..analysis.diagnostics import EnsembleSummary, estimate_ensemble, exact_summary
 from ..chains import Chain, ChainRunner, chains_of_rank
 from ..errors import SceneError
 from .collective import gather_chains, max_over_ranks
@@ -103,11 +103,14 @@ class Pooled:
         Loaded, then reference (exact where the baseline is).
     diagnostics : list of TraceDiagnostics or None
         Per sampled ensemble.
+    floored : list of ndarray of bool
+        Per ensemble, where the traces raised the batch-means MCSE.
     """
 
     chains: list
     summaries: list
     diagnostics: list
+    floored: list
 
 
 def pool(ensembles: list, rows, exact_reference) -> Pooled:
@@ -122,12 +125,14 @@ def pool(ensembles: list, rows, exact_reference) -> Pooled:
         ``<W>`` of the reference ensemble over ``rows`` when it is exact.
     """
     chains = [ens.gather() if ens.sampled else [] for ens in ensembles]
-    summaries: list[EnsembleSummary] = [summarize_ensemble(c, ens.polytope, rows) for c, ens in zip(chains, ensembles)]
+    estimates = [estimate_ensemble(c, ens.polytope, rows) for c, ens in zip(chains, ensembles)]
+    summaries: list[EnsembleSummary] = [e[0] for e in estimates]
+    diagnostics: list[TraceDiagnostics | None] = [e[1] for e in estimates]
+    floored = [e[2] for e in estimates]
     if len(summaries) == 1:
         summaries.append(exact_summary(exact_reference))
-    diagnostics: list[TraceDiagnostics | None] = [trace_diagnostics(c, len(rows)) if ens.sampled else None
-                                                  for c, ens in zip(chains, ensembles)]
-    return Pooled(chains, summaries, diagnostics)
+        floored.append(np.zeros(len(rows), bool))
+    return Pooled(chains, summaries, diagnostics, floored)
 
 
 def rhats_and_bulk_ess(pooled: Pooled) -> tuple[list, list]:

@@ -31,6 +31,8 @@ class SamplerPlan:
     ----------
     method, scan : str
     chains, sweeps, burn_in, seed, batches, refresh_every, trace_draws, checkpoint_every : int
+    overrelaxation : float
+        Probability of a reflected coordinate step.
     baseline : str
         ``"exact-symmetry"`` or ``"sampled"`` (``"auto"`` resolved against the packing).
     depths : tuple of int
@@ -52,6 +54,7 @@ class SamplerPlan:
     trace_draws: int
     checkpoint_every: int
     scan: str
+    overrelaxation: float
     target_G_err: float | None
     max_sweeps: int | None
 
@@ -63,7 +66,8 @@ class SamplerPlan:
         """What the chains need; a target run's chains may go to ``max_sweeps`` (rounds stop them earlier)."""
         return ChainSettings(method=self.method, sweeps=self.max_sweeps if self.target_run else self.sweeps,
                              burn_in=self.burn_in, seed=self.seed, n_batches=self.batches,
-                             refresh_every=self.refresh_every, trace_draws=self.trace_draws, scan=self.scan)
+                             refresh_every=self.refresh_every, trace_draws=self.trace_draws, scan=self.scan,
+                             overrelaxation=self.overrelaxation)
 
     def round_ends(self) -> list[int]:
         """Sweep counts (burn-in included) after which the chains are pooled: the end, or a target run's rounds."""
@@ -154,7 +158,8 @@ def plan_scene(scene: Scene) -> RunPlan:
     sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
                           seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],
                           refresh_every=s["refresh_every"], trace_draws=s["trace_draws"],
-                          checkpoint_every=s["checkpoint_every"], scan=s["scan"], target_G_err=s["target_G_err"],
+                          checkpoint_every=s["checkpoint_every"], scan=s["scan"],
+                          overrelaxation=float(s["overrelaxation"]), target_G_err=s["target_G_err"],
                           max_sweeps=s["max_sweeps"])
     output = OutputPlan(path=scene["output.path"], writer=scene["output.writer"])
     return RunPlan(name=scene["name"], packing=packing, load=load, sampler=sampler, output=output, scene=scene)

@@ -105,6 +105,9 @@ class SamplingInfo:
         Accepted moves per step over the recorded sweeps.
     tau_status : list of str
         Per recorded grain, why ``tau_W`` is or is not given.
+    trace_floor_grains : int
+        Recorded grains whose ``mcse_W`` the traces raised above the batch
+        means (a run short against ``tau``; see ``with_trace_floor``).
     """
 
     max_slack_drift: float
@@ -112,6 +115,7 @@ class SamplingInfo:
     degenerate_chords: int
     acceptance: float
     tau_status: list
+    trace_floor_grains: int = 0
 
 
 @dataclass
@@ -373,7 +377,7 @@ def _read_ensemble(f, name) -> EnsembleResult:
     attrs = {k: _plain(v) for k, v in g.attrs.items()}
     info = None
     if "tau_status" in attrs:
-        info = SamplingInfo(**{fld.name: attrs[fld.name] for fld in dataclasses.fields(SamplingInfo)})
+        info = SamplingInfo(**{fld.name: attrs[fld.name] for fld in dataclasses.fields(SamplingInfo) if fld.name in attrs})
     chains = None
     if f"chains/{name}" in f:
         c = f[f"chains/{name}"]
