@@ -1,25 +1,34 @@
-"""Speed against error: mpiforce's samplers beside hopsy and a plain dense baseline.
+"""Speed against error: mpiforce's samplers beside hopsy and a plain dense baseline, per grain.
 
-Usage: .venv/bin/python studies/speed_vs_error.py [--packing hexagonal] [--layers 10] [--replicas 6] [--seconds 20]
+Usage: .venv/bin/python studies/speed_vs_error.py --packing rectangular --layers 10
+       [--replicas 8] [--seconds 20] [--methods plain overrelaxed hopsy] [--tag before]
 
-Every method runs ``--replicas`` independent chains from the interior point,
-one after another in this process, each for about ``--seconds`` CPU seconds
-after a burn-in of a tenth of that.  At geometric checkpoints each chain's
-running mean of ``W`` over the deepest layer is kept, with the CPU time
-spent.  The error at a checkpoint is the spread of those means over the
-replicas (RMS over the layer's grains, divided by ``F``: the error of
-``G``).  Efficiency is ``1 / (variance x CPU seconds)`` at the last
-checkpoint, and ratios are taken within this one run.
+Every method runs ``--replicas`` independent chains (replicas) from the
+interior point, one after another in this process, each for about
+``--seconds`` CPU seconds after a burn-in of a tenth of that.  The
+observables are every non-constant ``W`` at depth 2 and below.  At
+geometric checkpoints each replica's running means are kept with the CPU
+time spent.
 
-Methods:
-- ``mpiforce CHRR`` (random scan), ``mpiforce CHRR systematic``, ``mpiforce HAR``,
-  ``mpiforce ball walk``: the numba kernels.
-- ``hopsy CHRR``: hopsy's UniformCoordinateHitAndRunProposal on the polytope
-  of ``mpiforce export`` (benchmark only; hopsy is not a dependency).
-- ``dense HAR``: the paper's method done plainly: random-direction
-  hit-and-run with a dense numpy matrix-vector product per step.
+- **Efficiency** of a grain: ``1 / (var x CPU s)``, ``var`` the spread of its
+  mean over the replicas at the last checkpoint.  The *worst grain* is the
+  one with the largest ``var x CPU s``; with a few replicas that maximum is
+  noisy (each variance from R replicas is uncertain by about
+  ``sqrt(2 / (R - 1))``), so the 90th percentile is given beside it.
+- **tau of the slowest W** (sweeps; Sokal's window on the replicas' pooled
+  traces, mpiforce and hopsy alike), or why it cannot be given (runs shorter
+  than 50 tau), and the **trace-based efficiency** of the slowest grain,
+  ``1 / (var_W x tau x CPU s per sweep)``, which is less noisy than the
+  replica spread where tau is resolved.
+- steps/s, and each method's own ESS/s beside the replica-implied ESS/s (median grain).
 
-Writes studies/results/speed_vs_error_{packing}_L{L}.{md,json,png}.
+Methods: ``plain`` (mpiforce systematic CHRR, no overrelaxation: the
+package before overrelaxation), ``overrelaxed`` (the package's default
+``q``), ``random`` (random scan, plain), ``hopsy`` (hopsy's
+UniformCoordinateHitAndRunProposal on the polytope of ``mpiforce export``;
+benchmark only), ``dense`` (dense numpy hit-and-run), ``har``, ``ballwalk``.
+Ratios are taken within this one run.  Writes
+``studies/results/speed_vs_error_{packing}_L{L}[_{tag}].{md,json,png}``.
 """
 
 import argparse
@@ -30,31 +39,41 @@ from pathlib import Path
 import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.analysis.convergence import autocorrelation_times, rank_diagnostics
 from mpiforce.analysis.diagnostics import summarize_chains
 from mpiforce.chains import ChainRunner, ChainSettings
 from mpiforce.harness import (chain_seconds_per_sweep, geometric_checkpoints, pyplot, run_replica, save_figure,
                               seconds_per_sweep, sweeps_for, write_table)
 
-checkpoints = geometric_checkpoints
+TRACE_DRAWS = 8192
 
 
-def mpiforce_runner(P, method, scan="random"):
-    rows = np.arange((P.layers - 1) * P.width, P.layers * P.width)
+def observables(P):
+    """Flat indices of every W at depth >= 2 that is not constant."""
+    rows = np.arange(P.width, P.layers * P.width)
+    return rows[np.diff(P.C.indptr)[rows] > 0]
+
+
+def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0):
+    rows = observables(P)
 
     def run(seed, seconds):
-        per_sweep = chain_seconds_per_sweep(ChainRunner(P, ChainSettings(method, 10**9, 0, 0, scan=scan), 0, rows))
+        kw = dict(scan=scan, overrelaxation=overrelaxation) if method == "coordinate-hit-and-run" else {}
+        per_sweep = chain_seconds_per_sweep(ChainRunner(P, ChainSettings(method, 10**9, 0, 0, **kw), 0, rows[:1]))
         total = sweeps_for(seconds, per_sweep)
-        settings = ChainSettings(method, total, total // 10, seed, n_batches=64, scan=scan)
-        rep = run_replica(P, settings, rows, 0, checkpoints(total))
+        settings = ChainSettings(method, total, total // 10, seed, n_batches=64, trace_draws=TRACE_DRAWS, **kw)
+        rep = run_replica(P, settings, rows, 0, geometric_checkpoints(total))
         summary = summarize_chains([rep.chain])
-        return rep.checkpoints, dict(own_ess=summary.ess, var_W=summary.var, ess_by="batch means (mpiforce)")
+        trace = rep.chain.trace
+        return rep.checkpoints, dict(own_ess=summary.ess, var_W=summary.var, ess_by="batch means (mpiforce)",
+                                     trace=trace.values[:trace.n_draws].copy(), thin=trace.thin, dim=P.dim)
     return run
 
 
 def hopsy_runner(P):
     import hopsy
     A = -P.A.toarray()
-    rows = np.arange((P.layers - 1) * P.width, P.layers * P.width)
+    rows = observables(P)
     C = P.C[rows].toarray()
     w0 = P.w0[rows]
 
@@ -64,25 +83,26 @@ def hopsy_runner(P):
         rng = hopsy.RandomNumberGenerator(int(seed))
         per_sweep = seconds_per_sweep(lambda n: hopsy.sample(mc, rng, n_samples=n, thinning=P.dim))
         total = sweeps_for(seconds, per_sweep)
+        thin = max(1, -(-total // TRACE_DRAWS))
         t0 = time.process_time()
         hopsy.sample(mc, rng, n_samples=max(1, total // 10), thinning=P.dim)
         out, done, acc, trace = [], 0, np.zeros(len(rows)), []
-        for k in checkpoints(total):
+        for k in geometric_checkpoints(total):
             _, states = hopsy.sample(mc, rng, n_samples=k - done, thinning=P.dim)
             W = states[0] @ C.T + w0
-            trace.append(W)
             acc += W.sum(axis=0)
+            trace.append(W)
             done = k
             out.append((time.process_time() - t0, k, acc / k))
         trace = np.concatenate(trace)
         return out, dict(own_ess=np.asarray(hopsy.ess(trace[None])).ravel(), var_W=trace.var(axis=0, ddof=1),
-                         ess_by="hopsy.ess (bulk)")
+                         ess_by="hopsy.ess (bulk)", trace=trace[thin - 1::thin], thin=thin, dim=P.dim)
     return run
 
 
 def dense_runner(P):
     A = P.A.toarray()
-    rows = np.arange((P.layers - 1) * P.width, P.layers * P.width)
+    rows = observables(P)
     C = P.C[rows].toarray()
     w0 = P.w0[rows]
     d = P.dim
@@ -112,90 +132,123 @@ def dense_runner(P):
         t0 = time.process_time()
         t = sweeps(t, rng, max(1, total // 10))
         out, done, acc, trace = [], 0, np.zeros(len(rows)), []
-        for k in checkpoints(total):
+        for k in geometric_checkpoints(total):
             t = sweeps(t, rng, k - done, acc, trace)
             done = k
             out.append((time.process_time() - t0, k, acc / k))
         trace = np.array(trace)
-        import arviz as az
-        return out, dict(own_ess=np.array([az.ess(trace[None, :, j]) for j in range(trace.shape[1])]),
-                         var_W=trace.var(axis=0, ddof=1), ess_by="arviz bulk ESS")
+        ess = rank_diagnostics(trace[None])["ess_bulk"]
+        return out, dict(own_ess=ess, var_W=trace.var(axis=0, ddof=1), ess_by="arviz bulk ESS", trace=trace,
+                         thin=1, dim=d)
     return run
+
+
+def summarise(runs, rows, width, steps_per_sweep):
+    """Per-method results from its replicas: worst, 90th percentile and median grain; tau of the slowest W."""
+    n_ck = min(len(r[0]) for r in runs)  # replicas time their own sweeps: align on the last checkpoints
+    reps = [r[0][-n_ck:] for r in runs]
+    curve = []
+    for k in range(n_ck):
+        est = np.array([rep[k][2] for rep in reps])
+        cpu = float(np.mean([rep[k][0] for rep in reps]))
+        var = est.var(axis=0, ddof=1)
+        curve.append(dict(cpu_seconds=cpu, sweeps=int(reps[0][k][1]), G_error_rms=float(np.sqrt(var.mean()))))
+    last, cpu = curve[-1], curve[-1]["cpu_seconds"]
+    final = np.array([rep[-1][2] for rep in reps])
+    var = final.var(axis=0, ddof=1)
+    live = var > 0
+    var_cpu = var * cpu
+    worst = int(np.argmax(np.where(live, var_cpu, -np.inf)))
+    var_W = np.mean([r[1]["var_W"] for r in runs], axis=0)
+    own = float(np.median(np.median([r[1]["own_ess"] for r in runs], axis=0)[live]))
+    implied = float(np.median(var_W[live] / var[live]))
+    draws = min(len(r[1]["trace"]) for r in runs)
+    traces = np.stack([r[1]["trace"][:draws] for r in runs])
+    taus, status = autocorrelation_times(traces, runs[0][1]["thin"])
+    slowest = int(np.nanargmax(taus)) if np.isfinite(taus).any() else None
+    per_sweep = cpu / last["sweeps"]
+    last.update(
+        worst_grain_z=int(rows[worst] // width + 1), worst_grain_j=int(rows[worst] % width),
+        worst_efficiency=float(1 / var_cpu[worst]),
+        p90_efficiency=float(1 / np.quantile(var_cpu[live], 0.9)),
+        median_efficiency=float(1 / np.median(var_cpu[live])),
+        tau_max=None if slowest is None else float(taus[slowest]),
+        tau_status=sorted(set(status)), tau_slowest_z=None if slowest is None else int(rows[slowest] // width + 1),
+        run_in_tau=None if slowest is None else last["sweeps"] / float(taus[slowest]),
+        trace_efficiency=None if slowest is None else float(1 / (var_W[slowest] * taus[slowest] * per_sweep)),
+        own_ess_per_s=own / cpu, ess_by=runs[0][1]["ess_by"], replica_ess_per_s=implied / cpu,
+        steps_per_s=last["sweeps"] * steps_per_sweep / cpu)
+    return curve
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--layers", type=int, default=10)
-    ap.add_argument("--replicas", type=int, default=6)
+    ap.add_argument("--replicas", type=int, default=8)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--packing", choices=["hexagonal", "rectangular"], default="hexagonal")
-    ap.add_argument("--skip", nargs="*", default=[])
+    ap.add_argument("--methods", nargs="+", default=["plain", "overrelaxed", "hopsy"])
+    ap.add_argument("--tag", default="")
     args = ap.parse_args()
     L = args.layers
     if args.packing == "hexagonal":
-        P, F, label = hexagonal_packing(L, overload=10.0), 10.0, f"hexagonal L={L} F=10"
+        P, label = hexagonal_packing(L, overload=10.0), f"hexagonal L={L} F=10"
     else:
-        P, F, label = rectangular_packing(L, overload=3.0, mu=0.5), 3.0, f"rectangular L={L} F=3 mu=0.5"
-    methods = {"mpiforce CHRR": lambda: mpiforce_runner(P, "coordinate-hit-and-run"),
-               "mpiforce CHRR systematic": lambda: mpiforce_runner(P, "coordinate-hit-and-run", "systematic"),
-               "mpiforce HAR": lambda: mpiforce_runner(P, "hit-and-run"),
-               "mpiforce ball walk": lambda: mpiforce_runner(P, "ball-walk"),
-               "hopsy CHRR": lambda: hopsy_runner(P),
-               "dense HAR": lambda: dense_runner(P)}
+        P, label = rectangular_packing(L, overload=3.0, mu=0.5), f"rectangular L={L} F=3 mu=0.5"
+    q = ChainSettings("coordinate-hit-and-run", 1, 0, 0).overrelaxation
+    chrr = "coordinate-hit-and-run"
+    factories = {"plain": ("mpiforce CHRR (q = 0)", lambda: mpiforce_runner(P, chrr)),
+                 "overrelaxed": (f"mpiforce CHRR (q = {q})", lambda: mpiforce_runner(P, chrr, overrelaxation=q)),
+                 "random": ("mpiforce CHRR random scan (q = 0)", lambda: mpiforce_runner(P, chrr, "random")),
+                 "hopsy": ("hopsy CHRR", lambda: hopsy_runner(P)),
+                 "dense": ("dense HAR", lambda: dense_runner(P)),
+                 "har": ("mpiforce HAR", lambda: mpiforce_runner(P, "hit-and-run")),
+                 "ballwalk": ("mpiforce ball walk", lambda: mpiforce_runner(P, "ball-walk"))}
+    rows = observables(P)
     results = {}
-    for name, make in methods.items():
-        if name in args.skip:
-            continue
+    for key in args.methods:
+        name, make = factories[key]
         run = make()
         runs = [run(1000 + r, args.seconds) for r in range(args.replicas)]
-        # Replicas time their own sweeps, so short runs can end with fewer distinct
-        # checkpoints: align them on the last ones.
-        n_ck = min(len(r[0]) for r in runs)
-        reps = [r[0][-n_ck:] for r in runs]
-        curve = []
-        for k in range(len(reps[0])):
-            est = np.array([rep[k][2] for rep in reps])
-            cpu = float(np.mean([rep[k][0] for rep in reps]))
-            var = est.var(axis=0, ddof=1)
-            curve.append(dict(cpu_seconds=cpu, sweeps=int(reps[0][k][1]),
-                              G_error=float(np.sqrt(var.mean())) / F,
-                              efficiency=float(1.0 / (np.median(var) * cpu)) if cpu > 0 else None))
-        # Each method's own ESS against the ESS the replica spread implies.
-        final = np.array([rep[-1][2] for rep in reps])
-        live = final.var(axis=0, ddof=1) > 0
-        var_W = np.mean([r[1]["var_W"] for r in runs], axis=0)
-        own = np.median(np.median([r[1]["own_ess"] for r in runs], axis=0)[live])
-        implied = float(np.median(var_W[live] / final.var(axis=0, ddof=1)[live]))
-        cpu = curve[-1]["cpu_seconds"]
-        curve[-1].update(own_ess=float(own), own_ess_per_s=float(own / cpu), ess_by=runs[0][1]["ess_by"],
-                         replica_ess=implied, replica_ess_per_s=implied / cpu,
-                         steps_per_s=curve[-1]["sweeps"] * P.dim / cpu)
-        results[name] = curve
-        print(name, json.dumps(curve[-1]), flush=True)
-    base = {k: results[k][-1]["efficiency"] for k in results}
-    lines = [f"Scene: {label}; {args.replicas} replicas of about {args.seconds:.0f} CPU s each, one core, one run.",
-             "", "| method | sweeps per replica | steps/s | CPU s | G error (replica spread) | efficiency 1/(var x s) "
-             "| vs hopsy | vs dense HAR | own ESS/s | replica ESS/s | own ESS by |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+        results[name] = summarise(runs, rows, P.width, P.dim)
+        print(name, json.dumps(results[name][-1]), flush=True)
+    base = results.get("hopsy CHRR", [None])[-1]
+
+    def vs(last, key):
+        return f"{last[key] / base[key]:.3g}" if base and last.get(key) and base.get(key) else "n/a"
+
+    def tau(last):
+        if last["tau_max"] is None:
+            return "not resolved (" + ", ".join(last["tau_status"]) + ")"
+        return f"{last['tau_max']:.0f} (z = {last['tau_slowest_z']}; run = {last['run_in_tau']:.0f} tau)"
+
+    lines = [f"Scene: {label}; {args.replicas} replicas of about {args.seconds:.0f} CPU s each, one core, one run; "
+             f"observables: the {len(rows)} non-constant W at z >= 2.", "",
+             "| method | sweeps per replica | steps/s | tau of slowest W (sweeps) | worst-grain efficiency (z) "
+             "| vs hopsy | 90th pct efficiency | vs hopsy | median efficiency | vs hopsy | slowest-W trace efficiency "
+             "| vs hopsy | own ESS/s | replica ESS/s |", "|" + "---|" * 15]
     for name, curve in results.items():
         last = curve[-1]
-        vh = last["efficiency"] / base["hopsy CHRR"] if "hopsy CHRR" in base else float("nan")
-        vd = last["efficiency"] / base["dense HAR"] if "dense HAR" in base else float("nan")
-        lines.append(f"| {name} | {last['sweeps']} | {last['steps_per_s']:.3g} | {last['cpu_seconds']:.1f} "
-                     f"| {last['G_error']:.3g} | {last['efficiency']:.3g} | {vh:.3g} | {vd:.3g} "
-                     f"| {last['own_ess_per_s']:.3g} | {last['replica_ess_per_s']:.3g} | {last['ess_by']} |")
-    lines += ["", "ESS columns: median over the deepest layer's grains of the ESS of one replica's W "
-              "(own: the method's own estimator; replica: within-chain variance of W over the replica "
-              "variance of its mean), per CPU second. steps/s: recorded steps over CPU seconds that include the "
-              "burn-in of a tenth, so about 9% below the kernel's rate, for every method alike."]
-    stem = Path(__file__).parent / "results" / f"speed_vs_error_{args.packing}_L{L}"
+        te = f"{last['trace_efficiency']:.3g}" if last["trace_efficiency"] else "n/a"
+        lines.append(f"| {name} | {last['sweeps']} | {last['steps_per_s']:.3g} | {tau(last)} "
+                     f"| {last['worst_efficiency']:.3g} ({last['worst_grain_z']}) | {vs(last, 'worst_efficiency')} "
+                     f"| {last['p90_efficiency']:.3g} | {vs(last, 'p90_efficiency')} "
+                     f"| {last['median_efficiency']:.3g} | {vs(last, 'median_efficiency')} | {te} "
+                     f"| {vs(last, 'trace_efficiency')} | {last['own_ess_per_s']:.3g} | {last['replica_ess_per_s']:.3g} |")
+    lines += ["", "Efficiency: 1/(var x CPU s), var the replica spread of a grain's mean (worst: the largest "
+              "var x CPU s over the grains; with R replicas each var is uncertain by about sqrt(2/(R-1)), so "
+              "ratios carry a factor of about 1.5). Trace efficiency: 1/(var_W x tau x CPU s per sweep) of the "
+              "slowest W, from the pooled traces, only where tau is resolved (runs of 50 tau or more). "
+              "ESS columns: median grain, per CPU second (own: the method's own estimator). "
+              "steps/s: recorded steps over CPU seconds that include the burn-in of a tenth."]
+    stem = Path(__file__).parent / "results" / (f"speed_vs_error_{args.packing}_L{L}" + (f"_{args.tag}" if args.tag else ""))
     write_table(stem, lines, results)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for name, curve in results.items():
-        ax.loglog([c["cpu_seconds"] for c in curve], [c["G_error"] for c in curve], marker="o", label=name)
+        ax.loglog([c["cpu_seconds"] for c in curve], [c["G_error_rms"] for c in curve], marker="o", label=name)
     ax.set_xlabel("CPU seconds per replica")
-    ax.set_ylabel("G error at z = L (replica spread, RMS over x)")
+    ax.set_ylabel("error of <W> at z >= 2 (replica spread, RMS over grains)")
     ax.set_title(label)
     ax.legend()
     save_figure(fig, stem, formats=("png",), dpi=120)
