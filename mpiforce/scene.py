@@ -65,6 +65,8 @@ SCHEMA = {
         "checkpoint_every": ((int,), 1000),
         "scan": ((str,), _model_default(ChainSettings, "scan")),
         "overrelaxation": (_NUM, _model_default(ChainSettings, "overrelaxation")),
+        "slow_directions": ((int,), _model_default(ChainSettings, "slow_directions")),
+        "slow_lag": ((int,), _model_default(ChainSettings, "slow_lag")),
         "target_G_err": (_NUM, None),
         "max_sweeps": ((int,), None),
     },
@@ -232,14 +234,15 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
         raise SceneError("load.overload must not be 0: the response G needs F != 0")
     for key, low in (("sampler.chains", 1), ("sampler.sweeps", 1), ("sampler.burn_in", 0),
                      ("sampler.batches", 2), ("sampler.refresh_every", 1), ("sampler.seed", 0),
-                     ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1)):
-        if values[key] < low:
+                     ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1), ("sampler.slow_directions", 0),
+                     ("sampler.slow_lag", 1)):
+        if values[key] is not None and values[key] < low:
             raise SceneError(f"{key} must be >= {low}, got {values[key]}")
     if values["sampler.method"] not in METHODS:
         raise SceneError(f"sampler.method must be one of {', '.join(METHODS)}, got {values['sampler.method']!r}")
     if values["sampler.scan"] not in SCANS:
         raise SceneError(f"sampler.scan must be one of {', '.join(SCANS)}, got {values['sampler.scan']!r}")
-    for key in ("sampler.scan", "sampler.overrelaxation"):
+    for key in ("sampler.scan", "sampler.overrelaxation", "sampler.slow_directions", "sampler.slow_lag"):
         if key in flat and values["sampler.method"] != "coordinate-hit-and-run":
             raise SceneError(f"{key} applies to coordinate-hit-and-run only")
     q = values["sampler.overrelaxation"]

@@ -22,7 +22,8 @@ from mpiforce.kernels import ball_walk, coordinate_hit_and_run, coordinate_hit_a
 
 def split_geometry(P):
     """The column-split ``A`` the chains' coordinate moves use."""
-    return make_sampler("coordinate-hit-and-run", P).geometry(None)
+    sampler = make_sampler("coordinate-hit-and-run", P)
+    return sampler.move(sampler.init(P.t0, np.random.default_rng(0)))
 
 
 def rate(fn, seconds):

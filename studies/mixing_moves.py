@@ -54,7 +54,7 @@ def chain(P, s, order, n, seed, V=None, AV=None):
     st = s.init(P.t0, rng)
     T = np.empty((n, P.dim))
     t0 = time.process_time()
-    g = s.geometry(st)
+    g = s.move(st)
     for i in range(n):
         coordinate_hit_and_run_split(st.t, st.slack, g.indptr, g.split, g.indices, g.data, g.neg_inv,
                                      order, rng.random(len(order)))

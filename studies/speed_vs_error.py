@@ -24,7 +24,8 @@ time spent.
 
 Methods: ``plain`` (mpiforce systematic CHRR, no overrelaxation: the
 package before overrelaxation), ``overrelaxed`` (the package's default
-``q``), ``random`` (random scan, plain), ``hopsy`` (hopsy's
+``q``, no slow directions), ``slow`` (the package's default: ``q`` and the
+slow directions learned from each replica's burn-in), ``random`` (random scan, plain), ``hopsy`` (hopsy's
 UniformCoordinateHitAndRunProposal on the polytope of ``mpiforce export``;
 benchmark only), ``dense`` (dense numpy hit-and-run), ``har``, ``ballwalk``.
 Ratios are taken within this one run.  Writes
@@ -54,11 +55,12 @@ def observables(P):
     return rows[np.diff(P.C.indptr)[rows] > 0]
 
 
-def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0):
+def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0, slow_directions=0):
     rows = observables(P)
 
     def run(seed, seconds):
-        kw = dict(scan=scan, overrelaxation=overrelaxation) if method == "coordinate-hit-and-run" else {}
+        kw = dict(scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions) \
+            if method == "coordinate-hit-and-run" else {}
         per_sweep = chain_seconds_per_sweep(ChainRunner(P, ChainSettings(method, 10**9, 0, 0, **kw), 0, rows[:1]))
         total = sweeps_for(seconds, per_sweep)
         settings = ChainSettings(method, total, total // 10, seed, n_batches=64, trace_draws=TRACE_DRAWS, **kw)
@@ -195,10 +197,13 @@ def main():
         P, label = hexagonal_packing(L, overload=10.0), f"hexagonal L={L} F=10"
     else:
         P, label = rectangular_packing(L, overload=3.0, mu=0.5), f"rectangular L={L} F=3 mu=0.5"
-    q = ChainSettings("coordinate-hit-and-run", 1, 0, 0).overrelaxation
+    default = ChainSettings("coordinate-hit-and-run", 1, 0, 0)
+    q, K = default.overrelaxation, default.slow_directions
     chrr = "coordinate-hit-and-run"
     factories = {"plain": ("mpiforce CHRR (q = 0)", lambda: mpiforce_runner(P, chrr)),
                  "overrelaxed": (f"mpiforce CHRR (q = {q})", lambda: mpiforce_runner(P, chrr, overrelaxation=q)),
+                 "slow": (f"mpiforce CHRR (q = {q}, {K} slow directions)",
+                          lambda: mpiforce_runner(P, chrr, overrelaxation=q, slow_directions=K)),
                  "random": ("mpiforce CHRR random scan (q = 0)", lambda: mpiforce_runner(P, chrr, "random")),
                  "hopsy": ("hopsy CHRR", lambda: hopsy_runner(P)),
                  "dense": ("dense HAR", lambda: dense_runner(P)),

@@ -7,12 +7,14 @@ deviation about 1 and about 68% coverage of one sigma.  The tolerances
 follow from the number of replicas.  ``G_err`` is the run's own estimator:
 batch means with the traces' floor (``estimate_ensemble``).
 
-- Converged runs (about 300 tau), plain: the negative control is the naive
+- Converged runs (about 300 tau), plain (no overrelaxation, no slow directions): the negative control is the naive
   iid error ``sqrt(var / N)``, which ignores autocorrelation.
-- Converged runs, overrelaxed (``q = 0.9``): reflections make lag-1
-  correlations negative, so the naive error is no longer too small; the
-  negative control is the exact answer of a slightly wrong model (lateral
-  stress 3% off), which the same check must reject.
+- Converged runs, overrelaxed (``q = 0.9``, no slow directions), and with
+  the package's defaults (``q = 0.95`` and slow directions learned in a
+  200-sweep pilot): reflections make lag-1 correlations negative and the
+  slow directions decorrelate the chain, so the naive error is no longer
+  too small; the negative control is the exact answer of a slightly wrong
+  model (lateral stress 3% off), which the same check must reject.
 - Short runs (60 sweeps, 6 to 25 tau: the slowest W has tau of about 9
   sweeps): the negative control is the batch means alone, whose batches
   (one or two sweeps) are far shorter than tau.
@@ -28,8 +30,9 @@ from mpiforce.chains import ChainSettings, run_chains
 from mpiforce.harness import exact_centroid
 
 REPLICAS = 60
-CASES = {"converged": dict(sweeps=3000, overrelaxation=0.0), "converged, overrelaxed": dict(sweeps=3000, overrelaxation=0.9),
-         "short": dict(sweeps=60, overrelaxation=0.0)}
+PLAIN = dict(overrelaxation=0.0, slow_directions=0)
+CASES = {"converged": dict(sweeps=3000, **PLAIN), "converged, overrelaxed": dict(sweeps=3000, overrelaxation=0.9),
+         "converged, defaults": dict(sweeps=3000), "short": dict(sweeps=60, **PLAIN)}
 
 
 @pytest.fixture(scope="module", params=list(CASES))
@@ -44,8 +47,8 @@ def replicas(request):
     case = CASES[request.param]
     z, z_naive, z_batch, z_wrong = [], [], [], []
     for r in range(REPLICAS):
-        settings = ChainSettings("coordinate-hit-and-run", case["sweeps"], 50 if case["sweeps"] < 200 else 200,
-                                 1000 + r, overrelaxation=case["overrelaxation"])
+        settings = ChainSettings("coordinate-hit-and-run", case["sweeps"], 50 if case["sweeps"] < 200 else 400,
+                                 1000 + r, **{k: v for k, v in case.items() if k != "sweeps"})
         chains = run_chains(P, settings, range(4), 0, rows)
         s, _, _ = estimate_ensemble(chains, P, rows)
         G, G_err = response(s, ref, 4.0)
@@ -54,7 +57,8 @@ def replicas(request):
         batches = summarize_chains(chains)
         z_batch.append((G - G_exact) / response(batches, ref, 4.0)[1])
         z_wrong.append((G - G_wrong) / G_err)
-    controls = {"converged": z_naive, "converged, overrelaxed": z_wrong, "short": z_batch}
+    controls = {"converged": z_naive, "converged, overrelaxed": z_wrong, "converged, defaults": z_wrong,
+                "short": z_batch}
     return request.param, np.array(z), np.array(controls[request.param])
 
 

@@ -70,6 +70,22 @@ def test_stopped_and_resumed_run_is_bit_identical(tmp_path, comm, scene_at, meth
     assert not checkpoint_dir(out).exists()
 
 
+@pytest.mark.parametrize("stops", [[4], [12, 30]])
+def test_resume_across_the_slow_direction_pilot_is_bit_identical(tmp_path, comm, scene_at, stops):
+    """Stops inside the pilot (burn-in sweeps 200-400) and after the directions are learned."""
+    scene = scene_at(**{"sampler.burn_in": 400, "sampler.slow_directions": 3, "sampler.checkpoint_every": 37})
+    ref = tmp_path / "ref.h5"
+    run_scene(scene, comm, out_path=ref)
+    want, _ = read(ref)
+    out = tmp_path / "out.h5"
+    for k, n in enumerate(stops):
+        assert run_scene(scene, comm, out_path=out, resume=k > 0, should_stop=StopAfter(n)).status == "stopped"
+    assert run_scene(scene, comm, out_path=out, resume=True).status == "complete"
+    got, _ = read(out)
+    for key in want:
+        np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+
+
 def test_resume_of_a_finished_run_does_nothing(tmp_path, comm, scene_at):
     scene = scene_at()
     out = tmp_path / "o.h5"

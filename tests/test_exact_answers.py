@@ -37,10 +37,12 @@ def with_force_observables(P):
     return P.with_observables(P.D, P.d0)
 
 
-def z_scores(P, exact, method, seed, sweeps, scan="systematic", overrelaxation=0.0):
+def z_scores(P, exact, method, seed, sweeps, scan="systematic", overrelaxation=0.0, slow_directions=0,
+             burn_in=500):
     rows = np.arange(P.C.shape[0])
-    res = run_chains(P, ChainSettings(method, sweeps, 500, seed, scan=scan, overrelaxation=overrelaxation),
-                     range(4), 0, rows)
+    settings = ChainSettings(method, sweeps, burn_in, seed, scan=scan, overrelaxation=overrelaxation,
+                             slow_directions=slow_directions)
+    res = run_chains(P, settings, range(4), 0, rows)
     s = summarize_chains(res)
     varying = s.mcse > 0
     return (s.mean[varying] - exact[varying]) / s.mcse[varying], s
@@ -70,11 +72,36 @@ def test_overrelaxed_moves_match_exact_centroid(case, seed, q):
     assert np.max(np.abs(z)) < K_SIGMA, f"{name} q = {q}: worst |z| = {np.max(np.abs(z)):.2f}"
 
 
+@pytest.mark.parametrize("seed", [11, 12])
+def test_slow_directions_match_exact_centroid(case, seed):
+    """Two tICA directions learned from a 2000-sweep pilot, then frozen, with q = 0.95."""
+    name, P, exact = case
+    z, s = z_scores(P, exact, "coordinate-hit-and-run", seed, 20000, overrelaxation=0.95, slow_directions=2,
+                    burn_in=4000)
+    assert np.max(np.abs(z)) < K_SIGMA, f"{name}: worst |z| = {np.max(np.abs(z)):.2f}"
+
+
+def test_slow_directions_are_learned_and_used():
+    from mpiforce.chains import ChainRunner
+    P = hexagonal_packing(3, 3, overload=4.0)
+    runner = ChainRunner(P, ChainSettings("coordinate-hit-and-run", 100, 4000, 3, slow_directions=2), 0, np.arange(9))
+    chain = runner.new_chain(0)
+    runner.advance(chain)
+    U = chain.state.directions
+    assert U.shape == (2, P.dim) and chain.pilot is None
+    np.testing.assert_allclose(np.linalg.norm(U, axis=1), 1.0)
+    np.testing.assert_allclose(chain.state.A_directions, (P.A @ U.T).T)
+    short = ChainRunner(P, ChainSettings("coordinate-hit-and-run", 100, 100, 3, slow_directions=2), 0, np.arange(9))
+    c = short.new_chain(0)
+    short.advance(c)
+    assert c.state.directions.shape == (0, P.dim)  # a 50-draw pilot learns none
+
+
 class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
     """Negative control: never uses the top 3% of each chord (a one-sided safety margin)."""
 
-    def draw(self, rng, n_sweeps):
-        fair = super().draw(rng, n_sweeps)
+    def draw(self, state, n_sweeps):
+        fair = super().draw(state, n_sweeps)
         return fair._replace(uniforms=0.97 * fair.uniforms)
 
 

@@ -147,7 +147,8 @@ def test_each_reflection_stays_inside_and_a_second_one_undoes_it(build):
     from mpiforce.chains import make_sampler
     from mpiforce.kernels import coordinate_hit_and_run_split
     P = build()
-    g = make_sampler("coordinate-hit-and-run", P, overrelaxation=0.5).move(None)
+    sampler = make_sampler("coordinate-hit-and-run", P, overrelaxation=0.5)
+    g = sampler.move(sampler.init(P.t0, np.random.default_rng(0)))
     rng = np.random.default_rng(1)
     t = P.t0.copy()
     slack = P.slack(t)
@@ -162,3 +163,37 @@ def test_each_reflection_stays_inside_and_a_second_one_undoes_it(build):
         np.testing.assert_allclose(t, before, rtol=0, atol=1e-12 * (1 + np.abs(before).max()))
         coordinate_hit_and_run_split(*step, rng.uniform(0.5, 1.0, 1), g.overrelaxation)  # a uniform step on
     assert moved > 1e-2  # negative control: the reflections did move the point
+
+
+def test_direction_chords_stay_inside_and_a_second_reflection_undoes_the_first():
+    from mpiforce.kernels import direction_chords
+    P = rectangular_packing(4, mu=0.6)
+    rng = np.random.default_rng(3)
+    U = rng.standard_normal((3, P.dim))
+    U /= np.linalg.norm(U, axis=1)[:, None]
+    AU = np.ascontiguousarray((P.A @ U.T).T)
+    t = P.t0.copy()
+    slack = P.slack(t)
+    for _ in range(50):
+        before = t.copy()
+        direction_chords(t, slack, U[:1], AU[:1], np.zeros(1), 0.5)  # reflect along u_0
+        assert P.max_violation(t) <= 1e-12 and np.abs(t - before).max() > 0
+        direction_chords(t, slack, U[:1], AU[:1], np.zeros(1), 0.5)
+        np.testing.assert_allclose(t, before, rtol=0, atol=1e-12)
+        direction_chords(t, slack, U, AU, rng.uniform(0.5, 1.0, 3), 0.5)  # uniform points on all three chords
+        assert P.max_violation(t) <= 1e-12
+    np.testing.assert_allclose(slack, P.slack(t), atol=1e-12)
+
+
+def test_slow_directions_are_the_slow_mode_of_a_known_process():
+    """tICA on an AR(1) pair with one slow and one fast component finds the slow one."""
+    from mpiforce.chains.directions import slow_directions
+    rng = np.random.default_rng(0)
+    n = 4000
+    x = np.zeros((n, 2))
+    for k in range(1, n):
+        x[k] = np.array([0.99, 0.2]) * x[k - 1] + rng.standard_normal(2)
+    mix = np.array([[1.0, 1.0], [1.0, -1.0]]) / np.sqrt(2)  # the slow axis is (1, 1)/sqrt(2)
+    U = slow_directions(x @ mix.T, lag=10, n_directions=1)
+    assert U.shape == (1, 2) and abs(abs(U[0] @ mix[:, 0]) - 1) < 0.05
+    assert slow_directions(x[:10], lag=2, n_directions=1).shape == (0, 2)  # too short: none

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .accumulate import BatchWelford, ThinnedTrace
+from .directions import slow_directions
 from ..kernels import Recorder
 from .samplers import ChainState, make_sampler
 
@@ -49,6 +50,12 @@ class ChainSettings:
     measurement (studies/results/overrelaxation.md): against plain moves it
     cuts the slowest ``W``'s variance x tau by 2-3.3x at the same cost per
     step, and 0.9-0.98 do about equally well.
+
+    ``slow_directions`` (coordinate moves): ``K`` tICA directions learned
+    from the second half of burn-in (:mod:`~mpiforce.chains.directions`),
+    with lag ``slow_lag`` sweeps (default ``burn_in // 400``, at least one
+    pilot draw); one chord along each after every recorded sweep.  0 turns
+    them off; a burn-in too short for a pilot of 64 draws learns none.
     """
 
     method: str
@@ -60,6 +67,20 @@ class ChainSettings:
     trace_draws: int = 512
     scan: str = "systematic"
     overrelaxation: float = 0.95
+    slow_directions: int = 8
+    slow_lag: int | None = None
+
+    @property
+    def pilot_start(self) -> int:
+        """First burn-in sweep whose point the slow-direction pilot keeps."""
+        return self.burn_in // 2
+
+    @property
+    def learns_directions(self) -> bool:
+        return self.method == "coordinate-hit-and-run" and self.slow_directions > 0
+
+    # Most pilot draws kept (the pilot's thinning doubles when full).
+    PILOT_DRAWS = 1024
 
 
 class Chain:
@@ -87,12 +108,17 @@ class Chain:
         Degenerate chords, and accepted moves, over the recorded sweeps.
     adapt_round : int
         Ball-walk radius adaptations made (burn-in only).
+    pilot : ThinnedTrace or None
+        Thinned points ``t`` of the second half of burn-in, from which the slow
+        directions are learned; None when there is none (other methods,
+        ``slow_directions = 0``, or once the directions are learned).
     """
 
     def __init__(self, index, ensemble, state, n_obs, settings):
         self.index, self.ensemble, self.state = index, ensemble, state
         self.batches = BatchWelford(n_obs, 2 * settings.n_batches)
         self.trace = ThinnedTrace(n_obs, settings.trace_draws)
+        self.pilot = ThinnedTrace(len(state.t), ChainSettings.PILOT_DRAWS) if settings.learns_directions else None
         self.done = self.steps = self.degenerate = self.accepted = self.adapt_round = 0
         self.max_drift, self.max_violation = 0.0, -math.inf
 
@@ -108,6 +134,9 @@ class Chain:
                   "meta": np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)}
         arrays.update(self.batches.to_arrays("batch_"))
         arrays.update(self.trace.to_arrays("trace_"))
+        arrays.update(directions=self.state.directions, A_directions=self.state.A_directions)
+        if self.pilot is not None:
+            arrays.update(self.pilot.to_arrays("pilot_"))
         return arrays
 
     @classmethod
@@ -117,11 +146,14 @@ class Chain:
         rng.bit_generator.state = meta["rng"]
         chain = cls.__new__(cls)
         chain.state = ChainState(t=np.array(arrays["t"], dtype=float), slack=np.array(arrays["slack"], dtype=float),
-                                 rng=rng, radius=float(meta["radius"]))
+                                 rng=rng, radius=float(meta["radius"]),
+                                 directions=np.ascontiguousarray(arrays["directions"], dtype=float),
+                                 A_directions=np.ascontiguousarray(arrays["A_directions"], dtype=float))
         for k in cls._COUNTERS:
             setattr(chain, k, meta[k])
         chain.batches = BatchWelford.from_arrays(arrays, "batch_")
         chain.trace = ThinnedTrace.from_arrays(arrays, "trace_")
+        chain.pilot = ThinnedTrace.from_arrays(arrays, "pilot_") if "pilot_values" in arrays else None
         return chain
 
 
@@ -151,6 +183,7 @@ class ChainRunner:
                         np.ascontiguousarray(R.data, dtype=np.float64))
         self.w0 = np.ascontiguousarray(w0[rows], dtype=np.float64)
         self.work = np.zeros(len(self.w0))
+        self._pilot_parts = None
 
     def new_chain(self, index: int) -> Chain:
         s = self.settings
@@ -159,6 +192,25 @@ class ChainRunner:
 
     def total(self) -> int:
         return self.settings.burn_in + self.settings.sweeps
+
+    def _pilot_recorder(self, chain) -> Recorder:
+        """Records ``t`` itself into the chain's pilot trace (and a scratch Welford batch) during burn-in."""
+        d = len(chain.state.t)
+        if self._pilot_parts is None:
+            self._pilot_parts = (*_identity_rows(d), np.zeros(d), np.zeros(1), np.zeros(d), np.zeros(d), np.zeros(d))
+        indptr, indices, data, w0, count, mean, m2, work = self._pilot_parts
+        return Recorder(indptr, indices, data, w0, count, mean, m2, work, chain.pilot.values, chain.pilot.thin,
+                        chain.done - self.settings.pilot_start, False)
+
+    def _learn_directions(self, chain) -> None:
+        """At the end of burn-in: the slow directions from the pilot, frozen in the chain's state."""
+        pilot, s = chain.pilot, self.settings
+        lag_sweeps = s.slow_lag if s.slow_lag is not None else s.burn_in // 400
+        U = slow_directions(pilot.used(), max(1, round(lag_sweeps / pilot.thin)), s.slow_directions)
+        chain.state.directions = U
+        chain.state.A_directions = np.ascontiguousarray((self.polytope.A @ U.T).T) if len(U) \
+            else np.zeros((0, len(chain.state.slack)))
+        chain.pilot = None
 
     def warm_up(self) -> None:
         """Compile the kernels (or load them from numba's cache): a throwaway chain of 2 sweeps.
@@ -170,7 +222,7 @@ class ChainRunner:
             return
         s = self.settings
         settings = ChainSettings(s.method, 2, 1, 0, n_batches=1, refresh_every=1, trace_draws=2, scan=s.scan,
-                                 overrelaxation=s.overrelaxation)
+                                 overrelaxation=s.overrelaxation, slow_directions=0)
         probe = ChainRunner(self.polytope, settings, 0, np.arange(1))
         probe.advance(probe.new_chain(0))
 
@@ -207,8 +259,11 @@ class ChainRunner:
                 record = Recorder(*self.c_parts, self.w0, chain.batches.count[batch:batch + 1],
                                   chain.batches.mean[batch], chain.batches.m2[batch], self.work,
                                   chain.trace.values, chain.trace.thin, k, self.from_slack)
+            elif chain.pilot is not None and chain.done >= s.pilot_start:
+                stop = min(s.burn_in, s.pilot_start + chain.pilot.open_rows())
+                record = self._pilot_recorder(chain)
             else:
-                stop = s.burn_in
+                stop = s.burn_in if chain.pilot is None else s.pilot_start
             next_refresh = (chain.done // s.refresh_every + 1) * s.refresh_every
             block = min(stop, next_refresh, until) - chain.done
             block = min(block, sampler.max_block())
@@ -221,10 +276,14 @@ class ChainRunner:
                 chain.accepted += info.accepted
                 chain.batches.recorded += block
                 chain.trace.recorded += block
+            elif record is not None:
+                chain.pilot.recorded += block
             elif adaptive:
                 sampler.adapt(chain.state, info.accepted / info.steps, chain.adapt_round)
                 chain.adapt_round += 1
             chain.done += block
+            if chain.pilot is not None and chain.done == s.burn_in:
+                self._learn_directions(chain)
             if chain.done % s.refresh_every == 0 or chain.done == self.total():
                 drift, violation = sampler.refresh(chain.state)
                 chain.max_drift = max(chain.max_drift, drift)
@@ -232,6 +291,10 @@ class ChainRunner:
             if on_block is not None:
                 on_block(chain)
         return True
+
+
+def _identity_rows(d):
+    return (np.arange(d + 1, dtype=np.int64), np.arange(d, dtype=np.int64), np.ones(d))
 
 
 def run_chains(polytope, settings: ChainSettings, chain_ids, ensemble: int, record_rows,

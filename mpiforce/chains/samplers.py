@@ -39,12 +39,23 @@ class ChainState:
     rng : numpy.random.Generator
     radius : float
         Ball-walk radius (NaN for the hit-and-run methods).
+    directions : ndarray, shape (K, d)
+        Coordinate moves: the slow directions learned in burn-in (K = 0 before, or without them).
+    A_directions : ndarray, shape (K, m)
+        ``A u`` of each direction.
     """
 
     t: np.ndarray
     slack: np.ndarray
     rng: np.random.Generator
     radius: float = float("nan")
+    directions: np.ndarray = None
+    A_directions: np.ndarray = None
+
+    def __post_init__(self):
+        if self.directions is None:
+            self.directions = np.zeros((0, len(self.t)))
+            self.A_directions = np.zeros((0, len(self.slack)))
 
 
 class StepInfo(NamedTuple):
@@ -89,7 +100,7 @@ class _Sampler:
 
     def step(self, state: ChainState, n_sweeps: int, record: Recorder | None = None) -> StepInfo:
         """Advance ``state`` by ``n_sweeps`` sweeps in place, recording ``W`` into ``record`` if given."""
-        draws = self.draw(state.rng, n_sweeps)
+        draws = self.draw(state, n_sweeps)
         count = int(run_sweeps(self.kernel, state.t, state.slack, self.move(state), draws, n_sweeps,
                                record or self._idle))
         return self.info(n_sweeps * self.d, count)
@@ -129,26 +140,29 @@ class CoordinateHitAndRun(_Sampler):
             raise ValueError(f"unknown scan {scan!r}; choose one of {', '.join(SCANS)}")
         self.scan = scan
         self._order = np.zeros(0, dtype=np.int64)
-        self._move = Move(self.indptr, self.c_indices, self.c_data, self.split, self.neg_inv, _NO_FLOATS,
-                          float("nan"), float(overrelaxation))
+        self.overrelaxation = float(overrelaxation)
         self._no_directions = np.zeros((0, self.d))
 
     def numbers_per_sweep(self):
         return 2 * self.d
 
     def move(self, state) -> Move:
-        return self._move
+        return Move(self.indptr, self.c_indices, self.c_data, self.split, self.neg_inv, _NO_FLOATS, float("nan"),
+                    self.overrelaxation, state.directions, state.A_directions)
 
-    def draw(self, rng, n_sweeps) -> Draws:
-        """The coordinate of every step (drawn, or in order), and its uniform."""
-        n = n_sweeps * self.d
+    def draw(self, state, n_sweeps) -> Draws:
+        """The coordinate of every step (drawn, or in order) and its uniform; a uniform per slow-direction chord."""
+        rng, n = state.rng, n_sweeps * self.d
         if self.scan == "random":
             coords = rng.integers(0, self.d, size=n)
         else:
             if len(self._order) < n:
                 self._order = np.tile(np.arange(self.d, dtype=np.int64), n_sweeps)
             coords = self._order[:n]
-        return Draws(coords, rng.random(n), self._no_directions)
+        uniforms = rng.random(n)
+        K = state.directions.shape[0]
+        return Draws(coords, uniforms, self._no_directions, rng.random(n_sweeps * K) if K else _NO_FLOATS)
+
 
 
 class _RandomDirection(_Sampler):
@@ -161,14 +175,15 @@ class _RandomDirection(_Sampler):
     def numbers_per_sweep(self):
         return self.d * (self.d + 1)
 
-    def draw(self, rng, n_sweeps) -> Draws:
+    def draw(self, state, n_sweeps) -> Draws:
         """A standard normal direction and a uniform per step."""
-        n = n_sweeps * self.d
+        rng, n = state.rng, n_sweeps * self.d
         directions = rng.standard_normal((n, self.d))
-        return Draws(_NO_INTS, rng.random(n), directions)
+        return Draws(_NO_INTS, rng.random(n), directions, _NO_FLOATS)
 
     def move(self, state) -> Move:
-        return Move(self.indptr, self.indices, self.data, _NO_INTS, _NO_FLOATS, self.work, float(state.radius), 0.0)
+        return Move(self.indptr, self.indices, self.data, _NO_INTS, _NO_FLOATS, self.work, float(state.radius), 0.0,
+                    state.directions, state.A_directions)
 
 
 class HitAndRun(_RandomDirection):

@@ -13,11 +13,12 @@ A block of sweeps of any method runs through the one driver
 
 from .ball_walk import ball_walk
 from .coordinate import coordinate_hit_and_run, coordinate_hit_and_run_split
+from .directions import direction_chords
 from .hit_and_run import hit_and_run
 from .linalg import chord, refresh_slack
 from .record import Recorder, idle_recorder, record_welford
 from .sweeps import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Move, run_sweeps
 
 __all__ = ["BALL_WALK", "COORDINATE", "Draws", "HIT_AND_RUN", "Move", "Recorder", "ball_walk", "chord",
-           "coordinate_hit_and_run", "coordinate_hit_and_run_split", "hit_and_run", "idle_recorder",
+           "coordinate_hit_and_run", "coordinate_hit_and_run_split", "direction_chords", "hit_and_run", "idle_recorder",
            "record_welford", "refresh_slack", "run_sweeps"]

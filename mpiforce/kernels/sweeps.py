@@ -17,6 +17,7 @@ from numba import njit
 
 from .ball_walk import ball_walk
 from .coordinate import coordinate_hit_and_run_split
+from .directions import direction_chords
 from .hit_and_run import hit_and_run
 from .record import record_welford
 
@@ -41,6 +42,11 @@ class Move(NamedTuple):
         The ball walk's radius (else NaN).
     overrelaxation : float
         Coordinate moves: the probability ``q`` of a reflected step (else 0).
+    directions : ndarray, shape (K, d)
+        Coordinate moves: fixed directions, one chord along each after every
+        sweep (:func:`~mpiforce.kernels.directions.direction_chords`); ``K = 0`` for none.
+    A_directions : ndarray, shape (K, m)
+        ``A u`` of each direction.
     """
 
     indptr: np.ndarray
@@ -51,6 +57,8 @@ class Move(NamedTuple):
     work: np.ndarray
     radius: float
     overrelaxation: float
+    directions: np.ndarray
+    A_directions: np.ndarray
 
 
 class Draws(NamedTuple):
@@ -65,24 +73,32 @@ class Draws(NamedTuple):
         walk's radial draw.
     directions : ndarray, shape (n, d)
         Random-direction moves: a standard normal direction per step (else shape (0, d)).
+    chord_uniforms : ndarray, shape (n_sweeps * K,)
+        Coordinate moves with ``K`` fixed directions: a ``U(0, 1)`` per chord (else empty).
     """
 
     coords: np.ndarray
     uniforms: np.ndarray
     directions: np.ndarray
+    chord_uniforms: np.ndarray
 
 
 @njit(cache=True, nogil=True)
 def sweep(method, t, slack, g, dr, s):
-    """Sweep ``s`` of a block: ``d`` steps of ``method``, reading that sweep's share of ``dr``.
+    """Sweep ``s`` of a block: ``d`` steps of ``method`` (coordinate moves: then ``K`` chords), reading that sweep's share of ``dr``.
 
     Returns the method's count: degenerate chords, or accepted ball-walk proposals.
     """
     d = t.shape[0]
     a, b = s * d, (s + 1) * d
     if method == COORDINATE:
-        return coordinate_hit_and_run_split(t, slack, g.indptr, g.split, g.indices, g.data, g.neg_inv,
-                                            dr.coords[a:b], dr.uniforms[a:b], g.overrelaxation)
+        count = coordinate_hit_and_run_split(t, slack, g.indptr, g.split, g.indices, g.data, g.neg_inv,
+                                             dr.coords[a:b], dr.uniforms[a:b], g.overrelaxation)
+        K = g.directions.shape[0]
+        if K > 0:
+            count += direction_chords(t, slack, g.directions, g.A_directions, dr.chord_uniforms[s * K:(s + 1) * K],
+                                      g.overrelaxation)
+        return count
     if method == HIT_AND_RUN:
         return hit_and_run(t, slack, g.indptr, g.indices, g.data, dr.directions[a:b], dr.uniforms[a:b], g.work)
     return ball_walk(t, slack, g.indptr, g.indices, g.data, dr.directions[a:b], dr.uniforms[a:b], g.radius,

@@ -33,6 +33,10 @@ class SamplerPlan:
     chains, sweeps, burn_in, seed, batches, refresh_every, trace_draws, checkpoint_every : int
     overrelaxation : float
         Probability of a reflected coordinate step.
+    slow_directions : int
+        tICA directions learned in burn-in (coordinate moves).
+    slow_lag : int or None
+        Their lag in sweeps (None: ``burn_in // 400``).
     baseline : str
         ``"exact-symmetry"`` or ``"sampled"`` (``"auto"`` resolved against the packing).
     depths : tuple of int
@@ -55,6 +59,8 @@ class SamplerPlan:
     checkpoint_every: int
     scan: str
     overrelaxation: float
+    slow_directions: int
+    slow_lag: int | None
     target_G_err: float | None
     max_sweeps: int | None
 
@@ -67,7 +73,9 @@ class SamplerPlan:
         return ChainSettings(method=self.method, sweeps=self.max_sweeps if self.target_run else self.sweeps,
                              burn_in=self.burn_in, seed=self.seed, n_batches=self.batches,
                              refresh_every=self.refresh_every, trace_draws=self.trace_draws, scan=self.scan,
-                             overrelaxation=self.overrelaxation)
+                             overrelaxation=self.overrelaxation,
+                             slow_directions=self.slow_directions if self.method == "coordinate-hit-and-run" else 0,
+                             slow_lag=self.slow_lag)
 
     def round_ends(self) -> list[int]:
         """Sweep counts (burn-in included) after which the chains are pooled: the end, or a target run's rounds."""
@@ -159,7 +167,8 @@ def plan_scene(scene: Scene) -> RunPlan:
                           seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],
                           refresh_every=s["refresh_every"], trace_draws=s["trace_draws"],
                           checkpoint_every=s["checkpoint_every"], scan=s["scan"],
-                          overrelaxation=float(s["overrelaxation"]), target_G_err=s["target_G_err"],
+                          overrelaxation=float(s["overrelaxation"]), slow_directions=s["slow_directions"],
+                          slow_lag=s["slow_lag"], target_G_err=s["target_G_err"],
                           max_sweeps=s["max_sweeps"])
     output = OutputPlan(path=scene["output.path"], writer=scene["output.writer"])
     return RunPlan(name=scene["name"], packing=packing, load=load, sampler=sampler, output=output, scene=scene)
