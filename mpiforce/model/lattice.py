@@ -33,6 +33,13 @@ def check_positive(name: str, value, what: str) -> float:
     return float(value)
 
 
+def check_choice(name: str, value, choices) -> str:
+    """One of ``choices`` (strings), as given."""
+    if value not in choices:
+        raise ParameterError(name, f"{{{name}}} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value
+
+
 def translation_invariant_baseline(load, layers: int, width: int) -> np.ndarray:
     """``<W[i, j]>_p = p + i w`` on every grain, shape (L, M): exact where the packing is periodic.
 

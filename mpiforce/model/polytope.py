@@ -151,6 +151,44 @@ class AffineLayer:
         m = self.mat.shape[0]
         return AffineLayer(self.mat[(np.arange(m) + k) % m])
 
+    def take(self, rows) -> "AffineLayer":
+        """Row ``j`` of the result is row ``rows[j]`` of this one, or zero where ``rows[j] < 0`` (no wrap)."""
+        rows = np.asarray(rows)
+        keep = np.flatnonzero(rows >= 0)
+        pick = sp.csr_array((np.ones(keep.size), (keep, rows[keep])), shape=(rows.size, self.mat.shape[0]))
+        return AffineLayer(pick @ self.mat)
+
+
+def deepest_interior_point(A, b):
+    """The point of ``{t : A t + b >= 0}`` whose smallest slack is largest, and that slack.
+
+    One linear programme (HiGHS interior point, through :func:`scipy.optimize.linprog`):
+    maximise ``s`` subject to ``A t + b >= s``.  A positive slack means a
+    strictly interior point; zero or less, an empty or flat polytope.
+
+    Parameters
+    ----------
+    A : sparse matrix, shape (m, d)
+    b : ndarray, shape (m,)
+
+    Returns
+    -------
+    t : ndarray, shape (d,)
+    margin : float
+        ``min(A t + b)``, recomputed (NaN if the programme failed).
+    """
+    from scipy.optimize import linprog
+    m, d = A.shape
+    cost = np.zeros(d + 1)
+    cost[-1] = -1.0
+    lhs = sp.hstack([-sp.csr_array(A), sp.csr_array(np.ones((m, 1)))], format="csr")
+    bound = float(np.abs(b).max()) if m else 1.0
+    res = linprog(cost, A_ub=lhs, b_ub=b, bounds=[(None, None)] * d + [(None, bound)], method="highs-ipm")
+    if res.status != 0:
+        return np.zeros(d), float("nan")
+    t = res.x[:d]
+    return t, float(np.min(A @ t + b))
+
 
 def assemble(per_grain: list[list[AffineLayer]], d: int):
     """Stack per-layer affine blocks into one ``(D, d0)`` pair.
