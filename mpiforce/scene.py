@@ -43,6 +43,8 @@ SCHEMA = {
         "layers": ((int,), REQUIRED),
         "width": ((int,), None),  # the packing's default, 2L + 1, filled in by the plan
         "lateral": (_NUM, _model_default(HexagonalPacking, "lateral")),
+        "sides": ((str,), _model_default(HexagonalPacking, "sides")),
+        "lateral_sum": ((str,), None),  # the packing's default for its sides ("layer" if periodic), filled in by the plan
         "mu": (_NUM, _model_default(RectangularPacking, "mu")),
         "angle": (_NUM, _model_default(RectangularPacking, "angle")),
     },
@@ -75,6 +77,9 @@ ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layer
             for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
 BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
+# Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
+# identity leaves them out at these values, so checkpoints and outputs written before them still match.
+LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer"}
 # The model's parameter names, and the scene keys that set them.
 PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
 

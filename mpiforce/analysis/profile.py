@@ -26,17 +26,23 @@ from .response import broadening
 SIGNIFICANCE = 3.0  # 3, not 2: a depth offers ~L/2 places for a chance maximum
 
 
+def _distance(x, i):
+    """``|x|`` of layer ``i``'s slots, rounded so that mirror images match (NaN where no grain is)."""
+    return np.round(np.abs(np.asarray(x[i], dtype=float)), 6)
+
+
 def mirror(G, x, i):
     """``(|x| values, mirror-averaged G)`` of layer ``i``; shapes (K,), (K,)."""
-    ax = np.round(np.abs(x[i]), 6)
-    keys = np.unique(ax)
+    ax = _distance(x, i)
+    keys = np.unique(ax[np.isfinite(ax)])
     return keys, np.array([G[i][ax == k].mean() for k in keys])
 
 
 def mirror_error(G_err, x, i):
     """Standard error of each mirror average of layer ``i`` (independent errors assumed); shape (K,)."""
-    ax = np.round(np.abs(x[i]), 6)
-    return np.array([np.sqrt((G_err[i][ax == k] ** 2).sum()) / (ax == k).sum() for k in np.unique(ax)])
+    ax = _distance(x, i)
+    keys = np.unique(ax[np.isfinite(ax)])
+    return np.array([np.sqrt((G_err[i][ax == k] ** 2).sum()) / (ax == k).sum() for k in keys])
 
 
 def peaks(G, x, G_err=None):
@@ -91,4 +97,4 @@ def lattice_line(values, x, z) -> float:
 def centre(values, x, z) -> float:
     """Mean of ``values[z - 1]`` over the grain(s) nearest ``x = 0``."""
     ax = np.abs(x[z - 1])
-    return float(values[z - 1][ax == ax.min()].mean())
+    return float(values[z - 1][ax == np.nanmin(ax)].mean())

@@ -25,6 +25,13 @@ def response(loaded, reference, overload: float):
     return G, G_err
 
 
+def _grains(G_layer, x_layer):
+    """The layer's grains only: a slot whose ``x`` is NaN holds none (an odd layer between walls)."""
+    x_layer = np.asarray(x_layer, dtype=float)
+    keep = np.isfinite(x_layer)
+    return np.asarray(G_layer, dtype=float)[keep], x_layer[keep]
+
+
 def _with_seam(G_layer, x_layer, width):
     """Split a grain sitting on the seam ``x = -M/2`` into halves at ``-M/2`` and ``+M/2``."""
     seam = np.isclose(x_layer, -width / 2)
@@ -41,6 +48,7 @@ def broadening(G, x, half_line: bool = False):
     Parameters
     ----------
     G, x : ndarray, shape (L, M)
+        ``x`` is NaN where a slot holds no grain; such slots are left out.
     half_line : bool
         Use ``G+ = G / sum_{x>0} G`` over ``x > 0`` and its own mean (the
         paper's choice for ``mu = 0.3``).
@@ -53,7 +61,7 @@ def broadening(G, x, half_line: bool = False):
     width = G.shape[1]
     out = np.empty(G.shape[0])
     for i in range(G.shape[0]):
-        g, xx = _with_seam(G[i], x[i], width)
+        g, xx = _with_seam(*_grains(G[i], x[i]), width)
         if half_line:
             keep = xx > 0
             g, xx = g[keep], xx[keep]

@@ -14,17 +14,22 @@ def horizontal_fluctuation(polytope):
     MODEL.md's names, per grain ``(i, j)``:
 
     - hexagonal: ``h[i, j] - h[i, j-1]``, the net horizontal force of its two side contacts;
+      between walls a wall's force stands in for the missing neighbour of an
+      even layer's edge grain, and an odd layer's edge grain has one side contact only;
     - rectangular: ``Ta[i, j]``, the tangential force of its lower-left contact.
 
     Returns
     -------
     D_fl : scipy.sparse.csr_array, shape (L*M, d)
     d0_fl : ndarray, shape (L*M,)
-        The variable is ``D_fl t + d0_fl``, flat over ``(i, j)``.
+        The variable is ``D_fl t + d0_fl``, flat over ``(i, j)``; NaN in
+        ``d0_fl`` where a slot holds no grain.
     """
     P = polytope
     n = P.layers * P.width
     per = len(P.force_names)
+    if P.packing.kind == "hexagonal" and "wall" in P.force_names:
+        return _walled_side_forces(P)
     if P.packing.kind == "hexagonal":
         h = P.D[np.arange(n) * per]
         h0 = P.d0[np.arange(n) * per]
@@ -33,3 +38,27 @@ def horizontal_fluctuation(polytope):
         return sp.csr_array(h - h[left]), h0 - h0[left]
     ta = P.force_names.index("Ta")
     return sp.csr_array(P.D[np.arange(n) * per + ta]), P.d0[np.arange(n) * per + ta]
+
+
+def _walled_side_forces(P):
+    """``right - left`` side force of every grain of a walled box (docs/boundaries.md)."""
+    L, M, per = P.layers, P.width, len(P.force_names)
+    row = np.arange(L * M * per).reshape(L, M, per)
+    exists = np.isfinite(P.d0).reshape(L, M, per)
+    h, wall = P.force_names.index("h"), P.force_names.index("wall")
+    right = np.where(exists[..., h], row[..., h], np.where(exists[..., wall], row[..., wall], -1))
+    left = np.full((L, M), -1)
+    left[:, 1:] = np.where(exists[:, :-1, h], row[:, :-1, h], -1)
+    left[:, 0] = np.where(exists[:, 0, wall], row[:, 0, wall], -1)
+    D = sp.csr_array(P.D)
+    d0 = np.nan_to_num(P.d0)
+
+    def pick(rows):
+        rows = rows.ravel()
+        keep = np.flatnonzero(rows >= 0)
+        S = sp.csr_array((np.ones(keep.size), (keep, rows[keep])), shape=(L * M, D.shape[0]))
+        return S @ D, S @ d0
+
+    (Dr, dr), (Dl, dl) = pick(right), pick(left)
+    present = P.packing.grains().ravel()
+    return sp.csr_array(Dr - Dl), np.where(present, dr - dl, np.nan)

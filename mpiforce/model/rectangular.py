@@ -65,6 +65,10 @@ class RectangularPacking:
         """At ``mu = 0`` every tangential force is zero: the ensemble is one point."""
         return self.mu == 0
 
+    def grains(self) -> np.ndarray:
+        """Every slot of the ``(L, M)`` grid holds a grain (periodic sides), shape (L, M)."""
+        return np.ones((self.layers, self.width), bool)
+
     def exact_baseline(self, load: Load) -> np.ndarray:
         """``<W[i, j]>_p = p + i w``: translation invariance of the periodic packing; shape (L, M)."""
         return translation_invariant_baseline(load, self.layers, self.width)

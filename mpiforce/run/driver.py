@@ -73,12 +73,14 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=sys.s
     """
     if out_path is not None:
         plan = plan.with_output(out_path)
+    # Built first, so that a scene with no ensemble (walls too weak for the load) leaves no checkpoint behind.
+    polytopes = [plan.polytope()] + ([plan.polytope(reference=True)] if plan.sampler.baseline == "sampled" else [])
     lock = OutputLock(plan.output.path)
     try:
         status = on_root(comm, lambda: prepare_output(plan, force, resume, lock))
         if status == "complete":
             return RunOutcome("already-complete", plan.output.path)
-        return _sample(plan, comm, status == "resume", stream, should_stop)
+        return _sample(plan, polytopes, comm, status == "resume", stream, should_stop)
     finally:
         lock.release()
 
@@ -93,14 +95,13 @@ def choose_writer(wanted: str, comm) -> str:
     return wanted
 
 
-def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
-    """The body of :func:`run_scene`, once the output is locked and checked."""
+def _sample(plan, polytopes, comm, resuming, stream, should_stop) -> RunOutcome:
+    """The body of :func:`run_scene`, once the output is locked and checked; ``polytopes``: loaded[, reference]."""
     out_path = plan.output.path
     ckpt = Checkpoint(checkpoint_dir(out_path), plan.identity())
     writer = choose_writer(plan.output.writer, comm)
     s = plan.sampler
     rows = plan.recorded_rows
-    polytopes = [plan.polytope()] + ([plan.polytope(reference=True)] if s.baseline == "sampled" else [])
     exact_reference = None if s.baseline == "sampled" else polytopes[0].exact_baseline().ravel()[rows]
     ensembles = [RankChains(P, s, e, rows, comm, ckpt, resuming) for e, P in enumerate(polytopes)]
     ensembles[0].runner.warm_up()  # compile before the clock starts

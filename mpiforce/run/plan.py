@@ -17,7 +17,7 @@ import numpy as np
 from ..chains import ChainSettings
 from ..errors import ParameterError, SceneError
 from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load
-from ..scene import PARAMETER_KEYS, Scene, read_scene
+from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
 
 # Bumped whenever the checkpoint's contents change.
 CHECKPOINT_FORMAT = 1
@@ -104,18 +104,32 @@ class RunPlan:
     scene: Scene
 
     def polytope(self, reference: bool = False) -> ForcePolytope:
-        """The loaded ensemble, or with ``reference`` the same scene at ``F = 0``."""
-        return self.packing.polytope(self.load.reference() if reference else self.load)
+        """The loaded ensemble, or with ``reference`` the same scene at ``F = 0``.
+
+        Raises
+        ------
+        SceneError
+            Where the model finds no ensemble (walls too weak for the load, say), naming the scene's key;
+            every rank raises it alike.
+        """
+        return _model(lambda: self.packing.polytope(self.load.reference() if reference else self.load),
+                      collective=True)
 
     @property
     def recorded_rows(self) -> np.ndarray:
-        """Flat grain indices ``(z - 1) M + j`` of the recorded ``W``, shape (n_obs,)."""
+        """Flat grain indices ``(z - 1) M + j`` of the recorded ``W``, shape (n_obs,); slots without a grain left out."""
         M = self.packing.width
-        return np.concatenate([(z - 1) * M + np.arange(M) for z in self.sampler.depths])
+        present = self.packing.grains()
+        return np.concatenate([(z - 1) * M + np.flatnonzero(present[z - 1]) for z in self.sampler.depths])
 
     def identity(self) -> dict:
-        """What a checkpoint or a finished output must match to belong to this run."""
-        values = {k: v for k, v in self.scene.values.items() if not k.startswith("output.")}
+        """What a checkpoint or a finished output must match to belong to this run.
+
+        Keys added later (:data:`~mpiforce.scene.LATER_KEYS`) are left out at the
+        values that mean the scene as it was before them.
+        """
+        values = {k: v for k, v in self.scene.values.items()
+                  if not k.startswith("output.") and not (k in LATER_KEYS and v == LATER_KEYS[k])}
         return {"format": CHECKPOINT_FORMAT, "model_version": MODEL_VERSION, "scene": values}
 
     def with_output(self, path) -> "RunPlan":
@@ -124,12 +138,17 @@ class RunPlan:
                        self.scene)
 
 
-def _model(make):
-    """Build a model object; its :class:`ParameterError` is said in the scene's keys."""
+def _model(make, collective=False):
+    """Build a model object; its :class:`ParameterError` is said in the scene's keys.
+
+    ``collective``: every rank builds the same object and fails alike (see :class:`~mpiforce.errors.SceneError`).
+    """
     try:
         return make()
     except ParameterError as exc:
-        raise SceneError(exc.render(PARAMETER_KEYS)) from None
+        error = SceneError(exc.render(PARAMETER_KEYS))
+        error.collective = collective
+        raise error from None
 
 
 def plan_scene(scene: Scene) -> RunPlan:
@@ -145,7 +164,10 @@ def plan_scene(scene: Scene) -> RunPlan:
     packing_values.pop("kind")
     packing = _model(lambda: cls(**packing_values))
     load = _model(lambda: Load(**scene.section("load")))
-    scene = scene.with_values(**{"packing.width": packing.width})
+    filled = {"packing.width": packing.width}
+    if scene.kind == "hexagonal":
+        filled["packing.lateral_sum"] = packing.lateral_sum
+    scene = scene.with_values(**filled)
     s = scene.section("sampler")
     baseline = s["baseline"]
     if baseline == "auto":
