@@ -221,3 +221,19 @@ def test_global_lateral_sum_keeps_the_exact_baseline():
     c, _ = exact_centroid(P.A.toarray(), P.b, P.t0)
     np.testing.assert_allclose(P.W(c), P.exact_baseline(), rtol=1e-9)
     assert walls(layers=2, width=5, overload=0.0).exact_baseline() is None
+
+
+def test_walled_fluctuation_variable_is_right_minus_left_side_force():
+    """h[i, j] - h[i, j-1] with a wall's force in place of the missing neighbour; one side only in odd layers."""
+    from mpiforce.model import horizontal_fluctuation
+    P = walls(layers=4, width=7, overload=2.0)
+    D, d0 = horizontal_fluctuation(P)
+    for t in interior_points(P, 3, seed=2):
+        f = P.forces(t)
+        h, wall = np.nan_to_num(f[..., 0]), np.nan_to_num(f[..., 3])
+        want = h - np.concatenate([np.zeros((4, 1)), h[:, :-1]], axis=1)
+        want[0::2, 0] = h[0::2, 0] - wall[0::2, 0]
+        want[0::2, -1] = wall[0::2, -1] - h[0::2, -2]
+        want[1::2, -1] = np.nan
+        np.testing.assert_allclose(D @ t + d0, want.ravel(), atol=1e-12)
+        assert abs(want[1, 0] - h[1, 0]) < 1e-15 and abs(want[1, -2] + h[1, -3]) < 1e-15
