@@ -143,3 +143,14 @@ def test_sampled_forces_match_the_exact_centroid(name):
     c, _ = exact_centroid(Q.A.toarray(), Q.b, Q.t0)
     z = _force_z_scores(P, Q.D @ c + Q.d0)
     assert np.max(np.abs(z)) > K_SIGMA, f"{name}: the 5% stronger box passed"
+
+
+def test_batch_jackknife_of_G_is_the_runs_G_err(walled_run):
+    """On a real run (sampled reference too) the jackknife of G itself gives back the batch-means G_err."""
+    from mpiforce.analysis.bootstrap import BatchJackknife
+    _, out = walled_run
+    r = read_result(out)
+    G, err = BatchJackknife.from_run(r, 3.0).estimate(lambda g: g)
+    np.testing.assert_array_equal(G, r.G)
+    ratio = err[1:] / r.G_err[1:]
+    assert 0.8 < np.nanmedian(ratio) < 1.25 and np.nanmin(ratio) > 0.4

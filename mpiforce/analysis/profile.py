@@ -14,6 +14,30 @@ Definitions (also in the paper analysis' README):
 - ``dx(z)`` slope: least-squares slope of ``dx`` over the lower half of the
   packing (``z > L/2``).
 
+That ``z*`` depends on precision: the margin is a multiple of the errors, so
+an off-centre peak of a fixed height counts as one more depth the smaller the
+errors are.  Two definitions that depend on the mean profile only (their
+errors from :mod:`~mpiforce.analysis.bootstrap`):
+
+- ``z*_curv`` (:func:`crossover_curvature`): ``c2`` is the curvature at the
+  centre, the slope against ``x^2`` of a least-squares line through the
+  mirror averages ``Gm(|x|)`` with ``|x| <= window`` (default 2.5: the grains
+  at 0, 1, 2 or at 1/2, 3/2, 5/2).  ``c2 > 0``: the centre is a dip between
+  two peaks.  ``z*_curv`` is the first depth where ``c2 <= 0``, from the
+  depth where the lattice-line peaks ``|x| = (z - 1)/2`` reach the window's
+  edge down (``z = 6`` for the default; inside the window a peak would read
+  as a maximum at the centre), interpolated linearly between that depth and
+  the one above.  For a crossover above ``z = 6`` use ``window = 1.5`` (two
+  grains: noisier, from ``z = 4``);
+- ``z*_line`` (:func:`crossover_line_centre`): the same for ``Gm`` on the
+  lattice line ``|x| = (z - 1)/2`` minus ``Gm`` at the centre.
+
+Both scan from the top, where the dip is deep, so the noise of the flat deep
+profile (where ``c2`` is tiny) cannot move them; and both are continuous in
+``G``, so a resampled ``G`` moves them a little, not by whole depths.  On a
+profile whose peaks leave the lattice lines before they merge, ``z*_line``
+comes first.
+
 Dependency rule: numpy and :mod:`~mpiforce.analysis.response`; inputs are plain arrays.
 """
 
@@ -98,3 +122,60 @@ def centre(values, x, z) -> float:
     """Mean of ``values[z - 1]`` over the grain(s) nearest ``x = 0``."""
     ax = np.abs(x[z - 1])
     return float(values[z - 1][ax == np.nanmin(ax)].mean())
+
+
+CURVATURE_WINDOW = 2.5
+
+
+def centre_curvature(G, x, window: float = CURVATURE_WINDOW):
+    """``c2`` of every depth: slope of ``Gm`` against ``x^2`` over ``|x| <= window``; shape (L,).
+
+    NaN where the window holds fewer than two distinct ``|x|``.
+    """
+    out = np.full(G.shape[0], np.nan)
+    for i in range(G.shape[0]):
+        keys, gm = mirror(G, x, i)
+        near = keys <= window + 1e-9
+        if near.sum() >= 2:
+            out[i] = np.polyfit(keys[near] ** 2, gm[near], 1)[0]
+    return out
+
+
+def first_sign_change(values, first: int = 1) -> float:
+    """The first depth from ``first`` down where ``values`` turns from ``> 0`` to ``<= 0``, interpolated; (L,) in.
+
+    With ``k`` the first depth ``>= first`` where ``values[k-1] > 0`` and
+    ``values[k] <= 0``, the zero of the line through ``(k, values[k-1])`` and
+    ``(k + 1, values[k])``.  ``first`` if ``values`` is not positive there; NaN if it never turns.
+    """
+    v = np.asarray(values, dtype=float)[first - 1:]
+    if not v[0] > 0:
+        return float(first)
+    turns = np.flatnonzero((v[:-1] > 0) & (v[1:] <= 0))
+    if not turns.size:
+        return np.nan
+    k = turns[0]
+    return float(first + k + v[k] / (v[k] - v[k + 1]))
+
+
+def crossover_curvature(G, x, window: float = CURVATURE_WINDOW) -> float:
+    """``z*_curv``: the first depth from :func:`curvature_start` down where the centre stops being a dip (``c2 <= 0``), interpolated."""
+    return first_sign_change(centre_curvature(G, x, window), first=curvature_start(window))
+
+
+def curvature_start(window: float = CURVATURE_WINDOW) -> int:
+    """First depth :func:`crossover_curvature` looks at: where the lattice-line peaks ``|x| = (z - 1)/2`` reach the window's edge."""
+    return max(3, int(np.floor(2 * window + 1e-9)) + 1)
+
+
+def line_centre_gap(G, x):
+    """``Gm`` on the lattice line minus ``Gm`` at the centre at every depth; shape (L,), NaN for ``z < 3``."""
+    out = np.full(G.shape[0], np.nan)
+    for z in range(3, G.shape[0] + 1):
+        out[z - 1] = lattice_line(G, x, z) - centre(G, x, z)
+    return out
+
+
+def crossover_line_centre(G, x) -> float:
+    """``z*_line``: the first depth from ``z = 3`` down where the centre carries as much as the lattice line, interpolated."""
+    return first_sign_change(line_centre_gap(G, x), first=3)

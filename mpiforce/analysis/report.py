@@ -9,22 +9,30 @@ from __future__ import annotations
 import base64
 import html
 import io
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from ..store import read_result
 from .convergence import autocorrelation, integrated_time
+from .bootstrap import BatchJackknife
 from .criteria import RHAT_LIMIT, rhat_too_large
-from .response import broadening
+from .response import CLIP, clipped_width
 
 N_SLOWEST = 3
 
 
+def widths(run):
+    """:func:`~mpiforce.analysis.response.clipped_width` of every depth and its batch-jackknife error; (L,) each."""
+    overload = tomllib.loads(run.scene)["load"]["overload"]
+    return BatchJackknife.from_run(run, overload).estimate(lambda G: clipped_width(G, run.x))
+
+
 def layer_table(run) -> list[dict]:
-    """Per recorded depth: sum G, worst G_err, worst R-hats, smallest ESS, broadening."""
+    """Per recorded depth: sum G, worst G_err, worst R-hats, smallest ESS, width ``dx`` and its error."""
     G, G_err, x, z, rec = run.G, run.G_err, run.x, run.z, run.recorded
-    dx = broadening(np.where(np.isfinite(G), G, 0.0), x)
+    dx, dx_err = widths(run)
     loaded = run.loaded
 
     def worst(name, i, fn):
@@ -42,12 +50,20 @@ def layer_table(run) -> list[dict]:
             z=int(depth), sum_G=float(np.nansum(G[i])), max_G_err=float(np.nanmax(G_err[i])),
             rhat=worst("rhat_W", i, np.max), rhat_rank=worst("rhat_rank_W", i, np.max),
             ess=worst("ess_W", i, np.min), ess_bulk=worst("ess_bulk_W", i, np.min),
-            tau=worst("tau_W", i, np.max), dx=float(dx[i])))
+            tau=worst("tau_W", i, np.max), dx=float(dx[i]), dx_err=float(dx_err[i])))
     return rows
+
+
+WIDTH_NOTE = (f"dx: standard deviation of G within {CLIP:g} dx of the loaded grain (clipped_width; no clamping, "
+              "n/a where not positive), error: batch jackknife.")
 
 
 def _fmt(v, spec):
     return "n/a" if v is None or not np.isfinite(v) else format(v, spec)
+
+
+def _width(row) -> str:
+    return "n/a" if not np.isfinite(row["dx"]) else f"{row['dx']:.3f} +- {row['dx_err']:.3f}"
 
 
 def summary_text(run: dict) -> str:
@@ -58,15 +74,16 @@ def summary_text(run: dict) -> str:
         f"ranks {run.ranks}, steps {run.steps}, sampling {run.wall_seconds:.2f} s",
         "",
         f"{'z':>4} {'sum G':>9} {'max G_err':>10} {'worst rhat':>10} {'rank rhat':>10} "
-        f"{'min ess':>8} {'bulk ess':>9} {'max tau':>8} {'dx':>7}",
+        f"{'min ess':>8} {'bulk ess':>9} {'max tau':>8} {'dx +- error':>15}",
     ]
     for r in layer_table(run):
         lines.append(f"{r['z']:>4d} {r['sum_G']:>9.5f} {r['max_G_err']:>10.2e} {_fmt(r['rhat'], '.4f'):>10} "
                      f"{_fmt(r['rhat_rank'], '.4f'):>10} {_fmt(r['ess'], '.0f'):>8} {_fmt(r['ess_bulk'], '.0f'):>9} "
-                     f"{_fmt(r['tau'], '.1f'):>8} {r['dx']:>7.3f}")
+                     f"{_fmt(r['tau'], '.1f'):>8} {_width(r):>15}")
     lines.append("")
     lines.append("rhat: split R-hat from the Welford batches; rank rhat, bulk ess: arviz on the thinned traces;")
     lines.append("ess: batch means (the estimator behind G_err); tau: sweeps, n/a where the trace cannot support it.")
+    lines.append(WIDTH_NOTE)
     lines.append("")
     lines.extend([f"WARNING: {w}" for w in run.warnings] or ["no warnings"])
     return "\n".join(lines) + "\n"
@@ -253,13 +270,13 @@ def _html(run, text, figures, images, acf_notes) -> str:
     warn = run.warnings
     rows = layer_table(run)
     head = ("<tr><th>z</th><th>sum G</th><th>max G_err</th><th>worst R-hat</th><th>worst rank R-hat</th>"
-            "<th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th><th>dx</th></tr>")
+            "<th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th><th>dx +- error</th></tr>")
     body = "".join(
         f"<tr><td>{r['z']}</td><td>{r['sum_G']:.5f}</td><td>{r['max_G_err']:.2e}</td>"
         f"<td class='{'bad' if rhat_too_large(r['rhat']) else ''}'>{_fmt(r['rhat'], '.4f')}</td>"
         f"<td class='{'bad' if rhat_too_large(r['rhat_rank']) else ''}'>"
         f"{_fmt(r['rhat_rank'], '.4f')}</td><td>{_fmt(r['ess'], '.0f')}</td><td>{_fmt(r['ess_bulk'], '.0f')}</td>"
-        f"<td>{_fmt(r['tau'], '.1f')}</td><td>{r['dx']:.3f}</td></tr>" for r in rows)
+        f"<td>{_fmt(r['tau'], '.1f')}</td><td>{_width(r)}</td></tr>" for r in rows)
     banner = ("<div class='warn'><b>Warnings</b><ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warn)
               + "</ul></div>") if warn else f"<p class='ok'>No warnings: R-hat at most {RHAT_LIMIT} everywhere.</p>"
     figs = "".join(
@@ -280,7 +297,7 @@ stop reason <b>{html.escape(str(run.stop_reason))}</b>; baseline {html.escape(st
 <h2>Per layer</h2><table>{head}{body}</table>
 <p>R-hat: split, from the Welford batches; rank R-hat and bulk ESS: arviz on the thinned traces; ESS: batch
 means, the estimator behind G_err; tau: integrated autocorrelation time with Sokal's window, n/a where the
-trace is too short or too thinned to support it.</p>
+trace is too short or too thinned to support it. {html.escape(WIDTH_NOTE)}</p>
 <ul>{notes}</ul>
 {figs}
 <h2>Scene</h2><pre>{html.escape(str(run.scene))}</pre>

@@ -1,4 +1,10 @@
-"""The mean response ``G(x, z)`` and its broadening (MODEL.md, "W, response")."""
+"""The mean response ``G(x, z)``, its broadening (MODEL.md, "W, response") and a width robust to noise.
+
+:func:`broadening` is MODEL.md's ``dx``, over the whole layer; its variance is
+clamped at 0 where far-field noise, weighted by ``x^2``, makes it negative.
+:func:`clipped_width` is the width of the central part only, never clamped
+(docs: its docstring); the report shows it with a batch-jackknife error.
+"""
 
 from __future__ import annotations
 
@@ -68,6 +74,66 @@ def broadening(G, x, half_line: bool = False):
             g = g / g.sum()
         mean = np.sum(xx * g)
         out[i] = np.sqrt(max(np.sum(xx * xx * g) - mean**2, 0.0))
+    return out
+
+
+CLIP = 3.0  # the window of clipped_width, in units of the width itself
+
+
+def clipped_width(G, x, clip: float = CLIP, max_iter: int = 100):
+    """Width of every layer from the grains within ``clip`` widths of the loaded grain only; shape (L,).
+
+    ``dx_c`` is the standard deviation of ``G`` over the grains with
+    ``|x| <= clip * dx_c``, found by iterating that window from the
+    lattice-line cone ``|x| <= (z - 1)/2 + 1`` (iterative clipping, as in
+    sigma clipping, but on the profile's own width rather than on its errors).
+    The window follows the profile, not the errors, so the measure does not
+    move as errors shrink, and the far field, where ``G`` is mostly noise and
+    ``x^2`` weights it most, is left out: no clamping is needed.
+    Where the window's variance is not positive the value is NaN, never 0.
+
+    For a Gaussian profile of standard deviation ``s``, ``dx_c = 0.9866 s``
+    at ``clip = 3`` (the truncated second moment); a self-similar profile
+    ``G = f(x / s) / s`` gives ``dx_c`` proportional to ``s``, so power laws of
+    ``dx_c`` against depth are those of the profile.
+
+    Parameters
+    ----------
+    G, x : ndarray, shape (L, M)
+        ``x`` is NaN where a slot holds no grain; a periodic seam grain counts half at each end.
+    clip : float
+    max_iter : int
+        Iterations of the window at most; where the window cycles between
+        grain sets, the mean width over the cycle is returned.
+
+    Returns
+    -------
+    ndarray, shape (L,)
+        0 for a layer whose response is a single grain (the loaded layer).
+    """
+    G = np.asarray(G, dtype=float)
+    out = np.full(G.shape[0], np.nan)
+    for i in range(G.shape[0]):
+        g, xx = _with_seam(*_grains(G[i], x[i]), G.shape[1])
+        order = np.argsort(np.abs(xx), kind="stable")
+        g, xx = g[order], xx[order]
+        seen, widths = [], []
+        n = int(np.searchsorted(np.abs(xx), i / 2 + 1 + 1e-9, side="right"))
+        for _ in range(max_iter):
+            if n in seen:
+                out[i] = np.mean(widths[seen.index(n):])
+                break
+            w, v = g[:n], xx[:n]
+            total = w.sum()
+            mean = np.sum(v * w) / total if total > 0 else np.nan
+            var = np.sum((v - mean) ** 2 * w) / total if total > 0 else np.nan
+            if not var >= 0:
+                break
+            seen.append(n)
+            widths.append(np.sqrt(var))
+            n = max(1, int(np.searchsorted(np.abs(xx), clip * np.sqrt(var) + 1e-9, side="right")))
+        else:
+            out[i] = np.mean(widths[-2:])
     return out
 
 

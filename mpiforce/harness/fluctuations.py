@@ -3,10 +3,26 @@
 ``delta[i, j]`` is the standard deviation, in the loaded ensemble, of the
 fluctuation variable of :func:`~mpiforce.model.horizontal_fluctuation`,
 compared with the mean load ``W`` on the lattice lines ``x = +-(z - 1)/2``
-and at the centre.  Since ``W`` always includes the background load ``p +
-i w``, the comparison that can cross over is the overload's share ``excess
-= W - (p + i w) = F G`` on the lattice line against ``delta`` there;
-``z_x`` is the first depth ``z >= 2`` where ``excess / delta < 1``.
+and at the centre.  Since ``W`` always includes the background load, the
+comparison that can cross over is the overload's share ``excess = W - <W>_p =
+F G`` on the lattice line against ``delta`` there.  The background is
+``p + i w`` where symmetry makes it exact; between walls it is the mean of
+reference chains run beside the loaded ones (its own error is not propagated).
+
+The crossover depth where ``excess ~ delta`` comes in two readings of ``delta``
+(:data:`DELTA_READINGS`), since the paper says only "the typical size":
+
+- ``"std"``: ``delta`` is the standard deviation (threshold ``excess / delta = 1``);
+- ``"range"``: the range of a uniform distribution of that standard deviation,
+  ``2 sqrt(3) = 3.46`` times larger (threshold ``excess / delta = 3.46``).  It is
+  not the exact range over the polytope, which is larger still and not computed.
+
+and two definitions: ``z_x`` (:func:`~mpiforce.analysis.profile.crossing`), the
+first depth ``z >= 2`` with ``excess / delta < 1``, a whole depth, as before; and
+``z_x`` interpolated (:func:`~mpiforce.analysis.profile.first_sign_change`), the
+same first depth with the threshold's crossing linearly interpolated between
+it and the depth above, so that it moves continuously with the data (and its
+bootstrap error is not a whole depth).
 
 Both come from the same chains, run here in-process on the scene's
 polytope, recording ``W`` and the fluctuation variable of every grain.
@@ -22,25 +38,37 @@ import dataclasses
 import numpy as np
 import scipy.sparse as sp
 
-from ..analysis.profile import centre, crossing, lattice_line
+from ..analysis.profile import centre, crossing, first_sign_change, lattice_line
 from ..chains import merge_many, run_chains
-from ..model import horizontal_fluctuation
+from ..model import ForcePolytope, horizontal_fluctuation
 
-# Spawn key of these chains, apart from the loaded (0) and reference (1) chains of ``mpiforce run``.
+# Spawn key of these chains, apart from the loaded (0) and reference (1) chains of ``mpiforce run``;
+# the reference chains of a walled scene use ANALYSIS_STREAM + 1.
 ANALYSIS_STREAM = 2
+# Reading of delta -> the threshold of excess / delta (standard deviation) that it means.
+DELTA_READINGS = {"std": 1.0, "range": 2.0 * np.sqrt(3.0)}
 
 
-def scene_chains(plan, chains: int, sweeps: int):
+def scene_chains(plan, chains: int, sweeps: int, reference: bool = False):
     """Per-chain ``(n, mean, m2)`` of ``[W, fluctuation]`` of every grain, and the polytope.
 
     Burn-in is a tenth of ``sweeps``; the scene's sampler settings otherwise.
+    ``reference``: the same scene at ``F = 0``, on its own streams.  Slots
+    without a grain (walls) are NaN.
     """
-    P = plan.polytope()
+    P = plan.polytope(reference=reference)
     D_fl, d0_fl = horizontal_fluctuation(P)
     both = dataclasses.replace(P, C=sp.csr_array(sp.vstack([P.C, D_fl])), w0=np.concatenate([P.w0, d0_fl]))
     settings = dataclasses.replace(plan.sampler.chain_settings(), sweeps=sweeps, burn_in=max(1, sweeps // 10))
-    done = run_chains(both, settings, range(chains), ANALYSIS_STREAM, np.arange(2 * P.layers * P.width))
-    return P, [merge_many(*chain.batches.used()) for chain in done]
+    rows = np.flatnonzero(np.isfinite(both.w0))
+    done = run_chains(both, settings, range(chains), ANALYSIS_STREAM + int(reference), rows)
+    stats = []
+    for chain in done:
+        n, mean, m2 = merge_many(*chain.batches.used())
+        full_mean, full_m2 = np.full(len(both.w0), np.nan), np.full(len(both.w0), np.nan)
+        full_mean[rows], full_m2[rows] = mean, m2
+        stats.append((n, full_mean, full_m2))
+    return P, stats
 
 
 def profiles(P, stats, background):
@@ -48,7 +76,8 @@ def profiles(P, stats, background):
 
     ``W`` is the mean over the pooled chains; ``delta`` the square root of the
     mean within-chain variance (so that disagreement between unconverged
-    chains does not count as fluctuation).
+    chains does not count as fluctuation).  ``background``: ``<W>_p`` per
+    depth, shape (L,), or per grain, shape (L, M).
     """
     n, mean, _ = merge_many(np.array([s[0] for s in stats]), np.array([s[1] for s in stats]),
                             np.array([s[2] for s in stats]))
@@ -57,32 +86,67 @@ def profiles(P, stats, background):
     W = mean[:k].reshape(P.layers, P.width)
     delta = np.sqrt(within[k:]).reshape(P.layers, P.width)
     zs = range(1, P.layers + 1)
+    background = np.asarray(background, dtype=float)
+    if background.ndim == 2:
+        background = np.array([lattice_line(background, P.x, z) for z in zs])
     line = np.array([lattice_line(W, P.x, z) for z in zs])
     dline = np.array([lattice_line(delta, P.x, z) for z in zs])
     return np.array([line, dline, [centre(W, P.x, z) for z in zs], [centre(delta, P.x, z) for z in zs],
                      (line - background) / dline])
 
 
-def measure(plan, chains: int, sweeps: int, n_boot: int, rng):
-    """Run the chains of a scene and bootstrap its profiles.
+def excess_crossing(ratio, reading: str = "std") -> float:
+    """The first depth ``z >= 2`` where ``excess / delta`` falls to the reading's threshold, interpolated (NaN: never)."""
+    return first_sign_change(np.asarray(ratio) - DELTA_READINGS[reading], first=2)
 
-    Returns
-    -------
-    P : ForcePolytope
+
+@dataclasses.dataclass
+class Fluctuations:
+    """What :func:`measure` found for one scene.
+
+    Attributes
+    ----------
+    polytope : ForcePolytope
     value, err : ndarray, shape (5, L)
         :func:`profiles` and its bootstrap standard deviation.
-    zx, zx_err : float
-        :func:`~mpiforce.analysis.profile.crossing` of ``excess / delta`` and
+    z_x, z_x_err : float
+        :func:`~mpiforce.analysis.profile.crossing` of ``excess / delta`` (a whole depth) and
         its bootstrap spread (NaN with fewer than two finite resamples).
     never : float
         Fraction of resamples in which ``excess / delta`` never falls below 1.
+    crossings : dict
+        ``{reading: (depth, bootstrap error)}`` of :func:`excess_crossing` for each of :data:`DELTA_READINGS`.
     """
+
+    polytope: ForcePolytope
+    value: np.ndarray
+    err: np.ndarray
+    z_x: float
+    z_x_err: float
+    never: float
+    crossings: dict
+
+
+def _spread(samples):
+    finite = np.isfinite(samples)
+    return float(np.std(samples[finite])) if finite.sum() > 1 else float("nan")
+
+
+def measure(plan, chains: int, sweeps: int, n_boot: int, rng) -> Fluctuations:
+    """Run the chains of a scene (and, without an exact baseline, of its reference) and bootstrap its profiles."""
     P, stats = scene_chains(plan, chains, sweeps)
-    background = plan.load.background(P.layers)
+    background = P.exact_baseline()
+    if background is None:
+        R, ref_stats = scene_chains(plan, chains, sweeps, reference=True)
+        _, ref_mean, _ = merge_many(np.array([s[0] for s in ref_stats]), np.array([s[1] for s in ref_stats]),
+                                    np.array([s[2] for s in ref_stats]))
+        background = ref_mean[:P.layers * P.width].reshape(P.layers, P.width)
     value = profiles(P, stats, background)
     boot = np.array([profiles(P, [stats[j] for j in rng.integers(0, len(stats), len(stats))], background)
                      for _ in range(n_boot)])
     zx_boot = np.array([crossing(b[4]) for b in boot])
-    finite = np.isfinite(zx_boot)
-    zx_err = float(np.std(zx_boot[finite])) if finite.sum() > 1 else float("nan")
-    return P, value, boot.std(axis=0), crossing(value[4]), zx_err, float(np.mean(~finite))
+    crossings = {reading: (excess_crossing(value[4], reading),
+                           _spread(np.array([excess_crossing(b[4], reading) for b in boot])))
+                 for reading in DELTA_READINGS}
+    return Fluctuations(P, value, boot.std(axis=0), crossing(value[4]), _spread(zx_boot),
+                        float(np.mean(~np.isfinite(zx_boot))), crossings)

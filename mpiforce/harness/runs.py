@@ -57,5 +57,5 @@ class RunFile:
     def bootstrap(self, fn, n: int, rng):
         """``fn(G)`` and its standard deviation over ``n`` chain-bootstrap resamples."""
         if self._bootstrap is None:
-            self._bootstrap = ChainBootstrap(self.result, self.F)
+            self._bootstrap = ChainBootstrap.from_run(self.result, self.F)
         return self._bootstrap.estimate(fn, n, rng)

@@ -23,7 +23,7 @@ import numpy as np
 
 from mpiforce import load_scene
 from mpiforce.harness import pyplot, save_figure, write_table
-from mpiforce.harness.fluctuations import measure
+from mpiforce.harness.fluctuations import DELTA_READINGS, measure
 
 
 def main():
@@ -49,12 +49,17 @@ def main():
     cpu = 0.0
     for path in args.scenes:
         t0 = time.process_time()
-        P, value, err, zx, zx_err, never = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng)
+        m = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng)
+        P, value, err, zx, zx_err = m.polytope, m.value, m.err, m.z_x, m.z_x_err
         cpu += time.process_time() - t0
         name = Path(path).stem
         zx_text = "never below 1" if np.isnan(zx) else f"{zx:.0f} +- {zx_err:.1f}"
+        interpolated = "; ".join(
+            f"delta read as the {reading} ({DELTA_READINGS[reading]:.2f} x the standard deviation): "
+            + ("not reached" if np.isnan(z) else f"{z:.2f} +- {e:.2f}") for reading, (z, e) in m.crossings.items())
         lines += [f"## {name}", "", f"z_x (first z >= 2 with excess/delta < 1 on the line): {zx_text}"
-                  f" (bootstrap: never in {never:.0%} of resamples)", "",
+                  f" (bootstrap: never in {m.never:.0%} of resamples)", "",
+                  f"z_x interpolated (first crossing of the threshold, between depths): {interpolated}", "",
                   "| z | W line | delta line | excess/delta line | W centre | delta centre |",
                   "|---|---|---|---|---|---|"]
         for i in range(P.layers):
@@ -64,7 +69,9 @@ def main():
             rows.append(dict(scene=name, z=i + 1, W_line=value[0, i], W_line_err=err[0, i],
                              delta_line=value[1, i], delta_line_err=err[1, i], excess_over_delta=value[4, i],
                              excess_over_delta_err=err[4, i], W_centre=value[2, i], W_centre_err=err[2, i],
-                             delta_centre=value[3, i], delta_centre_err=err[3, i], z_x=zx, z_x_err=zx_err))
+                             delta_centre=value[3, i], delta_centre_err=err[3, i], z_x=zx, z_x_err=zx_err,
+                             z_x_std=m.crossings["std"][0], z_x_std_err=m.crossings["std"][1],
+                             z_x_range=m.crossings["range"][0], z_x_range_err=m.crossings["range"][1]))
         lines.append("")
         zs = np.arange(2, P.layers + 1)
         ax.errorbar(zs, value[4, 1:], yerr=err[4, 1:], marker="o", ms=3, capsize=2, label=name)

@@ -102,7 +102,8 @@ def main():
         centre, centre_err = r.bootstrap(lambda G: mirror(G, r.x, 14)[1][0], args.bootstrap, rng)
         line = int(np.argmin(np.abs(keys - 7.0)))
         at_line, at_line_err = r.bootstrap(lambda G: mirror(G, r.x, 14)[1][line], args.bootstrap, rng)
-        _, value, err, zx, zx_err, _ = measure(load_scene(path), args.chains, args.delta_sweeps, args.bootstrap, rng)
+        m = measure(load_scene(path), args.chains, args.delta_sweeps, args.bootstrap, rng)
+        value, err, zx, zx_err = m.value, m.err, m.z_x, m.z_x_err
         table.append(dict(k=k, F=F, zstar=zstar, zstar_err=zstar_err, slope=slope, slope_err=slope_err,
                           centre=centre, centre_err=centre_err, line=at_line, line_err=at_line_err,
                           delta15=value[1, 14], delta15_err=err[1, 14], zx=zx, zx_err=zx_err,

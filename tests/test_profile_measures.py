@@ -1,0 +1,180 @@
+"""Crossover depths, widths and elasticity tests that do not depend on precision, on synthetic profiles.
+
+Synthetic runs: ``C`` chains (or ``B`` batches) of a known profile plus
+independent noise; the new measures must stay within ``K_SIGMA`` of their
+noise-free values, with their own bootstrap or jackknife errors, at every
+precision; each has a negative control that must fail (the old measure, or
+another profile).
+"""
+
+import numpy as np
+import pytest
+
+from mpiforce.analysis import broadening
+from mpiforce.analysis.bootstrap import BatchJackknife, ChainBootstrap
+from mpiforce.analysis.elasticity import (collapse_residuals, flamant, linearity, profile_width_exponent,
+                                          width_exponent)
+from mpiforce.analysis.profile import crossover, crossover_curvature, crossover_line_centre, first_sign_change
+from mpiforce.analysis.qmodel import qmodel_response
+from mpiforce.analysis.response import clipped_width
+from mpiforce.harness.fluctuations import DELTA_READINGS, excess_crossing
+from mpiforce.model import grain_positions
+
+K_SIGMA = 3.0
+ERRORS = (0.002, 0.0005, 0.000125)
+
+
+def two_peaks(L=30, M=61, cap=4.0):
+    """Peaks on the lattice lines down to |x| = ``cap``, widening with depth until they merge; G sums to 1."""
+    x = grain_positions(L, M)
+    G = np.zeros((L, M))
+    for i in range(L):
+        sep, w = min(cap, i / 2), 0.2 + 0.22 * i
+        g = np.exp(-(x[i] - sep) ** 2 / (2 * w * w)) + np.exp(-(x[i] + sep) ** 2 / (2 * w * w))
+        G[i] = g / g.sum()
+    G[0] = np.isclose(x[0], 0.0)
+    return G, x
+
+
+def noisy_chains(G, err, rng, chains=16):
+    """``chains`` chain means whose average has standard error ``err`` per grain (layer 0 exact)."""
+    means = G + rng.normal(0.0, err * np.sqrt(chains), (chains,) + G.shape)
+    means[:, 0] = G[0]
+    return means
+
+
+def noisy_jackknife(G, err, rng, batches=32):
+    """A :class:`BatchJackknife` of ``batches`` batches whose pooled mean has standard error ``err`` per grain."""
+    b = G + rng.normal(0.0, err * np.sqrt(batches), (batches,) + G.shape)
+    b[:, 0] = G[0]
+    pooled = b.mean(axis=0)
+    return BatchJackknife(pooled, [(batches * pooled - b) / (batches - 1)])
+
+
+def test_first_sign_change_interpolates():
+    assert first_sign_change([9.0, 3.0, 1.0, -1.0, 2.0, -5.0], first=2) == pytest.approx(3.5)
+    assert first_sign_change([1.0, -2.0, 3.0], first=2) == 2.0
+    assert np.isnan(first_sign_change([1.0, 2.0, 3.0]))
+
+
+@pytest.mark.parametrize("measure", [crossover_line_centre, crossover_curvature], ids=["line", "curvature"])
+def test_new_crossovers_do_not_move_as_errors_shrink(measure):
+    G, x = two_peaks()
+    exact = measure(G, x)
+    assert 10 < exact < 25
+    rng = np.random.default_rng(1)
+    spread = []
+    for err in ERRORS:
+        means = noisy_chains(G, err, rng)
+        boot = ChainBootstrap(means.mean(axis=0), means, np.zeros(G.shape), 1.0)
+        value, sigma = boot.estimate(lambda g: measure(g, x), 200, rng)
+        assert abs(value - exact) < K_SIGMA * sigma + 0.02, (err, value, sigma, exact)
+        spread.append(sigma)
+    assert spread[-1] < spread[0]
+
+
+def test_negative_control_the_three_sigma_crossover_moves_with_the_errors():
+    G, x = two_peaks()
+    rng = np.random.default_rng(1)
+    old = []
+    for err in ERRORS:
+        noisy = noisy_chains(G, err, rng).mean(axis=0)
+        old.append(crossover(noisy, x, np.full(G.shape, err)))
+    assert old[-1] - old[0] >= 2, old  # deeper by whole depths as the errors shrink
+
+
+def test_z_x_interpolated_and_its_readings():
+    ratio = np.array([40.0, 9.0, 4.0, 2.0, 0.5, 0.2])
+    assert excess_crossing(ratio, "std") == pytest.approx(4 + 1.0 / 1.5)
+    assert excess_crossing(ratio, "range") == pytest.approx(3 + (4.0 - 3.4641016) / 2.0, rel=1e-6)
+    assert DELTA_READINGS["range"] == pytest.approx(3.4641016)
+    assert np.isnan(excess_crossing(np.array([5.0, 3.0, 2.0]), "std"))
+
+
+def gaussian(L, M, width):
+    x = grain_positions(L, M)
+    G = np.exp(-x**2 / (2 * width**2))
+    return G / G.sum(axis=1, keepdims=True), x
+
+
+def test_clipped_width_of_a_clean_gaussian_is_the_truncated_second_moment():
+    G, x = gaussian(4, 201, 6.0)
+    np.testing.assert_allclose(clipped_width(G, x), 0.9866 * 6.0, rtol=5e-3)  # the window edge falls between grains
+    np.testing.assert_allclose(broadening(G, x), 6.0, rtol=1e-6)
+
+
+def test_clipped_width_with_far_field_noise_is_within_its_error_and_the_old_width_is_not():
+    G, x = gaussian(12, 81, 4.0)
+    known = clipped_width(G, x)
+    jack = noisy_jackknife(G, 0.004, np.random.default_rng(3))
+    dx, err = jack.estimate(lambda g: clipped_width(g, x))
+    assert np.isfinite(dx).all() and (err > 0).all()
+    assert np.max(np.abs(dx - known) / err) < K_SIGMA
+    # Negative control: the whole-layer width clamps or strays (far-field noise weighted by x^2).
+    old, old_err = jack.estimate(lambda g: broadening(g, x))
+    assert (old == 0).any() or np.max(np.abs(old - 4.0) / np.maximum(old_err, 1e-12)) > K_SIGMA
+
+
+def test_jackknife_error_of_G_is_the_batch_standard_error():
+    G, x = gaussian(3, 21, 2.0)
+    jack = noisy_jackknife(G, 0.01, np.random.default_rng(4))
+    _, err = jack.estimate(lambda g: g)
+    assert 0.75 < np.median(err[1:] / 0.01) < 1.25
+
+
+def flamant_profile(L, M, origin=1.0):
+    x = grain_positions(L, M)
+    G = np.zeros((L, M))
+    G[0] = np.isclose(x[0], 0.0)
+    for i in range(1, L):
+        g = flamant(x[i], i + 1 - origin)
+        G[i] = g / g.sum()
+    return G, x
+
+
+def qmodel_profile(L, M):
+    mean, _ = qmodel_response(L, M)
+    return mean, grain_positions(L, M)
+
+
+@pytest.mark.parametrize("profile,alpha,other", [(flamant_profile, 1.0, 0.5), (qmodel_profile, 0.5, 1.0)],
+                         ids=["flamant", "qmodel"])
+def test_width_exponent_tells_elastic_from_diffusive(profile, alpha, other):
+    G, x = profile(30, 241)
+    z_range = (8, 30)
+    jack = noisy_jackknife(G, 0.0005, np.random.default_rng(5))
+    a, a_err = jack.estimate(lambda g: profile_width_exponent(g, x, z_range))
+    assert 0 < a_err < 0.05
+    assert abs(a - alpha) < K_SIGMA * a_err + 0.01, (a, a_err)
+    assert abs(a - other) > 5 * a_err                                # negative control: the other law is rejected
+    # The weighted fit on dx with its jackknife errors agrees.
+    dx, dx_err = jack.estimate(lambda g: clipped_width(g, x))
+    b, b_err, _ = width_exponent(np.arange(1, 31), dx, dx_err, z_range)
+    assert abs(b - alpha) < K_SIGMA * b_err + 0.01
+
+
+def test_flamant_collapse_holds_within_errors_and_the_qmodel_does_not_collapse():
+    G, x = flamant_profile(20, 161)
+    err = np.full(G.shape, 1e-4)
+    err[0] = 0.0
+    noisy = G + np.random.default_rng(6).normal(0.0, 1.0, G.shape) * err
+    depths = [6, 10, 15, 20]
+    assert np.all(collapse_residuals(noisy, err, x, depths) < 1.3)
+    Q, _ = qmodel_profile(20, 161)
+    assert np.all(collapse_residuals(Q, err, x, depths) > 10)
+
+
+def test_linearity_in_sigma():
+    G, x = two_peaks(10, 21)
+    rng = np.random.default_rng(7)
+    err = np.full(G.shape, 0.003)
+    err[0] = 0
+    a = G + rng.normal(0, 1, G.shape) * err
+    b = G + rng.normal(0, 1, G.shape) * err
+    z, worst, chi2 = linearity(a, err, b, err)
+    assert z.shape == G.shape and np.isnan(z[0]).all()
+    assert worst < 4.5 and 0.6 < chi2 < 1.5
+    # Negative control: a response 5% stronger near the centre is caught.
+    c = b.copy()
+    c[:, np.abs(x[0]) < 2] *= 1.05
+    assert linearity(a, err, c, err)[1] > 5
