@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.bootstrap import ChainBootstrap
+from ..analysis.bootstrap import BatchJackknife, ChainBootstrap
 from ..analysis.criteria import finite_max, finite_min
 from ..store import read_result
 
@@ -59,3 +59,7 @@ class RunFile:
         if self._bootstrap is None:
             self._bootstrap = ChainBootstrap.from_run(self.result, self.F)
         return self._bootstrap.estimate(fn, n, rng)
+
+    def jackknife(self, fn):
+        """``fn(G)`` and its batch-jackknife standard error (:class:`~mpiforce.analysis.bootstrap.BatchJackknife`)."""
+        return BatchJackknife.from_run(self.result, self.F).estimate(fn)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mpiforce.analysis.profile import crossover, dx_slope, peaks
-from mpiforce.analysis.response import broadening
+from mpiforce.analysis.profile import crossover, crossover_curvature, crossover_line_centre, dx_slope, peaks
+from mpiforce.analysis.response import broadening, clipped_width
 from mpiforce.harness import RunFile as Run
 from mpiforce.harness import pyplot, save_figure
 
@@ -159,16 +159,22 @@ def main():
         mu = r.scene["packing"].get("mu")
         half = mu == 0.3
         zs = np.arange(1, r.L + 1)
-        dx, dx_err = r.bootstrap(lambda G: broadening(np.nan_to_num(G), r.x, half_line=half), args.bootstrap, rng)
         if r.path.stem in ("fig3-rect-L20-F3-mu0.3", "fig3-rect-L20-F3-mu0.7"):
-            line, = ax.plot(zs, dx, marker="o", ms=3, label=f"mu = {mu}" + (" (x > 0 only)" if half else ""))
+            # The clipped width (no clamping; batch-jackknife band) and, thin, MODEL.md's dx as the paper took it.
+            dx, dx_err = r.jackknife(lambda G: clipped_width(G, r.x))
+            line, = ax.plot(zs, dx, marker="o", ms=3, label=f"mu = {mu}: clipped width")
             ax.fill_between(zs, dx - dx_err, dx + dx_err, color=line.get_color(), alpha=0.3)
+            ax.plot(zs, broadening(np.nan_to_num(r.G), r.x, half_line=half), ls="--", lw=0.8, color=line.get_color(),
+                    label=f"mu = {mu}: dx" + (" (x > 0 only)" if half else "") + ", clamped at 0")
         zstar, zstar_err = r.bootstrap(lambda G: crossover(G, r.x, r.G_err), args.bootstrap, rng)
+        zline, zline_err = r.bootstrap(lambda G: crossover_line_centre(G, r.x), args.bootstrap, rng)
+        zcurv, zcurv_err = r.bootstrap(lambda G: crossover_curvature(G, r.x), args.bootstrap, rng)
         slope, slope_err = r.bootstrap(lambda G: dx_slope(G, r.x, half), args.bootstrap, rng)
         (pos, height, double) = peaks(r.G, r.x)
         _, pk_err = r.bootstrap(lambda G: np.concatenate(peaks(G, r.x)[:2]), args.bootstrap, rng)
         rows.append(dict(scene=r.path.stem, precision=r.precision, kind=r.kind, L=r.L, F=r.F, mu=mu if mu is not None else "",
-                         z_star=zstar, z_star_err=zstar_err, dx_slope=slope, dx_slope_err=slope_err,
+                         z_star=zstar, z_star_err=zstar_err, z_star_line=zline, z_star_line_err=zline_err,
+                         z_star_curv=zcurv, z_star_curv_err=zcurv_err, dx_slope=slope, dx_slope_err=slope_err,
                          half_line=half, worst_rhat=r.rhat, min_ess=r.min_ess,
                          peak_x=";".join(f"{v:g}" for v in pos),
                          peak_height=";".join(f"{v:.4f}+-{e:.4f}" for v, e in zip(height, pk_err[r.L:]))))
@@ -183,10 +189,15 @@ def main():
         w.writeheader()
         w.writerows(rows)
     lines = [f"Results. Errors: chain-level bootstrap ({args.bootstrap} resamples).", "",
-             "| scene | chains x sweeps | z* | dx slope (z > L/2) | worst R-hat | min ESS |",
-             "|---|---|---|---|---|---|"]
+             "z*: 3 sigma (depends on precision); z*_line, z*_curv: mpiforce.analysis.profile (do not).", "",
+             "| scene | chains x sweeps | z* | z*_line | z*_curv | dx slope (z > L/2) | worst R-hat | min ESS |",
+             "|---|---|---|---|---|---|---|---|"]
+
+    def depth(key, digits):
+        v, e = row[key], row[key + "_err"]
+        return "not reached" if not np.isfinite(v) else f"{v:.{digits}f} +- {e:.{max(1, digits)}f}"
     for row in rows:
-        zs = "not reached" if not np.isfinite(row["z_star"]) else f"{row['z_star']:.0f} +- {row['z_star_err']:.1f}"
+        zs = f"{depth('z_star', 0)} | {depth('z_star_line', 1)} | {depth('z_star_curv', 1)}"
         lines.append(f"| {row['scene']} | {row['precision']} | {zs} | {row['dx_slope']:.3f} +- {row['dx_slope_err']:.3f}"
                      f"{' (x>0)' if row['half_line'] else ''} | {row['worst_rhat']:.3f} | {row['min_ess']:.0f} |")
     (out / "results.md").write_text("\n".join(lines) + "\n")
