@@ -7,15 +7,16 @@ only through ``store``.  Never runs a sampler.
 - :mod:`~mpiforce.analysis.diagnostics`: batch-means MCSE and ESS, split R-hat, exact summaries;
 - :mod:`~mpiforce.analysis.convergence`: arviz's rank R-hat and bulk/tail ESS, Sokal's tau;
 - :mod:`~mpiforce.analysis.criteria`: the thresholds of the stopping rule, the warnings and the report;
-- :mod:`~mpiforce.analysis.response`: ``G``, its error, its width;
-- :mod:`~mpiforce.analysis.profile`: peaks, the crossover depth, the width's slope;
-- :mod:`~mpiforce.analysis.bootstrap`: chain-level bootstrap errors of derived observables;
+- :mod:`~mpiforce.analysis.response`: ``G``, its error, its width (MODEL.md's, and one robust to noise);
+- :mod:`~mpiforce.analysis.profile`: peaks, the crossover depths, the width's slope;
+- :mod:`~mpiforce.analysis.bootstrap`: chain bootstrap and batch jackknife errors of derived observables;
+- :mod:`~mpiforce.analysis.elasticity`: Flamant's collapse, the width's exponent, linearity;
 - :mod:`~mpiforce.analysis.qmodel`: the q-model's mean response;
 - :mod:`~mpiforce.analysis.report`, :mod:`~mpiforce.analysis.interop`: the report, the arviz export.
 """
 
 from .diagnostics import EnsembleSummary, exact_summary, summarize_chains, summarize_ensemble
-from .response import broadening, lattice_line_response, response
+from .response import broadening, clipped_width, lattice_line_response, response
 
-__all__ = ["EnsembleSummary", "broadening", "exact_summary", "lattice_line_response", "response",
+__all__ = ["EnsembleSummary", "broadening", "clipped_width", "exact_summary", "lattice_line_response", "response",
            "summarize_chains", "summarize_ensemble"]

@@ -27,6 +27,9 @@ import numpy as np
 
 from .response import CLIP, clipped_width
 
+__all__ = ["collapse", "collapse_residuals", "fig_collapse", "flamant", "flamant_scaled", "linearity",
+           "profile_width_exponent", "width_exponent"]
+
 ORIGIN = 1.0
 
 

@@ -1,6 +1,7 @@
 """Model layer: a packing under a load, as a sparse H-polytope.
 
-Dependency rule: numpy, scipy.sparse and ``mpiforce.errors`` only.  Nothing
+Dependency rule: numpy, scipy.sparse (and scipy.optimize for the walled box's
+interior point) and ``mpiforce.errors`` only.  Nothing
 here knows about sampling, MPI, files, scene keys or the command line.  Each
 packing validates its own parameters and names them as it spells them
 (:class:`~mpiforce.errors.ParameterError`); it also answers the physics

@@ -271,8 +271,9 @@ class HexagonalPacking:
         t0, margin = deepest_interior_point(A, b)
         if not margin > 1e-9 * (p + abs(load.overload) + w * L):
             raise ParameterError("lateral", f"{{lateral}} = {k!r} is too small for the walls to hold the edge grains "
-                                 "of this box: no force network lies strictly inside (each wall's total is k times "
-                                 "the periodic mean summed over the layers, MODEL.md)")
+                                 "of this box under this load: no force network lies strictly inside (each wall's "
+                                 "total is k times the periodic mean summed over the layers; boxes of width 2L+1 "
+                                 "need k > 1/2, narrow ones also a smaller overload; docs/boundaries.md)")
         return ForcePolytope(A=A, b=b, C=C, w0=w0, D=D, d0=d0, t0=t0, x=self.positions(), packing=self, load=load)
 
     def contacts(self) -> np.ndarray:
