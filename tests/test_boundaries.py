@@ -12,7 +12,6 @@ import math
 import numpy as np
 import pytest
 from conftest import interior_points
-from scipy.optimize import linprog
 from test_model import hexagonal_net_force
 
 from mpiforce import SceneError, hexagonal_packing
@@ -151,19 +150,7 @@ def test_walled_dimension(L, M):
     assert P.A.shape == (P.n_constraints, P.dim) and np.min(P.slack(P.t0)) > 0   # full-dimensional
 
 
-@pytest.mark.parametrize("P", [walls(layers=3, width=5, overload=2.0), walls(layers=4, width=3, overload=0.5),
-                               hexagonal_packing(3, 5, lateral_sum="global")], ids=["walls-L3", "walls-L4-M3", "global"])
-def test_boundaries_bounded_in_every_coordinate_direction(P):
-    A = P.A.toarray()
-    for k in range(P.dim):
-        for sign in (1.0, -1.0):
-            cost = np.zeros(P.dim)
-            cost[k] = sign
-            res = linprog(cost, A_ub=-A, b_ub=P.b, bounds=[(None, None)] * P.dim, method="highs")
-            assert res.status == 0, f"unbounded or infeasible along {sign:+} e_{k}: {res.message}"
-
-
-def test_interior_points_are_strictly_interior_and_inside_up_to_rounding():
+def test_boundary_interior_points_are_strictly_interior():
     for P in (walls(layers=20, overload=10.0), walls(layers=5, width=9, gravity=0.3, overload=0.0),
               hexagonal_packing(6, lateral_sum="global", gravity=0.3)):
         assert np.min(P.slack(P.t0)) > 0.1

@@ -127,7 +127,11 @@ def test_exact_centroid_is_mirror_symmetric(build, kw, d):
 
 
 @pytest.mark.parametrize("P", [hexagonal_packing(3, lateral=0.5), rectangular_packing(3, mu=0.9),
-                               rectangular_packing(2, mu=0.999, angle=45.0)], ids=["hex", "rect", "rect-mu-near-tan"])
+                               rectangular_packing(2, mu=0.999, angle=45.0),
+                               hexagonal_packing(3, 5, overload=2.0, sides="walls"),
+                               hexagonal_packing(4, 3, overload=0.5, sides="walls"),
+                               hexagonal_packing(3, 5, lateral_sum="global")],
+                         ids=["hex", "rect", "rect-mu-near-tan", "hex-walls-L3", "hex-walls-L4-M3", "hex-global"])
 def test_bounded_in_every_coordinate_direction(P):
     A = P.A.toarray()
     for k in range(P.dim):
