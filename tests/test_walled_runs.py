@@ -103,6 +103,11 @@ def test_walled_run_reports_exports_and_analyses(walled_run, tmp_path, capsys):
     assert main(["report", str(out), "-o", str(tmp_path / "rep")], comm=MPI.COMM_SELF) == 0
     text = capsys.readouterr().out
     assert text.count("1.00000") >= 5 and "nan" not in text.lower().replace("n/a", "")
+    from mpiforce.analysis.report import widths
+    dx, dx_err = widths(read_result(out))
+    assert (dx_err[1:] > 0).all()
+    for z in range(2, 6):  # the dx column: the clipped width and its jackknife error
+        assert f"{dx[z - 1]:.3f} +- {dx_err[z - 1]:.3f}" in text
     assert main(["export", str(scene), "-o", str(tmp_path / "p.npz")], comm=MPI.COMM_SELF) == 0
     d = np.load(tmp_path / "p.npz")
     assert np.min(d["A"] @ d["t0"] + d["b"]) > 0
