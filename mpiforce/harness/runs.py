@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.bootstrap import ChainBootstrap
+from ..analysis.bootstrap import BatchJackknife, ChainBootstrap
 from ..analysis.criteria import finite_max, finite_min
 from ..store import read_result
 
@@ -57,5 +57,9 @@ class RunFile:
     def bootstrap(self, fn, n: int, rng):
         """``fn(G)`` and its standard deviation over ``n`` chain-bootstrap resamples."""
         if self._bootstrap is None:
-            self._bootstrap = ChainBootstrap(self.result, self.F)
+            self._bootstrap = ChainBootstrap.from_run(self.result, self.F)
         return self._bootstrap.estimate(fn, n, rng)
+
+    def jackknife(self, fn):
+        """``fn(G)`` and its batch-jackknife standard error (:class:`~mpiforce.analysis.bootstrap.BatchJackknife`)."""
+        return BatchJackknife.from_run(self.result, self.F).estimate(fn)
