@@ -67,7 +67,7 @@ SCHEMA = {
         "checkpoint_every": ((int,), 1000),
         "scan": ((str,), _model_default(ChainSettings, "scan")),
         "overrelaxation": (_NUM, _model_default(ChainSettings, "overrelaxation")),
-        "slow_directions": ((int,), _model_default(ChainSettings, "slow_directions")),
+        "slow_directions": ((int,), None),  # by packing (mpiforce.run.plan.SLOW_DIRECTIONS), filled in by the plan
         "slow_lag": ((int,), _model_default(ChainSettings, "slow_lag")),
         "target_G_err": (_NUM, None),
         "max_sweeps": ((int,), None),

@@ -24,8 +24,8 @@ time spent.
 
 Methods: ``plain`` (mpiforce systematic CHRR, no overrelaxation: the
 package before overrelaxation), ``overrelaxed`` (the package's default
-``q``, no slow directions), ``slow`` (the package's default: ``q`` and the
-slow directions learned from each replica's burn-in), ``random`` (random scan, plain), ``hopsy`` (hopsy's
+``q``, no slow directions: the hexagonal default), ``slow`` (``q`` and 8
+slow directions learned from each replica's burn-in: the rectangular default), ``random`` (random scan, plain), ``hopsy`` (hopsy's
 UniformCoordinateHitAndRunProposal on the polytope of ``mpiforce export``;
 benchmark only), ``dense`` (dense numpy hit-and-run), ``har``, ``ballwalk``.
 Ratios are taken within this one run.  Writes
@@ -197,8 +197,8 @@ def main():
         P, label = hexagonal_packing(L, overload=10.0), f"hexagonal L={L} F=10"
     else:
         P, label = rectangular_packing(L, overload=3.0, mu=0.5), f"rectangular L={L} F=3 mu=0.5"
-    default = ChainSettings("coordinate-hit-and-run", 1, 0, 0)
-    q, K = default.overrelaxation, default.slow_directions
+    q = ChainSettings("coordinate-hit-and-run", 1, 0, 0).overrelaxation
+    K = 8
     chrr = "coordinate-hit-and-run"
     factories = {"plain": ("mpiforce CHRR (q = 0)", lambda: mpiforce_runner(P, chrr)),
                  "overrelaxed": (f"mpiforce CHRR (q = {q})", lambda: mpiforce_runner(P, chrr, overrelaxation=q)),

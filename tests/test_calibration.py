@@ -10,8 +10,7 @@ batch means with the traces' floor (``estimate_ensemble``).
 - Converged runs (about 300 tau), plain (no overrelaxation, no slow directions): the negative control is the naive
   iid error ``sqrt(var / N)``, which ignores autocorrelation.
 - Converged runs, overrelaxed (``q = 0.9``, no slow directions), and with
-  the package's defaults (``q = 0.95`` and slow directions learned in a
-  200-sweep pilot): reflections make lag-1 correlations negative and the
+  ``q = 0.95`` and slow directions learned in a 200-sweep pilot (5 of them: d = 6): reflections make lag-1 correlations negative and the
   slow directions decorrelate the chain, so the naive error is no longer
   too small; the negative control is the exact answer of a slightly wrong
   model (lateral stress 3% off), which the same check must reject.
@@ -32,7 +31,8 @@ from mpiforce.harness import exact_centroid
 REPLICAS = 60
 PLAIN = dict(overrelaxation=0.0, slow_directions=0)
 CASES = {"converged": dict(sweeps=3000, **PLAIN), "converged, overrelaxed": dict(sweeps=3000, overrelaxation=0.9),
-         "converged, defaults": dict(sweeps=3000), "short": dict(sweeps=60, **PLAIN)}
+         "converged, slow directions": dict(sweeps=3000, overrelaxation=0.95, slow_directions=8),
+         "short": dict(sweeps=60, **PLAIN)}
 
 
 @pytest.fixture(scope="module", params=list(CASES))
@@ -57,7 +57,7 @@ def replicas(request):
         batches = summarize_chains(chains)
         z_batch.append((G - G_exact) / response(batches, ref, 4.0)[1])
         z_wrong.append((G - G_wrong) / G_err)
-    controls = {"converged": z_naive, "converged, overrelaxed": z_wrong, "converged, defaults": z_wrong,
+    controls = {"converged": z_naive, "converged, overrelaxed": z_wrong, "converged, slow directions": z_wrong,
                 "short": z_batch}
     return request.param, np.array(z), np.array(controls[request.param])
 

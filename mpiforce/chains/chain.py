@@ -54,8 +54,10 @@ class ChainSettings:
     ``slow_directions`` (coordinate moves): ``K`` tICA directions learned
     from the second half of burn-in (:mod:`~mpiforce.chains.directions`),
     with lag ``slow_lag`` sweeps (default ``burn_in // 400``, at least one
-    pilot draw); one chord along each after every recorded sweep.  0 turns
-    them off; a burn-in too short for a pilot of 64 draws learns none.
+    pilot draw); one chord along each after every recorded sweep.  0 (the
+    default here) turns them off; a burn-in too short for a pilot of 64
+    draws learns none.  A scene's default depends on its packing
+    (``mpiforce.run.plan.SLOW_DIRECTIONS``).
     """
 
     method: str
@@ -67,7 +69,7 @@ class ChainSettings:
     trace_draws: int = 512
     scan: str = "systematic"
     overrelaxation: float = 0.95
-    slow_directions: int = 8
+    slow_directions: int = 0
     slow_lag: int | None = None
 
     @property

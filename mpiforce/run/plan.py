@@ -19,6 +19,11 @@ from ..errors import ParameterError, SceneError
 from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load
 from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
 
+# sampler.slow_directions by packing, chosen by measurement (studies/results/overrelaxation.md): with
+# q = 0.95, 8 tICA directions gave 3.25x (L = 10) and 2.2x (L = 14) the worst grain's efficiency on the
+# rectangular packing, but 1.24x (L = 10) and 0.80x (L = 20) on the hexagonal one.
+SLOW_DIRECTIONS = {"rectangular": 8, "hexagonal": 0}
+
 # Bumped whenever the checkpoint's contents change.
 CHECKPOINT_FORMAT = 2  # 2: chains carry their slow directions and burn-in pilot
 
@@ -184,6 +189,9 @@ def plan_scene(scene: Scene) -> RunPlan:
     baseline = s["baseline"]
     if baseline == "auto":
         baseline = "exact-symmetry" if packing.exact_baseline(load) is not None else "sampled"
+    if s["slow_directions"] is None:
+        s["slow_directions"] = SLOW_DIRECTIONS[packing.kind] if s["method"] == "coordinate-hit-and-run" else 0
+        scene = scene.with_values(**{"sampler.slow_directions": s["slow_directions"]})
     depths = tuple(range(1, packing.layers + 1)) if s["layers"] is None else tuple(s["layers"])
     sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
                           seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],
