@@ -122,6 +122,29 @@ def test_rank_diagnostics_flag_a_chain_stuck_elsewhere():
     assert d["ess_bulk"][0] > 800
 
 
+def test_tail_rhat_flags_chains_that_differ_in_spread_only():
+    """Same centre, one chain three times wider: the tail R-hat sees it, the bulk (location) R-hat does not."""
+    import arviz as az
+    x = np.random.default_rng(8).normal(size=(4, 400, 2))
+    x[0, :, 1] *= 3.0  # negative control: one chain with another spread
+    d = rank_diagnostics(x)
+    bulk = az.rhat(az.convert_to_dataset({"W": x}), method="split")["W"].values
+    assert d["rhat_tail"][0] < 1.01 and d["rhat_tail"][1] > 1.1
+    assert bulk[1] < 1.01  # the location diagnostic alone would pass it
+
+
+def test_warnings_name_a_low_bulk_ess_and_a_large_tail_rhat():
+    from mpiforce.analysis.criteria import WARN_MIN_ESS, ensemble_warnings, ess_too_small
+    fine = ensemble_warnings("loaded", [np.array([1.001])], np.array([500.0]), ess_bulk=np.array([500.0]),
+                             rhat_tail=np.array([1.002]), trace_draws=2048)
+    assert fine == []
+    bad = ensemble_warnings("loaded", [np.array([1.001])], np.array([500.0]), ess_bulk=np.array([43.0, np.nan]),
+                            rhat_tail=np.array([1.2, np.nan]), trace_draws=2048)
+    assert len(bad) == 2
+    assert "tail R-hat 1.200" in bad[0] and "bulk ESS 43 < 100" in bad[1] and "2048 trace draws" in bad[1]
+    assert ess_too_small(WARN_MIN_ESS - 1) and not ess_too_small(WARN_MIN_ESS) and not ess_too_small(np.nan)
+
+
 @pytest.fixture
 def target_scene(write_scene):
     def make(target, cap):

@@ -24,7 +24,7 @@ MIN_LENGTH_IN_TAU = 50.0
 
 
 def rank_diagnostics(traces) -> dict:
-    """Rank-normalised split R-hat and bulk and tail ESS of every observable.
+    """Rank-normalised split R-hat, the tail R-hat and bulk and tail ESS of every observable.
 
     Parameters
     ----------
@@ -33,18 +33,21 @@ def rank_diagnostics(traces) -> dict:
     Returns
     -------
     dict of ndarray, shape (n_obs,)
-        ``rhat``, ``ess_bulk``, ``ess_tail``; NaN for constant observables.
-        ESS counts thinned draws.
+        ``rhat`` (arviz's default: the larger of the bulk and the tail
+        R-hat), ``rhat_tail`` (the folded split R-hat alone: chains that
+        differ in spread), ``ess_bulk``, ``ess_tail``; NaN for constant
+        observables.  ESS counts thinned draws.
     """
     import arviz as az
     traces = np.asarray(traces, dtype=float)
     n_obs = traces.shape[2]
-    out = {k: np.full(n_obs, np.nan) for k in ("rhat", "ess_bulk", "ess_tail")}
+    out = {k: np.full(n_obs, np.nan) for k in ("rhat", "rhat_tail", "ess_bulk", "ess_tail")}
     varying = np.ptp(traces.reshape(-1, n_obs), axis=0) > 0
     if traces.shape[1] < 4 or not varying.any():
         return out
     ds = az.convert_to_dataset({"W": traces[:, :, varying]})
     out["rhat"][varying] = az.rhat(ds)["W"].values
+    out["rhat_tail"][varying] = az.rhat(ds, method="folded")["W"].values
     out["ess_bulk"][varying] = az.ess(ds, method="bulk")["W"].values
     out["ess_tail"][varying] = az.ess(ds, method="tail")["W"].values
     return out
@@ -134,7 +137,7 @@ def autocorrelation_times(traces, thin: int) -> tuple[np.ndarray, list[str]]:
 
 @dataclass
 class TraceDiagnostics:
-    """arviz's rank R-hat and bulk and tail ESS, and ``tau`` in sweeps, of every recorded ``W``.
+    """arviz's rank and tail R-hat and bulk and tail ESS, and ``tau`` in sweeps, of every recorded ``W``.
 
     All arrays have shape (n_obs,) and are NaN where the traces cannot
     support them; ``tau_status`` says why, per observable.  ``draws`` is
@@ -147,6 +150,7 @@ class TraceDiagnostics:
     tau: np.ndarray
     tau_status: list
     draws: int = 0
+    rhat_tail: np.ndarray | None = None
 
 
 def trace_diagnostics(chains, n_obs: int) -> TraceDiagnostics:
@@ -159,8 +163,9 @@ def trace_diagnostics(chains, n_obs: int) -> TraceDiagnostics:
     thin = {c.trace.thin for c in chains}
     nan = np.full(n_obs, np.nan)
     if draws < 4 or len(thin) != 1:
-        return TraceDiagnostics(nan, nan.copy(), nan.copy(), nan.copy(), ["no trace"] * n_obs)
+        return TraceDiagnostics(nan, nan.copy(), nan.copy(), nan.copy(), ["no trace"] * n_obs, 0, nan.copy())
     traces = np.stack([c.trace.values[:draws] for c in chains])
     rank = rank_diagnostics(traces)
     tau, status = autocorrelation_times(traces, thin.pop())
-    return TraceDiagnostics(rank["rhat"], rank["ess_bulk"], rank["ess_tail"], tau, status, draws * len(chains))
+    return TraceDiagnostics(rank["rhat"], rank["ess_bulk"], rank["ess_tail"], tau, status, draws * len(chains),
+                            rank["rhat_tail"])

@@ -9,7 +9,14 @@ and the red cells of the report all use these thresholds and functions.
   least :data:`TARGET_MIN_ESS`, and every ``G_err`` at depth 2 and below at
   most its target;
 - a batch-means ESS below :data:`WARN_MIN_ESS` makes the MCSE itself
-  uncertain, and is warned about.
+  uncertain, and is warned about; so is a bulk ESS (arviz, on the traces)
+  below the same number, where the traces cannot confirm convergence;
+- the tail R-hat (arviz's folded split R-hat, Vehtari et al. 2021: chains
+  that agree in location but not in spread) above :data:`RHAT_LIMIT` is
+  warned about on its own, since it names a different failure.
+
+:func:`ess_too_small` and :func:`rhat_too_large` colour the report's cells
+with the same numbers.
 
 Dependency rule: numpy only; inputs are plain arrays.
 """
@@ -42,7 +49,12 @@ def rhat_too_large(rhat) -> bool:
     return bool(np.isfinite(rhat) and rhat > RHAT_LIMIT)
 
 
-def ensemble_warnings(name: str, rhats: list, ess) -> list[str]:
+def ess_too_small(ess) -> bool:
+    """True where an ESS (a number, NaN allowed) is below :data:`WARN_MIN_ESS`."""
+    return bool(np.isfinite(ess) and ess < WARN_MIN_ESS)
+
+
+def ensemble_warnings(name: str, rhats: list, ess, ess_bulk=None, rhat_tail=None, trace_draws: int = 0) -> list[str]:
     """Warnings for one sampled ensemble.
 
     Parameters
@@ -53,14 +65,28 @@ def ensemble_warnings(name: str, rhats: list, ess) -> list[str]:
         Its R-hat arrays (split, and rank-normalised where there is one).
     ess : ndarray
         Its batch-means ESS.
+    ess_bulk : ndarray, optional
+        arviz's bulk ESS on the thinned traces.
+    rhat_tail : ndarray, optional
+        arviz's folded (tail) split R-hat on the thinned traces.
+    trace_draws : int
+        Trace draws behind ``ess_bulk``, all chains together (said in the warning).
     """
     out = []
     worst = finite_max(rhats)
     if worst is not None and worst > RHAT_LIMIT:
         out.append(f"{name}: worst R-hat {worst:.3f} > {RHAT_LIMIT}: not converged, error bars are not to be trusted")
+    tail = finite_max(rhat_tail) if rhat_tail is not None else None
+    if tail is not None and tail > RHAT_LIMIT:
+        out.append(f"{name}: worst tail R-hat {tail:.3f} > {RHAT_LIMIT}: the chains disagree in their spread, "
+                   "so quantiles and error bars are not to be trusted")
     smallest = finite_min(ess)
     if smallest is not None and smallest < WARN_MIN_ESS:
         out.append(f"{name}: smallest ESS {smallest:.0f} < {WARN_MIN_ESS}: MCSE is itself uncertain")
+    bulk = finite_min(ess_bulk) if ess_bulk is not None else None
+    if bulk is not None and bulk < WARN_MIN_ESS:
+        out.append(f"{name}: smallest bulk ESS {bulk:.0f} < {WARN_MIN_ESS} (arviz, of {trace_draws} trace draws): "
+                   "too few independent draws to confirm convergence")
     return out
 
 

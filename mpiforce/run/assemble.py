@@ -18,7 +18,10 @@ def warnings_of(pooled, single_point: bool) -> list[str]:
         out.append("mu = 0: the ensemble is a single point; it was computed exactly, nothing sampled")
     for name, s, diag in zip(ENSEMBLES, pooled.summaries, pooled.diagnostics + [None]):
         if not s.exact:
-            out += ensemble_warnings(name, [s.rhat] + ([diag.rhat] if diag else []), s.ess)
+            out += ensemble_warnings(name, [s.rhat] + ([diag.rhat] if diag else []), s.ess,
+                                     ess_bulk=diag.ess_bulk if diag else None,
+                                     rhat_tail=diag.rhat_tail if diag else None,
+                                     trace_draws=diag.draws if diag else 0)
     return out
 
 
@@ -53,7 +56,8 @@ def _sampled_ensemble(summary, ens, chains, diag, floored, rows, shape, method) 
         mean_W=grid(summary.mean, rows, shape), mcse_W=grid(summary.mcse, rows, shape),
         ess_W=grid(summary.ess, rows, shape), rhat_W=grid(summary.rhat, rows, shape),
         var_W=grid(summary.var, rows, shape), sampled=True, draws=summary.draws,
-        rhat_rank_W=grid(diag.rhat, rows, shape), ess_bulk_W=grid(diag.ess_bulk, rows, shape),
+        rhat_rank_W=grid(diag.rhat, rows, shape), rhat_tail_W=grid(diag.rhat_tail, rows, shape),
+        ess_bulk_W=grid(diag.ess_bulk, rows, shape),
         ess_tail_W=grid(diag.ess_tail, rows, shape), tau_W=grid(diag.tau, rows, shape), info=info, chains=tables)
 
 

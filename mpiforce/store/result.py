@@ -137,6 +137,7 @@ class EnsembleResult:
     sampled: bool
     draws: int
     rhat_rank_W: np.ndarray | None = None
+    rhat_tail_W: np.ndarray | None = None
     ess_bulk_W: np.ndarray | None = None
     ess_tail_W: np.ndarray | None = None
     tau_W: np.ndarray | None = None
@@ -200,7 +201,7 @@ class RunResult:
 _ROOT_ATTRS = ("scene", "identity", "version", "ranks", "wall_seconds", "segments", "steps", "baseline", "writer",
                "estimator", "stop_reason", "warnings", "method")
 _ESTIMATES = ("mean_W", "mcse_W", "ess_W", "rhat_W", "var_W")
-_DIAGNOSTICS = ("rhat_rank_W", "ess_bulk_W", "ess_tail_W", "tau_W")
+_DIAGNOSTICS = ("rhat_rank_W", "rhat_tail_W", "ess_bulk_W", "ess_tail_W", "tau_W")
 _CHAIN_TABLES = ("sweeps_done", "batch_count", "batch_mean", "batch_m2", "batch_size", "trace_thin", "trace_draws",
                  "recorded_grains")
 _PER_CHAIN = ("trace", "final_t")
