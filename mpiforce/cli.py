@@ -48,7 +48,59 @@ def _parser():
     rep.add_argument("run")
     rep.add_argument("-o", "--output", help="directory for the report (default: RUN_report/)")
     rep.add_argument("--qmodel", action="store_true", help="draw the q-model's mean response beside G")
-    return p
+    return with_help(p)
+
+
+# Help for the arguments that have none where they are added (by (command, dest), then by dest), and examples.
+ARGUMENT_HELP = {
+    ("export", "output"): "the .npz file to write",
+    ("export-arviz", "output"): "the netCDF file to write (arviz.from_netcdf reads it)",
+    "scene": "the scene file (TOML; keys: INTERFACE.md and the README)",
+    "scenes": "one or more scene files; several give a job array, one scene per task",
+    "run": "a run file written by 'mpiforce run' (HDF5)",
+    "output": "output file",
+    "set": "override one scene key, the value in TOML (repeatable), e.g. sampler.sweeps=500",
+    "ntasks": "MPI ranks of the job (default: 1)",
+    "time": "wall time HH:MM:SS (default: 01:00:00); the job checkpoints 120 s before it and is requeued",
+    "partition": "Slurm partition (default: the cluster's)",
+}
+EXAMPLES = {
+    "run": ["mpiforce run scenes/small.toml",
+            "mpiforce run scenes/small.toml -o runs/test.h5 --set sampler.sweeps=500 --force",
+            "mpirun -n 2 python -m mpi4py -m mpiforce run scenes/small.toml",
+            "mpiforce run scenes/small.toml --resume     # after a signal (exit status 3)"],
+    "export": ["mpiforce export scenes/small.toml -o poly.npz",
+               "mpiforce export scenes/small.toml -o ref.npz --set load.overload=0 --sparse"],
+    "export-arviz": ["mpiforce export-arviz runs/hex-L6-F10.h5 -o traces.nc"],
+    "report": ["mpiforce report runs/hex-L6-F10.h5", "mpiforce report runs/hex-L6-F10.h5 -o report/ --qmodel"],
+    "slurm": ["mpiforce slurm scenes/small.toml --ntasks 4 --time 02:00:00 > job.sh && sbatch job.sh",
+              "mpiforce slurm scenes/*.toml --ntasks 2 > array.sh"],
+}
+
+
+def with_help(parser):
+    """Add ``--version``, fill in missing help from :data:`ARGUMENT_HELP` and put :data:`EXAMPLES` under each command."""
+    from .version import __version__
+    parser.add_argument("--version", action="version", version=f"mpiforce {__version__}")
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = ("examples:\n" + "\n".join(f"  {lines[0]}" for lines in EXAMPLES.values())
+                     + "\n\n'mpiforce COMMAND -h' explains one command. Exit status: 0 done, 2 user error, "
+                       "3 stopped by a signal (checkpointed; run again with --resume).")
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, command in sub.choices.items():
+        command.formatter_class = argparse.RawDescriptionHelpFormatter
+        command.epilog = "examples:\n" + "\n".join(f"  {line}" for line in EXAMPLES.get(name, []))
+        for action in command._actions:
+            if action.help is None:
+                action.help = ARGUMENT_HELP.get((name, action.dest), ARGUMENT_HELP.get(action.dest))
+    return parser
+
+
+def refuse_conflicting_flags(args) -> None:
+    """Options that contradict each other are a user error, not a silent choice."""
+    if getattr(args, "resume", False) and getattr(args, "force", False):
+        raise SceneError("--resume and --force contradict each other: --resume continues the checkpoint and keeps "
+                         "the output, --force discards both and starts over; give one of them")
 
 
 class StopFlag:
@@ -123,9 +175,33 @@ def cmd_export(args):
         if m * d > DENSE_LIMIT:
             raise SceneError(f"export: m * d = {m * d:.3g} > {DENSE_LIMIT:.0e}; use --sparse")
         arrays.update(A=P.A.toarray(), D=P.D.toarray())
+    arrays.update(npz_description(plan, P))
     with open(out, "wb") as fh:
         np.savez(fh, **arrays)
+    print(export_summary(out, plan, P, args.sparse), file=sys.stderr)
     return 0
+
+
+def npz_description(plan, polytope) -> dict:
+    """What makes an exported ``.npz`` readable without the run file.
+
+    ``L``, ``M``; ``x`` (L, M) and ``z`` (L,), the grains' positions and
+    depths (``W = C t + w0`` is flat over them, row-major); ``force_names``,
+    the forces of ``D`` per grain in order; ``scene``, the scene's TOML text
+    with every default filled in.
+    """
+    import numpy as np
+    L, M = polytope.layers, polytope.width
+    return dict(L=np.int64(L), M=np.int64(M), x=polytope.x, z=np.arange(1, L + 1),
+                force_names=np.array(polytope.force_names), scene=np.array(plan.scene.to_toml()))
+
+
+def export_summary(path, plan, polytope, sparse: bool) -> str:
+    """The line ``export`` prints: what it wrote, and how big."""
+    m, d = polytope.A.shape
+    return (f"mpiforce: wrote {path}: {plan.scene.kind} L = {polytope.layers}, M = {polytope.width}, "
+            f"F = {plan.load.overload:g}; A is {m} x {d} ({'CSR parts' if sparse else 'dense'}), "
+            f"{polytope.A.nnz} nonzeros; W = C t + w0 over {polytope.layers * polytope.width} grains")
 
 
 def cmd_slurm(args, stream=None):
@@ -164,6 +240,7 @@ def main(argv=None, comm=None) -> int:
     """Entry point; returns the exit status (0, or 2 for a user error)."""
     try:
         args = _parser().parse_args(argv)
+        refuse_conflicting_flags(args)
         if args.command == "run":
             if comm is None:
                 from mpi4py import MPI

@@ -183,12 +183,27 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
     return validate(flat, default_name=path.stem, allow_reference=allow_reference)
 
 
+def did_you_mean(word: str, candidates) -> str:
+    """``"; did you mean 'x'?"`` for the closest candidate (difflib's ratio of at least 0.6), else ``""``.
+
+    A key in the wrong section (``sampler.kind``) finds ``packing.kind``
+    first: the same last part in another section.
+    """
+    import difflib
+    candidates = list(candidates)
+    tail = word.rsplit(".", 1)[-1]
+    close = [c for c in candidates if "." in word and c != word and c.rsplit(".", 1)[-1] == tail][:2]
+    close = close or difflib.get_close_matches(word, candidates, n=1)
+    return "; did you mean " + " or ".join(repr(c) for c in close) + "?" if close else ""
+
+
 def _flatten(data: dict) -> dict:
     flat = {}
     for key, value in data.items():
         if isinstance(value, dict):
             if key not in SCHEMA or not key:
-                raise SceneError(f"unknown section [{key}]; known: " + ", ".join(s for s in SCHEMA if s))
+                raise SceneError(f"unknown section [{key}]{did_you_mean(key, [s for s in SCHEMA if s])}; known: "
+                                 + ", ".join(s for s in SCHEMA if s))
             for sub, v in value.items():
                 if isinstance(v, dict):
                     raise SceneError(f"unknown section [{key}.{sub}]")
@@ -198,12 +213,17 @@ def _flatten(data: dict) -> dict:
     return flat
 
 
+def _check_choice(key: str, value: str, choices) -> None:
+    if value not in choices:
+        raise SceneError(f"{key} must be one of {', '.join(choices)}, got {value!r}{did_you_mean(value, choices)}")
+
+
 def validate(flat: dict, default_name: str = "scene", allow_reference: bool = False) -> Scene:
     """Check a flat ``{dotted key: value}`` mapping and fill in defaults."""
     known = {(f"{s}.{k}" if s else k): spec for s, keys in SCHEMA.items() for k, spec in keys.items()}
     for key in flat:
         if key not in known:
-            raise SceneError(f"unknown key {key!r}")
+            raise SceneError(f"unknown key {key!r}{did_you_mean(key, known)}")
     values = {}
     for key, (types, default) in known.items():
         if key in flat:
@@ -217,8 +237,7 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
         else:
             values[key] = default
     kind = values["packing.kind"]
-    if kind not in KINDS:
-        raise SceneError(f"packing.kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    _check_choice("packing.kind", kind, KINDS)
     for short, owner in ONLY_FOR.items():
         key = f"packing.{short}"
         if owner != kind:
@@ -235,20 +254,16 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
                      ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1)):
         if values[key] < low:
             raise SceneError(f"{key} must be >= {low}, got {values[key]}")
-    if values["sampler.method"] not in METHODS:
-        raise SceneError(f"sampler.method must be one of {', '.join(METHODS)}, got {values['sampler.method']!r}")
-    if values["sampler.scan"] not in SCANS:
-        raise SceneError(f"sampler.scan must be one of {', '.join(SCANS)}, got {values['sampler.scan']!r}")
+    _check_choice("sampler.method", values["sampler.method"], METHODS)
+    _check_choice("sampler.scan", values["sampler.scan"], SCANS)
     for key in ("sampler.scan", "sampler.overrelaxation"):
         if key in flat and values["sampler.method"] != "coordinate-hit-and-run":
             raise SceneError(f"{key} applies to coordinate-hit-and-run only")
     q = values["sampler.overrelaxation"]
     if not math.isfinite(q) or not 0 <= q < 1:
         raise SceneError(f"sampler.overrelaxation must lie in [0, 1) (the probability of a reflected step), got {q!r}")
-    if values["sampler.baseline"] not in BASELINES:
-        raise SceneError(f"sampler.baseline must be one of {', '.join(BASELINES)}, got {values['sampler.baseline']!r}")
-    if values["output.writer"] not in WRITERS:
-        raise SceneError(f"output.writer must be one of {', '.join(WRITERS)}, got {values['output.writer']!r}")
+    _check_choice("sampler.baseline", values["sampler.baseline"], BASELINES)
+    _check_choice("output.writer", values["output.writer"], WRITERS)
     for key in ("sampler.trace_draws",):
         if values[key] % 2:
             raise SceneError(f"{key} must be even, got {values[key]}")

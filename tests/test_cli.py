@@ -161,9 +161,10 @@ def test_export_arviz_round_trips(tmp_path, comm, scene_file):
     idata = az.from_netcdf(nc)
     chains = read_result(out).loaded.chains
     trace, draws = chains.trace, int(chains.trace_draws[0])
-    np.testing.assert_array_equal(idata.posterior["W_loaded"].values, trace[:, :draws])
+    # (chain, draw, z, j) without the constant top layer z = 1
+    np.testing.assert_array_equal(idata.posterior["W_loaded"].values, trace[:, :draws].reshape(2, draws, 4, 9)[:, :, 1:])
     assert "W_reference" in idata.posterior and idata.posterior["W_loaded"].shape[:2] == (2, draws)
-    assert set(idata.posterior["grain_z"].values) == {1, 2, 3, 4}
+    assert idata.posterior["z"].values.tolist() == [2, 3, 4] and idata.posterior.attrs["constant_layers"] == [1]
 
 
 def test_report_refuses_a_foreign_hdf5(tmp_path, comm, capsys):

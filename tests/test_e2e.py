@@ -116,6 +116,11 @@ def test_mpio_and_gather_writers_give_the_same_file(tmp_path):
         for name in names_a:
             if isinstance(a[name], h5py.Dataset):
                 np.testing.assert_array_equal(a[name][()], b[name][()], err_msg=name)
+                for key in ("units", "description"):
+                    assert a[name].attrs[key] == b[name].attrs[key], name
+                assert [d.label for d in a[name].dims] == [d.label for d in b[name].dims], name
+                if not a[name].is_scale:
+                    assert [len(d) for d in a[name].dims] == [1] * a[name].ndim, name  # a scale on every axis
         for key in a.attrs:
             if key not in ("writer", "wall_seconds"):
                 strip = (lambda v: str(v).replace('writer = "mpio"', "").replace('writer = "gather"', ""))

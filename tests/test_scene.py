@@ -84,6 +84,11 @@ def test_bad_packing_keys_name_the_key(tmp_path, kind, extra, match):
 
 
 @pytest.mark.parametrize("override,match", [
+    ("sampler.sweep=5", "unknown key 'sampler.sweep'; did you mean 'sampler.sweeps'?"),
+    ("sampler.kind=x", "did you mean 'packing.kind'?"),
+    ("load.overlaod=2.0", "did you mean 'load.overload'?"),
+    ("sampler.method=ball_walk", "got 'ball_walk'; did you mean 'ball-walk'?"),
+    ("output.writer=mpi", "did you mean 'mpio'?"),
     ("load.overload=0", "must not be 0"),
     ("load.overload=-1.0", "overload"),
     ("load.pressure=-1.0", "pressure"),
@@ -100,7 +105,7 @@ def test_bad_packing_keys_name_the_key(tmp_path, kind, extra, match):
     ("sampler.checkpoint_every=0", "sampler.checkpoint_every must be >= 1"),
     ("sampler.trace_draws=3", "must be even"),
     ("output.writer=fast", "output.writer must be one of"),
-    ("banana=1", "unknown key 'banana'"),
+    ("banana=1", r"unknown key 'banana'$"),  # nothing close: no suggestion
     ("sampler", "expected KEY=VALUE"),
 ])
 def test_bad_values_name_the_key(tmp_path, override, match):

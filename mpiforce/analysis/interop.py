@@ -4,41 +4,102 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import SceneError
-from ..store import partial_path, read_result
+from ..store import ENSEMBLES, describe_dataset, partial_path, read_result
 
 
 def to_inference_data(run):
-    """InferenceData with one posterior variable per sampled ensemble.
+    """InferenceData of a run: the traces with named spatial dims, the response and the reference ensemble.
 
-    ``W_loaded`` (and ``W_reference`` when the baseline was sampled) have
-    dims ``(chain, draw, grain)``; coordinates ``grain_z`` and ``grain_x``
-    give each recorded grain's depth and position.
+    - ``posterior``: ``W_loaded`` (and ``W_reference`` when the baseline was
+      sampled), dims ``(chain, draw, z, j)``; ``j`` is the grain's index in
+      its layer and the coordinate ``x(z, j)`` its position (``x`` differs
+      between layers, which are shifted by half a spacing).  Only real
+      draws (the trace's NaN padding is cut); layers whose ``W`` is the same
+      in every draw of every exported ensemble (the loaded top layer, say)
+      are left out, and the attribute ``constant_layers`` lists them.
+    - ``constant_data``: over every depth, dims ``(z, j)``: ``G``, ``G_err``,
+      ``x`` and each ensemble's ``mean_W`` and ``mcse_W`` (the reference's
+      exact where the baseline is).
+    - Attributes: the scene (TOML), version, baseline, stop reason,
+      thinning, warnings; each variable has ``units`` and ``description``
+      (those of the run file, :func:`~mpiforce.store.describe_dataset`).
 
     Parameters
     ----------
     run : RunResult
     """
     import arviz as az
-    import numpy as np
-    posterior, coords = {}, None
+    traces, varying = _traces_by_layer(run)
+    depths = np.asarray(run.z)[run.recorded]
+    posterior = {f"W_{name}": t[:, :, varying] for name, t in traces.items()}
+    constant = _constant_data(run)
+    idata = az.from_dict(posterior=posterior, constant_data=constant,
+                         coords={"z": depths[varying], "j": np.arange(run.x.shape[1])},
+                         dims={**{k: ["z", "j"] for k in posterior}, **{k: ["z_all", "j"] for k in constant}})
+    idata.posterior = idata.posterior.assign_coords(x=(("z", "j"), run.x[run.recorded][varying]))
+    idata.constant_data = idata.constant_data.rename({"z_all": "z"}).assign_coords(z=np.asarray(run.z))
+    units = describe_dataset("/chains/loaded/trace")[0]
+    for name in posterior:
+        idata.posterior[name].attrs.update(units=units, description=f"thinned draws of W, the vertical force on "
+                                                                     f"grain (z, j) from above ({name[2:]} ensemble)")
+    for name in constant:
+        units, description, _ = describe_dataset(_CONSTANT_SOURCES[name])
+        idata.constant_data[name].attrs.update(units=units, description=description)
+    attrs = _run_attributes(run)
+    attrs["constant_layers"] = [int(z) for z in depths[~varying]]
+    for group in (idata.posterior, idata.constant_data):
+        group.attrs.update(attrs)
+    return idata
+
+
+# constant_data variable -> the run file's dataset it copies (for units and descriptions)
+_CONSTANT_SOURCES = {"G": "/response/G", "G_err": "/response/G_err", "x": "/geometry/x",
+                     **{f"{key}_{name}": f"/ensembles/{name}/{key}" for name in ENSEMBLES for key in ("mean_W", "mcse_W")}}
+
+
+def _traces_by_layer(run) -> tuple[dict, np.ndarray]:
+    """Each sampled ensemble's real trace draws as ``(chain, draw, recorded depth, j)``, and which depths vary."""
     M = run.x.shape[1]
+    depths = np.asarray(run.z)[run.recorded]
+    traces = {}
     for name, ens in run.ensembles.items():
         if ens.chains is None:
             continue
         draws = int(np.min(ens.chains.trace_draws))
         if draws < 1:
             raise SceneError("export-arviz: the run stored no trace draws yet")
-        posterior[f"W_{name}"] = ens.chains.trace[:, :draws]
-        coords = {"grain": ens.chains.recorded_grains}
-    if not posterior:
+        if not np.array_equal(ens.chains.recorded_grains, ((depths - 1)[:, None] * M + np.arange(M)).ravel()):
+            raise SceneError("export-arviz: the run's recorded grains are not whole layers")
+        trace = ens.chains.trace[:, :draws]
+        traces[name] = trace.reshape(trace.shape[0], draws, len(depths), M)
+    if not traces:
         raise SceneError("export-arviz: the run has no stored traces (nothing was sampled)")
-    idata = az.from_dict(posterior=posterior, coords=coords, dims={k: ["grain"] for k in posterior})
-    idata.posterior = idata.posterior.assign_coords(
-        grain_z=("grain", coords["grain"] // M + 1), grain_x=("grain", run.x.ravel()[coords["grain"]]))
+    varying = np.zeros(len(depths), bool)
+    for t in traces.values():
+        varying |= np.ptp(t, axis=(0, 1)).max(axis=1) > 0
+    if not varying.any():
+        raise SceneError("export-arviz: every recorded layer is constant; there is nothing to diagnose")
+    return traces, varying
+
+
+def _constant_data(run) -> dict:
+    """``G``, ``G_err``, ``x`` and both ensembles' ``mean_W`` and ``mcse_W``, each (L, M)."""
+    out = {"G": run.G, "G_err": run.G_err, "x": run.x}
+    for name, ens in run.ensembles.items():
+        out[f"mean_W_{name}"] = ens.mean_W
+        out[f"mcse_W_{name}"] = ens.mcse_W
+    return out
+
+
+def _run_attributes(run) -> dict:
+    """What says which run the export came from (netCDF attributes: strings and numbers)."""
     thin = int(run.loaded.chains.trace_thin[0]) if run.loaded.chains is not None else 1
-    idata.posterior.attrs.update(thin_sweeps=thin, mpiforce_scene=str(run.scene))
-    return idata
+    return {"mpiforce_scene": str(run.scene), "mpiforce_version": str(run.version), "baseline": str(run.baseline),
+            "stop_reason": str(run.stop_reason), "method": str(run.method), "thin_sweeps": thin,
+            "warnings": "\n".join(run.warnings), "x_units": describe_dataset("/geometry/x")[0]}
 
 
 def export_arviz(run_path, out_path) -> Path:

@@ -8,7 +8,7 @@ import socket
 from pathlib import Path
 
 from ..errors import SceneError
-from ..store import Checkpoint, check_writable, checkpoint_dir, identity_text, read_status
+from ..store import Checkpoint, check_writable, checkpoint_dir, identity_text, parent_problem, read_status
 
 
 class OutputLock:
@@ -16,7 +16,12 @@ class OutputLock:
 
     The kernel releases it when the process ends, however it ends, so a
     killed run never leaves a stale lock; a second run aimed at the same
-    output is refused while the first is alive.
+    output is refused while the first is alive.  :meth:`release` removes
+    the file (a clean exit leaves none), while still holding the lock; so
+    :meth:`acquire` checks, once it has the lock, that the file it locked
+    is still the one at the path (else it locked a file just removed, and
+    tries again on the new one).  Only a run killed outright leaves the
+    file, unlocked and harmless.
     """
 
     def __init__(self, out_path):
@@ -24,19 +29,18 @@ class OutputLock:
         self.fh = None
 
     def acquire(self) -> "OutputLock":
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            fh = open(self.path, "a+")
-        except OSError as exc:
-            raise SceneError(f"{self.path.with_suffix('')}: cannot create the output's lock file "
-                             f"({exc.strerror or exc})") from None
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.seek(0)
-            holder = fh.read().strip() or "another process"
-            fh.close()
-            raise SceneError(f"{self.path.with_suffix('')}: another mpiforce run ({holder}) is writing this output")
+        while True:
+            fh = self._open()
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.seek(0)
+                holder = fh.read().strip() or "another process"
+                fh.close()
+                raise SceneError(f"{self.path.with_suffix('')}: another mpiforce run ({holder}) is writing this output")
+            if self._still_at_path(fh):
+                break
+            fh.close()  # its holder removed it before we locked it: lock the new one
         fh.seek(0)
         fh.truncate()
         fh.write(f"pid {os.getpid()} on {socket.gethostname()}")
@@ -44,8 +48,28 @@ class OutputLock:
         self.fh = fh
         return self
 
+    def _open(self):
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            return open(self.path, "a+")
+        except OSError as exc:
+            cause = parent_problem(self.path) or exc.strerror or str(exc)
+            raise SceneError(f"{self.path.with_suffix('')}: cannot create the output's lock file {self.path.name} "
+                             f"({cause})") from None
+
+    def _still_at_path(self, fh) -> bool:
+        try:
+            here, held = os.stat(self.path), os.fstat(fh.fileno())
+            return (here.st_dev, here.st_ino) == (held.st_dev, held.st_ino)
+        except FileNotFoundError:
+            return False
+
     def release(self) -> None:
         if self.fh is not None:
+            try:
+                self.path.unlink()
+            except OSError:
+                pass  # the lock is released below all the same
             self.fh.close()
             self.fh = None
 

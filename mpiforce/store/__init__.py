@@ -10,10 +10,10 @@ was.  The communicator, where one is needed, is passed in.
 """
 
 from .checkpoint import Checkpoint, CheckpointError, checkpoint_dir
-from .files import OutputFileError, check_writable, partial_path
-from .result import (ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, has_parallel_hdf5,
-                     identity_text, read_result, read_status, write_result)
+from .files import OutputFileError, check_writable, parent_problem, partial_path
+from .result import (ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, describe_dataset,
+                     has_parallel_hdf5, identity_text, read_result, read_status, write_result)
 
 __all__ = ["ENSEMBLES", "ChainTables", "Checkpoint", "CheckpointError", "EnsembleResult", "OutputFileError", "PerRank",
-           "RunResult", "SamplingInfo", "check_writable", "checkpoint_dir", "has_parallel_hdf5", "identity_text",
-           "partial_path", "read_result", "read_status", "write_result"]
+           "RunResult", "SamplingInfo", "check_writable", "checkpoint_dir", "describe_dataset", "has_parallel_hdf5",
+           "identity_text", "parent_problem", "partial_path", "read_result", "read_status", "write_result"]

@@ -23,6 +23,21 @@ def partial_path(path) -> Path:
     return path.with_name(path.name + ".partial")
 
 
+def parent_problem(path) -> str | None:
+    """Why no file can be made at ``path`` because of its folders (one of them is a file), or None.
+
+    ``a/file/out.h5`` where ``a/file`` is a regular file gives
+    ``"a/file is a file, not a directory"``, the cause that ``mkdir`` and
+    ``open`` only report as "File exists" or "Not a directory".
+    """
+    for parent in reversed(Path(path).parents):
+        if parent.exists() and not parent.is_dir():
+            return f"{parent} is a file, not a directory"
+        if not parent.exists():
+            return None
+    return None
+
+
 def check_writable(path, force: bool) -> Path:
     """Refuse an existing output (unless ``force``) or an unwritable place, before any work."""
     path = Path(path)
@@ -31,6 +46,9 @@ def check_writable(path, force: bool) -> Path:
     if path.exists() and not force:
         raise OutputFileError(f"{path}: output file exists; pass --force to replace it")
     parent = path.parent if str(path.parent) else Path(".")
+    problem = parent_problem(path)
+    if problem:
+        raise OutputFileError(f"{path}: cannot create the output: {problem}")
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -197,6 +197,15 @@ class RunResult:
         """``{"loaded": ..., "reference": ...}``."""
         return {"loaded": self.loaded, "reference": self.reference}
 
+    @property
+    def x_order(self) -> np.ndarray:
+        """Per layer, the grains in order of increasing ``x``, shape (L, M): ``x[i, x_order[i]]`` is sorted.
+
+        ``x`` is in lattice order and wraps at the seam; plot ``x[i, x_order[i]]``
+        against ``G[i, x_order[i]]``.  Stored as ``/geometry/x_order``.
+        """
+        return np.argsort(self.x, axis=1, kind="stable")
+
 
 _ROOT_ATTRS = ("scene", "identity", "version", "ranks", "wall_seconds", "segments", "steps", "baseline", "writer",
                "estimator", "stop_reason", "warnings", "method")
@@ -207,10 +216,119 @@ _CHAIN_TABLES = ("sweeps_done", "batch_count", "batch_mean", "batch_m2", "batch_
 _PER_CHAIN = ("trace", "final_t")
 
 
+# Units, descriptions and named dimensions of every dataset, by its path with the ensemble's name as ``*``.
+# Forces are in the scene's own unit, that of load.pressure and load.overload.
+_GRID = ("z", "j")
+_PER_CHAIN_ROW = ("chain",)
+_DATASET_META = {
+    "/z": ("1", "depth z = i + 1 of layer i (1: the loaded top layer); dimension scale of every (L, M) dataset",
+           ("z",)),
+    "/j": ("1", "index j of a grain in its layer (lattice order, periodic mod M); dimension scale of every "
+                "(L, M) dataset; grain (i, j) sits at /geometry/x[i, j]", ("j",)),
+    "/geometry/x": ("grain spacing", "horizontal position of grain (i, j) relative to the loaded grain, in lattice "
+                                     "order, wrapped into [-M/2, M/2) at the seam (MODEL.md); sort a layer with "
+                                     "/geometry/x_order to plot it", _GRID),
+    "/geometry/x_order": ("1", "per layer, the indices j in order of increasing x: x[i, x_order[i]] is sorted",
+                          _GRID),
+    "/geometry/z": ("1", "depth z = i + 1 of layer i, 1..L", ("z",)),
+    "/geometry/recorded": ("1", "true where the depth was recorded (sampler.layers); other depths are NaN",
+                           ("z",)),
+    "/response/G": ("1", "mean response G = (<W>_loaded - <W>_reference) / F of grain (i, j) to the overload F",
+                    _GRID),
+    "/response/G_err": ("1", "one-sigma Monte Carlo standard error of G (batch means, pooled over chains)", _GRID),
+    "/ensembles/*/mean_W": ("force", "ensemble mean of W, the vertical force on grain (i, j) from above", _GRID),
+    "/ensembles/*/mcse_W": ("force", "Monte Carlo standard error of mean_W (batch means, pooled over chains; "
+                                     "0 where exact)", _GRID),
+    "/ensembles/*/ess_W": ("draws", "effective sample size var_W / mcse_W^2 (inf where exact)", _GRID),
+    "/ensembles/*/rhat_W": ("1", "classic split R-hat over half-chains (NaN where W is constant or exact)", _GRID),
+    "/ensembles/*/var_W": ("force^2", "variance of W over the ensemble", _GRID),
+    "/ensembles/*/rhat_rank_W": ("1", "arviz's rank-normalised R-hat on the thinned traces (the larger of bulk "
+                                      "and tail)", _GRID),
+    "/ensembles/*/rhat_tail_W": ("1", "arviz's folded (tail) split R-hat on the thinned traces", _GRID),
+    "/ensembles/*/ess_bulk_W": ("draws", "arviz's bulk ESS on the thinned traces (counts thinned draws)", _GRID),
+    "/ensembles/*/ess_tail_W": ("draws", "arviz's tail ESS on the thinned traces (counts thinned draws)", _GRID),
+    "/ensembles/*/tau_W": ("sweeps", "integrated autocorrelation time (Sokal's window); NaN where the trace cannot "
+                                     "support it, see the group attribute tau_status", _GRID),
+    "/chains/chain": ("1", "global chain index; dimension scale", ("chain",)),
+    "/chains/draw": ("1", "row of the thinned trace; dimension scale (rows past a chain's trace_draws are NaN "
+                          "padding)", ("draw",)),
+    "/chains/batch": ("1", "Welford batch index; dimension scale (unused batches have count 0)", ("batch",)),
+    "/chains/grain": ("1", "flat index i M + j of each recorded grain; dimension scale of the traces", ("grain",)),
+    "/chains/parameter": ("1", "index of a free parameter t of the polytope; dimension scale", ("parameter",)),
+    "/chains/*/sweeps_done": ("sweeps", "sweeps each chain has done, burn-in included", _PER_CHAIN_ROW),
+    "/chains/*/batch_count": ("sweeps", "recorded sweeps in each Welford batch", ("chain", "batch")),
+    "/chains/*/batch_mean": ("force", "mean of W over each Welford batch", ("chain", "batch", "grain")),
+    "/chains/*/batch_m2": ("force^2", "sum of squared deviations of W from the batch mean (Welford's M2)",
+                           ("chain", "batch", "grain")),
+    "/chains/*/batch_size": ("sweeps", "each chain's current Welford batch size", _PER_CHAIN_ROW),
+    "/chains/*/trace_thin": ("sweeps", "recorded sweeps between stored trace draws", _PER_CHAIN_ROW),
+    "/chains/*/trace_draws": ("draws", "real draws in each chain's trace; rows past it are NaN padding",
+                              _PER_CHAIN_ROW),
+    "/chains/*/recorded_grains": ("1", "flat index i M + j of each recorded grain (as /chains/grain)", ("grain",)),
+    "/chains/*/trace": ("force", "thinned draws of W per chain; draws past trace_draws[chain] are NaN padding, "
+                                 "not samples", ("chain", "draw", "grain")),
+    "/chains/*/final_t": ("force", "each chain's last point t (the free contact forces)", ("chain", "parameter")),
+    "/chains/*/radius": ("force", "the ball walk's radius, frozen after burn-in", _PER_CHAIN_ROW),
+}
+_SCALES = ("/z", "/j", "/chains/chain", "/chains/draw", "/chains/batch", "/chains/grain", "/chains/parameter")
+
+
+def describe_dataset(path: str) -> tuple:
+    """``(units, description, dimension names)`` of the run file's dataset at ``path`` (``"/response/G"``).
+
+    Other formats that carry the same quantities (the arviz export) take
+    their units and descriptions from here.
+    """
+    parts = path.split("/")
+    if len(parts) == 4 and parts[2] in ENSEMBLES:
+        parts[2] = "*"
+    return _DATASET_META["/".join(parts)]
+
+
+def _scales(result: RunResult) -> dict:
+    """The dimension scales' values, by path (the chains' only where an ensemble was sampled)."""
+    L, M = result.x.shape
+    out = {"/z": np.asarray(result.z), "/j": np.arange(M)}
+    tables = next((e.chains for e in result.ensembles.values() if e.chains is not None), None)
+    if tables is not None:
+        C, B, n = np.shape(tables.batch_mean)
+        out.update({"/chains/chain": np.arange(C), "/chains/draw": np.arange(tables.trace.shape[1]),
+                    "/chains/batch": np.arange(B), "/chains/grain": np.asarray(tables.recorded_grains),
+                    "/chains/parameter": np.arange(tables.final_t.shape[1])})
+    return out
+
+
+def _describe(f) -> None:
+    """Units, descriptions and named dimensions on every dataset of ``f``; the same calls on every rank (mpio).
+
+    The scales make ``xarray.open_datatree(path, engine="h5netcdf")`` give
+    every array named axes (netCDF-4 sees a dimension in its group and
+    every group below, hence the spatial scales at the root).
+    """
+    scales = {}
+    for path in _SCALES:
+        if path in f:
+            scales[path.rsplit("/", 1)[1]] = f[path]
+            f[path].make_scale(path.rsplit("/", 1)[1])
+    names = []
+    f.visititems(lambda name, obj: names.append("/" + name) if isinstance(obj, h5py.Dataset) else None)
+    for path in sorted(names):
+        units, description, dims = describe_dataset(path)
+        ds = f[path]
+        ds.attrs["units"] = units
+        ds.attrs["description"] = description
+        if path in _SCALES:
+            continue
+        for axis, dim in enumerate(dims):
+            ds.dims[axis].attach_scale(scales[dim])
+            ds.dims[axis].label = dim
+
+
 def _layout(result: RunResult):
     """``(datasets, per_chain, root attributes, group attributes)`` of a result, by their paths in the file."""
-    datasets = {"/geometry/x": result.x, "/geometry/z": result.z, "/geometry/recorded": result.recorded,
-                "/response/G": result.G, "/response/G_err": result.G_err}
+    datasets = {"/geometry/x": result.x, "/geometry/x_order": result.x_order, "/geometry/z": result.z,
+                "/geometry/recorded": result.recorded, "/response/G": result.G, "/response/G_err": result.G_err,
+                **_scales(result)}
     per_chain, groups = {}, {}
     for name, ens in result.ensembles.items():
         g = f"/ensembles/{name}"
@@ -241,11 +359,13 @@ def _attr(value):
 
 
 def _set_attrs(f, root, groups):
+    """Root and group attributes, then every dataset's units, description and dimensions (:func:`_describe`)."""
     for key, value in root.items():
         f.attrs[key] = _attr(value)
     for group, items in groups.items():
         for key, value in items.items():
             f[group].attrs[key] = _attr(value)
+    _describe(f)
 
 
 def write_result(path, result: RunResult, comm=None) -> None:
