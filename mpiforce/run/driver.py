@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 
@@ -11,12 +10,12 @@ import numpy as np
 from ..analysis.criteria import target_verdict
 from ..analysis.response import response
 from ..errors import SceneError
-from ..store import ENSEMBLES, Checkpoint, RunResult, checkpoint_dir, has_parallel_hdf5, write_result
+from ..store import Checkpoint, RunResult, checkpoint_dir, has_parallel_hdf5, write_result
 from .assemble import assemble_result
 from .collective import max_over_ranks, on_root
 from .ensemble import RankChains, pool, rhats_and_bulk_ess
 from .output import OutputLock, prepare_output
-from .progress import ProgressLine
+from .progress import RunProgress
 
 EXIT_STOPPED = 3  # stopped by a signal; resume to continue
 
@@ -40,7 +39,7 @@ class RunOutcome:
     result: RunResult | None = None
 
 
-def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=sys.stderr,
+def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
               should_stop=None) -> RunOutcome:
     """Run a scene on all ranks of ``comm`` and write its output file.
 
@@ -56,8 +55,8 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=sys.s
         Replace an existing output file and start over an old checkpoint.
     resume : bool
         Continue from the checkpoint beside the output, if there is one.
-    stream : file
-        Where rank 0 prints progress lines.
+    stream : file, optional
+        Where rank 0 shows progress (default: ``sys.stderr`` at the time of the call).
     should_stop : callable, optional
         Polled between blocks of sweeps (a signal flag); when true the
         chains are checkpointed and the run stops with ``stop_reason =
@@ -100,37 +99,42 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
     writer = choose_writer(plan.output.writer, comm)
     s = plan.sampler
     rows = plan.recorded_rows
-    polytopes = [plan.polytope()] + ([plan.polytope(reference=True)] if s.baseline == "sampled" else [])
+    progress = RunProgress(comm, stream)
+    with progress.stage(_model_stage(plan)):
+        polytopes = [plan.polytope()] + ([plan.polytope(reference=True)] if s.baseline == "sampled" else [])
     exact_reference = None if s.baseline == "sampled" else polytopes[0].exact_baseline().ravel()[rows]
     ensembles = [RankChains(P, s, e, rows, comm, ckpt, resuming) for e, P in enumerate(polytopes)]
-    ensembles[0].runner.warm_up()  # compile before the clock starts
+    with progress.stage("compiling the kernels (numba, cached after the first run)"):
+        ensembles[0].runner.warm_up()  # compile before the clock starts
     sampled = [ens for ens in ensembles if ens.sampled]
     ends = s.round_ends()
     if s.target_run:
         furthest = max([ens.furthest() for ens in sampled], default=0)
         ends = [e for e in ends if e >= furthest] or ends[-1:]
+    progress.start(sampled, s.burn_in, ends[-1])
 
     comm.barrier()
     start = time.perf_counter()
     stop_reason, pooled = "sweeps", None  # pooled: the chains of the last completed round (target runs)
     for until in ends:
-        for ens, label in zip(ensembles, ENSEMBLES):
+        for ens in ensembles:
             if ens.sampled:
-                progress = ProgressLine(label, ens.n_chains, until, stream) if comm.rank == 0 else None
-                ens.run(until, should_stop, progress)
+                ens.run(until, should_stop, progress.on_block)
+        progress.end_round()
         if max_over_ranks(comm, any(c.done < until for ens in sampled for c in ens.local)):
             stop_reason = "signal"
             break
         if s.target_run:
             pooled = pool(ensembles, rows, exact_reference)
-            reached, line = _target_verdict(plan, pooled, rows)
-            if comm.rank == 0:
-                print(f"mpiforce: round at {until - s.burn_in} sweeps: {line}", file=stream, flush=True)
+            reached, line, worst_err = _target_verdict(plan, pooled, rows)
+            progress.note(f"round at {until - s.burn_in} sweeps: {line}")
+            _show_target(progress, plan, worst_err, until, ends, len(sampled))
             if reached:
                 stop_reason = "target"
                 break
             if until == ends[-1]:
                 stop_reason = "max_sweeps"
+    progress.close()
     wall = max_over_ranks(comm, time.perf_counter() - start)
     earlier = on_root(comm, ckpt.segments) if resuming else []
 
@@ -151,10 +155,24 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
 
 
 def _target_verdict(plan, pooled, rows):
-    """Whether a target run may stop after this round, and a one-line account of why not."""
+    """Whether a target run may stop after this round, a one-line account of why not, and the worst ``G_err``."""
     loaded, reference = pooled.summaries
     _, G_err = response(loaded, reference, plan.load.overload)
     deep = rows >= plan.packing.width  # depth 1 is the load itself
     worst_err = float(np.nanmax(G_err[deep])) if deep.any() else 0.0
     rhats, ess = rhats_and_bulk_ess(pooled)
-    return target_verdict(worst_err, plan.sampler.target_G_err, rhats, ess)
+    return (*target_verdict(worst_err, plan.sampler.target_G_err, rhats, ess), worst_err)
+
+
+def _model_stage(plan) -> str:
+    """What the first start-up stage says: the packing being built."""
+    p = plan.packing
+    return f"building the model ({plan.scene.kind} L = {p.layers}, M = {p.width})"
+
+
+def _show_target(progress, plan, worst_err, until, ends, n_sampled) -> None:
+    """A target run's precision against its target, on the progress display."""
+    s = plan.sampler
+    later = [e for e in ends if e > until]
+    progress.target(worst_err, s.target_G_err, until - s.burn_in, s.burn_in, later[0] if later else until, ends[-1],
+                    n_sampled * s.chains)

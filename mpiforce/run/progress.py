@@ -1,20 +1,252 @@
-"""What a long run prints while it samples."""
+"""What a run shows while it starts and samples: its stages, then one progress display over all ranks' chains.
+
+Rank 0 shows the whole run: the percentage of all sweeps of all chains of
+every sampled ensemble (burn-in included, since it costs the same), the
+sweeps per second over all chains and the ETA from that measured rate
+(tqdm's), how many chains are past burn-in, and for a target run its worst
+``G_err`` against the target.  On a terminal the line is redrawn in place
+(a tqdm bar); in a log (not a TTY, as under Slurm) a line is printed every
+``MPIFORCE_PROGRESS_EVERY`` seconds (default 10).
+
+Other ranks tell rank 0 how far their chains are with non-blocking
+point-to-point messages on a duplicate of the communicator: at a block's
+end, at most every :data:`SEND_EVERY` seconds, a rank posts ``isend`` and
+goes on; rank 0 polls with ``iprobe`` at its own block ends.  Nothing in
+the chain loop waits for another rank, and block boundaries stay functions
+of the sweep index alone, so results do not change.  At a round's end each
+rank sends its exact counts as a final message, and rank 0 receives until
+it has every rank's (messages from one sender arrive in order, so nothing
+older is left behind).
+"""
 
 from __future__ import annotations
 
+import math
+import os
+import sys
 import time
+from contextlib import contextmanager
+
+SEND_EVERY = 0.5  # seconds between a rank's progress messages
+POLL_EVERY = 0.1  # seconds between rank 0's polls for them
+_TAG = 16
+DEFAULT_EVERY = 10.0
 
 
-class ProgressLine:
-    """Prints one progress line to ``stream`` at most every ``every`` seconds."""
+def log_interval() -> float:
+    """Seconds between progress lines in a log: ``MPIFORCE_PROGRESS_EVERY``, default 10."""
+    raw = os.environ.get("MPIFORCE_PROGRESS_EVERY", "")
+    try:
+        value = float(raw) if raw else DEFAULT_EVERY
+    except ValueError:
+        value = DEFAULT_EVERY
+    return value if math.isfinite(value) and value >= 0 else DEFAULT_EVERY
 
-    def __init__(self, label: str, n_chains: int, total: int, stream, every: float = 10.0):
-        self.label, self.n_chains, self.total, self.stream, self.every = label, n_chains, total, stream, every
-        self.start = self.last = time.monotonic()
 
-    def __call__(self, chain):
-        now = time.monotonic()
-        if now - self.last >= self.every:
-            self.last = now
-            print(f"mpiforce: {self.label} chain {chain.index + 1}/{self.n_chains}: "
-                  f"sweep {chain.done}/{self.total} ({now - self.start:.0f} s)", file=self.stream, flush=True)
+def _terminal_size(stream) -> tuple[int, int]:
+    """``(columns, lines)`` of the terminal, 100 x 24 where it says 0 or nothing (a pseudo-terminal without a size)."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+        columns, lines = size.columns, size.lines
+    except (AttributeError, OSError, ValueError):
+        columns = lines = 0
+    return columns or 100, lines or 24
+
+
+class RunProgress:
+    """Stages and sampling progress of one run; create it on every rank (it duplicates ``comm``).
+
+    Parameters
+    ----------
+    comm : communicator
+    stream : file, optional
+        Where rank 0 writes (default ``sys.stderr``); a TTY gets a redrawn bar, anything else lines.
+    every : float, optional
+        Seconds between lines in a log (default :func:`log_interval`).
+    """
+
+    def __init__(self, comm, stream=None, every: float | None = None):
+        self.rank, self.size = comm.rank, comm.size
+        self.pcomm = comm.Dup() if comm.size > 1 else None
+        self.stream = sys.stderr if stream is None else stream
+        self.every = log_interval() if every is None else every
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.bar = None
+        self.done = {}  # rank 0: (ensemble, chain) -> sweeps done, over all ranks
+        self.local = {}  # this rank's chains
+        self.requests, self.finished, self.last_sent, self.last_poll = [], set(), 0.0, 0.0
+        self.total = self.start_n = 0
+        self.burn_in = 0
+        self.target_text = ""
+        self.started = self.last_line = 0.0
+        self.last_n = None  # the count of the last line printed
+
+    # -- start-up stages -------------------------------------------------
+    @contextmanager
+    def stage(self, text: str):
+        """``with progress.stage("compiling the kernels"):`` prints ``text ...`` and its time when done."""
+        start = time.perf_counter()
+        if self.rank == 0:
+            self.stream.write(f"mpiforce: {text} ...")
+            self.stream.flush()
+        yield
+        if self.rank == 0:
+            self.stream.write(f" {time.perf_counter() - start:.1f} s\n")
+            self.stream.flush()
+
+    def note(self, text: str) -> None:
+        """A line from rank 0 that does not break the bar (a target round's verdict)."""
+        if self.rank != 0:
+            return
+        if self.bar is not None:
+            self.bar.write(f"mpiforce: {text}", file=self.stream)
+        else:
+            print(f"mpiforce: {text}", file=self.stream, flush=True)
+
+    # -- sampling --------------------------------------------------------
+    def start(self, ensembles, burn_in: int, end: int) -> None:
+        """Begin the display (collective: every rank calls it, before sampling).
+
+        Parameters
+        ----------
+        ensembles : list of RankChains
+            The sampled ensembles.
+        burn_in : int
+        end : int
+            Sweeps (burn-in included) every chain will have done at the end,
+            or, for a target run, at most.
+        """
+        self.local = {(c.ensemble, c.index): c.done for ens in ensembles for c in ens.local}
+        parts = self.pcomm.gather(self.local, root=0) if self.pcomm is not None else [self.local]
+        self.burn_in = burn_in
+        if self.rank != 0:
+            return
+        for part in parts:
+            self.done.update(part)
+        n_chains = sum(ens.n_chains for ens in ensembles)
+        self.total = n_chains * end
+        self.start_n = self.count()
+        self.started = self.last_line = time.perf_counter()
+        if self.tty:
+            from tqdm import tqdm
+            columns, lines = _terminal_size(self.stream)
+            self.bar = tqdm(total=self.total, initial=self.start_n, file=self.stream, desc="mpiforce: sampling",
+                            unit=" sweeps", unit_scale=True, ncols=columns, nrows=lines, mininterval=0.5,
+                            smoothing=0.1)
+            self._postfix()
+        elif self.every > 0:
+            self._line()
+
+    def on_block(self, chain) -> None:
+        """Called after every block of sweeps of a local chain (``RankChains.run``)."""
+        self.local[(chain.ensemble, chain.index)] = chain.done
+        now = time.perf_counter()
+        if self.rank == 0:
+            self.done[(chain.ensemble, chain.index)] = chain.done
+            if now - self.last_poll >= POLL_EVERY:
+                self.last_poll = now
+                self._receive()
+                self._draw(now)
+        elif self.pcomm is not None and now - self.last_sent >= SEND_EVERY:
+            self.last_sent = now
+            self._send(final=False)
+
+    def end_round(self) -> None:
+        """After this rank's chains reached the round's end or stopped (every rank calls it)."""
+        if self.pcomm is None:
+            self._draw(time.perf_counter(), force=True)
+            return
+        if self.rank != 0:
+            self._send(final=True)
+            from mpi4py import MPI
+            MPI.Request.waitall(self.requests)
+            self.requests = []
+            return
+        while True:
+            self._receive()
+            self._draw(time.perf_counter())
+            if len(self.finished) == self.size - 1:
+                break
+            time.sleep(POLL_EVERY / 2)
+        self.finished = set()
+        self._draw(time.perf_counter(), force=True)
+
+    def target(self, worst_err: float, target: float, recorded: int, burn_in: int, next_end: int,
+               last_end: int, n_chains: int) -> None:
+        """After a target run's round: show its precision, and aim the total at the sweeps it seems to need.
+
+        ``G_err`` falls as ``1/sqrt(sweeps)``, so reaching ``target`` takes
+        about ``recorded (worst_err / target)^2`` recorded sweeps a chain,
+        at least the next round's and at most ``max_sweeps``.
+        """
+        if self.rank != 0:
+            return
+        need = recorded * (worst_err / target) ** 2 if worst_err > target else recorded
+        end = min(max(burn_in + math.ceil(need), next_end), last_end)
+        self.target_text = f"worst G_err {worst_err:.3g} (target {target:g})"
+        self.total = max(n_chains * end, self.count())
+        if self.bar is not None:
+            self.bar.total = self.total
+            self.bar.refresh()
+
+    def close(self) -> None:
+        """End the display (every rank)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+        if self.pcomm is not None:
+            self.pcomm.Free()
+            self.pcomm = None
+
+    # -- internals -------------------------------------------------------
+    def count(self) -> int:
+        return sum(self.done.values())
+
+    def _send(self, final: bool) -> None:
+        self.requests = [r for r in self.requests if not r.Test()]
+        self.requests.append(self.pcomm.isend((final, dict(self.local)), dest=0, tag=_TAG))
+
+    def _receive(self) -> None:
+        """Rank 0: take every progress message that has arrived; note the ranks that sent their round's last."""
+        if self.pcomm is None:
+            return
+        from mpi4py import MPI
+        status = MPI.Status()
+        while self.pcomm.iprobe(source=MPI.ANY_SOURCE, tag=_TAG, status=status):
+            final, counts = self.pcomm.recv(source=status.Get_source(), tag=_TAG)
+            self.done.update(counts)
+            if final:
+                self.finished.add(status.Get_source())
+
+    def _postfix(self) -> str:
+        past = sum(1 for v in self.done.values() if v >= self.burn_in)
+        text = f"past burn-in: {past}/{len(self.done)} chains" if past < len(self.done) else "recording"
+        if self.target_text:
+            text += f"; {self.target_text}"
+        if self.bar is not None:
+            self.bar.set_postfix_str(text, refresh=False)
+        return text
+
+    def _draw(self, now: float, force: bool = False) -> None:
+        if self.rank != 0 or not self.total:
+            return
+        n = self.count()
+        if self.bar is not None:
+            self._postfix()
+            self.bar.update(n - self.bar.n)
+            if force:
+                self.bar.refresh()
+        elif self.every > 0 and (now - self.last_line >= self.every or (force and n != self.last_n)):
+            self.last_line = now
+            self._line()
+
+    def _line(self) -> None:
+        from tqdm import tqdm
+        n, elapsed = self.count(), time.perf_counter() - self.started
+        self.last_n = n
+        rate = (n - self.start_n) / elapsed if elapsed > 0 and n > self.start_n else None
+        text = tqdm.format_meter(n, self.total, elapsed, prefix="mpiforce: sampling", unit=" sweeps",
+                                 unit_scale=True, rate=rate, initial=self.start_n, postfix=self._postfix(),
+                                 bar_format="{desc}: {percentage:3.0f}% {n_fmt}/{total_fmt} sweeps of all chains "
+                                            "[{elapsed} elapsed, ETA {remaining}, {rate_fmt}{postfix}]")
+        print(text, file=self.stream, flush=True)

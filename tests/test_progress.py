@@ -1,0 +1,92 @@
+"""What a run shows while it runs: start-up stages, one display over all ranks' chains, a target's precision."""
+
+import io
+import re
+import subprocess
+import sys
+
+import pytest
+from conftest import scene_text
+from test_e2e import mpi_env, needs_mpirun
+from tqdm import tqdm
+
+from mpiforce import load_scene, run_scene
+
+SAMPLER = dict(chains=2, sweeps=300, burn_in=50, seed=4, baseline="sampled")
+
+
+class Terminal(io.StringIO):
+    """A stream that says it is a terminal (tqdm then redraws one line in place)."""
+
+    def isatty(self):
+        return True
+
+
+@pytest.fixture
+def run(tmp_path, comm, write_scene, monkeypatch):
+    def go(stream, every="0.000001", **sampler):
+        monkeypatch.setenv("MPIFORCE_PROGRESS_EVERY", every)
+        path = write_scene(packing={"layers": 3}, sampler={**SAMPLER, **sampler})
+        run_scene(load_scene(path), comm, out_path=tmp_path / "o.h5", force=True, stream=stream)
+        return stream.getvalue()
+    return go
+
+
+def sampling_lines(text):
+    return [line for line in text.splitlines() if line.startswith("mpiforce: sampling:")]
+
+
+def test_a_log_shows_the_stages_then_lines_up_to_the_whole_run(run):
+    text = run(io.StringIO())
+    lines = text.splitlines()
+    assert re.match(r"mpiforce: building the model \(hexagonal L = 3, M = 7\) \.\.\. \d+\.\d s$", lines[0])
+    assert re.match(r"mpiforce: compiling the kernels .* \.\.\. \d+\.\d s$", lines[1])
+    progress = sampling_lines(text)
+    total = tqdm.format_sizeof(2 * 2 * (300 + 50))  # both ensembles, burn-in included
+    assert progress[0].startswith("mpiforce: sampling:   0%") and "past burn-in: 0/4 chains" in progress[0]
+    assert progress[-1].startswith(f"mpiforce: sampling: 100% {total}/{total} sweeps of all chains")
+    assert "recording" in progress[-1] and "sweeps/s" in progress[-1] and "ETA" in progress[-1]
+    percents = [int(line.split(":")[2].split("%")[0]) for line in progress]
+    assert percents == sorted(percents)
+    assert "\r" not in text and len(progress) == len(set(progress))  # no line printed twice
+
+
+def test_a_log_at_the_default_interval_prints_the_first_and_the_last_line_only(run):
+    progress = sampling_lines(run(io.StringIO(), every=""))  # 10 s, far longer than this run
+    assert len(progress) == 2 and progress[-1].startswith("mpiforce: sampling: 100%")
+
+
+def test_a_terminal_gets_one_line_redrawn_in_place(run):
+    text = run(Terminal())
+    after = text.split("compiling the kernels", 1)[1].split("\n", 1)[1]
+    bar = after[:after.index("\n")]  # up to the first newline: the whole display
+    frames = [f for f in bar.split("\r") if f]
+    assert len(frames) >= 2 and all(f.startswith("mpiforce: sampling:") for f in frames)
+    assert "100%|" in frames[-1] and "sweeps/s" in frames[-1]
+
+
+def test_a_target_run_shows_its_precision_against_the_target(run):
+    text = run(io.StringIO(), sweeps=200, target_G_err=1e-6, max_sweeps=400)
+    assert re.search(r"mpiforce: round at 200 sweeps: worst G_err \S+ \(target 1e-06\)", text)
+    after_round = sampling_lines(text.split("round at 200 sweeps", 1)[1])
+    assert after_round and all("(target 1e-06)" in line for line in after_round)
+    total = tqdm.format_sizeof(2 * 2 * (400 + 50))  # out of reach: the total is the cap
+    assert f"/{total} sweeps" in after_round[-1] and "100%" in after_round[-1]
+
+
+@pytest.mark.e2e
+@needs_mpirun
+def test_under_mpirun_rank_0_shows_every_ranks_chains(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(scene_text("p", packing={"kind": "hexagonal", "layers": 3}, load={"overload": 2.0},
+                                sampler={**SAMPLER, "chains": 3}))
+    env = {**mpi_env(), "MPIFORCE_PROGRESS_EVERY": "0.000001"}
+    proc = subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "mpi4py", "-m", "mpiforce",
+                           "run", str(scene), "-o", str(tmp_path / "o.h5")], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    progress = sampling_lines(proc.stderr)
+    total = tqdm.format_sizeof(2 * 3 * (300 + 50))  # rank 0 runs 2 of the 3 chains of each ensemble
+    assert progress[-1].startswith(f"mpiforce: sampling: 100% {total}/{total}"), progress[-1]
+    assert "past burn-in: 0/6 chains" in progress[0]
+    assert proc.stderr.count("building the model") == 1  # rank 0 alone speaks
