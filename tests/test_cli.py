@@ -128,13 +128,14 @@ def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, cap
     text = capsys.readouterr().out
     assert "worst rhat" in text and "sum G" in text and "bulk ess" in text
     assert (rep / "summary.txt").read_text() == text
-    for name in ("G_profiles", "convergence_maps", "traces_and_ranks", "autocorrelation"):
+    for name in ("G_profiles", "G_map", "G_err_map", "broadening", "convergence_maps", "traces_and_ranks",
+                 "autocorrelation"):
         assert (rep / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     assert (rep / "report.pdf").read_bytes()[:5] == b"%PDF-"
     assert run(["report", str(out), "-o", str(tmp_path / "repq"), "--qmodel"], comm) == 0
     assert (tmp_path / "repq" / "G_profiles.png").read_bytes() != (rep / "G_profiles.png").read_bytes()
     page = (rep / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 4 and "http" not in page.replace("http-equiv", "")
+    assert page.count("data:image/png;base64,") == 7 and "http" not in page.replace("http-equiv", "")
     r = read_result(out)
     worst = np.nanmax(r.loaded.rhat_W)
     assert f"{worst:.4f}" in page and r.stop_reason in page

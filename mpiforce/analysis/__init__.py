@@ -15,7 +15,7 @@ only through ``store``.  Never runs a sampler.
 """
 
 from .diagnostics import EnsembleSummary, exact_summary, summarize_chains, summarize_ensemble
-from .response import broadening, lattice_line_response, response
+from .response import broadening, broadening_error, lattice_line_response, response
 
-__all__ = ["EnsembleSummary", "broadening", "exact_summary", "lattice_line_response", "response",
+__all__ = ["EnsembleSummary", "broadening", "broadening_error", "exact_summary", "lattice_line_response", "response",
            "summarize_chains", "summarize_ensemble"]

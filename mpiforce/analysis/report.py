@@ -1,7 +1,15 @@
-"""The convergence report: a summary table, figures, HTML (self-contained) and PDF.
+"""The report of a run: identity, warnings, a per-depth table, figures, the scene; as text, HTML and PDF.
+
+Both the self-contained ``report.html`` and ``report.pdf`` stand alone: a
+title, the run's identity (version, ranks, writer, stop reason, wall
+time), its warnings, the per-depth table and the scene's text, then the
+figures, all on pages of one size (A4 landscape).  The red cells use the
+thresholds of :mod:`~mpiforce.analysis.criteria`, as the stopping rule and
+the file's warnings do.
 
 Reads only the run file (through ``store``); computes nothing that the run
-did not store except the autocorrelation functions drawn.
+did not store except the autocorrelation functions drawn and the
+broadening's propagated error.
 """
 
 from __future__ import annotations
@@ -9,20 +17,24 @@ from __future__ import annotations
 import base64
 import html
 import io
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from ..store import read_result
 from .convergence import autocorrelation, integrated_time
-from .criteria import RHAT_LIMIT, rhat_too_large
-from .response import broadening
+from .criteria import RHAT_LIMIT, WARN_MIN_ESS, ess_too_small, rhat_too_large
+from .response import broadening, broadening_error
 
 N_SLOWEST = 3
+PAGE = (11.69, 8.27)  # inches, A4 landscape: every figure and every PDF page
+X_LABEL = "x (grain spacings from the loaded grain)"
+Z_LABEL = "depth z (layers)"
 
 
 def layer_table(run) -> list[dict]:
-    """Per recorded depth: sum G, worst G_err, worst R-hats, smallest ESS, broadening."""
+    """Per recorded depth: sum G, worst G_err, worst R-hats (split, rank, tail), smallest ESS, broadening."""
     G, G_err, x, z, rec = run.G, run.G_err, run.x, run.z, run.recorded
     dx = broadening(np.where(np.isfinite(G), G, 0.0), x)
     loaded = run.loaded
@@ -41,6 +53,7 @@ def layer_table(run) -> list[dict]:
         rows.append(dict(
             z=int(depth), sum_G=float(np.nansum(G[i])), max_G_err=float(np.nanmax(G_err[i])),
             rhat=worst("rhat_W", i, np.max), rhat_rank=worst("rhat_rank_W", i, np.max),
+            rhat_tail=worst("rhat_tail_W", i, np.max),
             ess=worst("ess_W", i, np.min), ess_bulk=worst("ess_bulk_W", i, np.min),
             tau=worst("tau_W", i, np.max), dx=float(dx[i])))
     return rows
@@ -50,23 +63,42 @@ def _fmt(v, spec):
     return "n/a" if v is None or not np.isfinite(v) else format(v, spec)
 
 
-def summary_text(run: dict) -> str:
-    """Plain-text convergence and response summary of a run file's contents."""
-    lines = [
-        f"mpiforce {run.version} run: method {run.method or '?'}, baseline {run.baseline}, "
-        f"estimator {run.estimator}, stop {run.stop_reason}, writer {run.writer or '?'}",
-        f"ranks {run.ranks}, steps {run.steps}, sampling {run.wall_seconds:.2f} s",
-        "",
-        f"{'z':>4} {'sum G':>9} {'max G_err':>10} {'worst rhat':>10} {'rank rhat':>10} "
-        f"{'min ess':>8} {'bulk ess':>9} {'max tau':>8} {'dx':>7}",
-    ]
+def scene_name(run) -> str:
+    """The scene's ``name`` (from its stored text)."""
+    import tomllib
+    try:
+        return str(tomllib.loads(str(run.scene)).get("name", "?"))
+    except tomllib.TOMLDecodeError:
+        return "?"
+
+
+def identity(run) -> list[tuple[str, str]]:
+    """``(label, value)`` pairs that say which run this is: the report's header in every format."""
+    segments = f" in {run.segments} segments" if run.segments and run.segments > 1 else ""
+    return [("scene", scene_name(run)), ("mpiforce version", str(run.version)),
+            ("ranks", f"{run.ranks} rank" + ("s" if run.ranks != 1 else "")),
+            ("writer", str(run.writer or "?")), ("stop reason", str(run.stop_reason)),
+            ("wall time", f"{run.wall_seconds:.2f} s sampling{segments}"), ("steps", f"{run.steps:,}"),
+            ("method", str(run.method or "?")), ("baseline", str(run.baseline)), ("estimator", str(run.estimator))]
+
+
+TABLE_NOTES = ("rhat: split R-hat from the Welford batches; rank rhat, tail rhat, bulk ess: arviz on the thinned "
+               "traces; ess: batch means (the estimator behind G_err); tau: sweeps, n/a where the trace cannot "
+               f"support it. Limits: R-hat <= {RHAT_LIMIT}, ESS >= {WARN_MIN_ESS} (mpiforce.analysis.criteria).")
+
+
+def summary_text(run) -> str:
+    """Plain-text report of a run file's contents: identity, the per-depth table, warnings."""
+    lines = [f"mpiforce report: {scene_name(run)}", ""]
+    lines += [f"{label:>17}: {value}" for label, value in identity(run)[1:]]
+    lines += ["", f"{'z':>4} {'sum G':>9} {'max G_err':>10} {'worst rhat':>10} {'rank rhat':>10} {'tail rhat':>10} "
+                  f"{'min ess':>8} {'bulk ess':>9} {'max tau':>8} {'dx':>7}"]
     for r in layer_table(run):
         lines.append(f"{r['z']:>4d} {r['sum_G']:>9.5f} {r['max_G_err']:>10.2e} {_fmt(r['rhat'], '.4f'):>10} "
-                     f"{_fmt(r['rhat_rank'], '.4f'):>10} {_fmt(r['ess'], '.0f'):>8} {_fmt(r['ess_bulk'], '.0f'):>9} "
-                     f"{_fmt(r['tau'], '.1f'):>8} {r['dx']:>7.3f}")
+                     f"{_fmt(r['rhat_rank'], '.4f'):>10} {_fmt(r['rhat_tail'], '.4f'):>10} {_fmt(r['ess'], '.0f'):>8} "
+                     f"{_fmt(r['ess_bulk'], '.0f'):>9} {_fmt(r['tau'], '.1f'):>8} {r['dx']:>7.3f}")
     lines.append("")
-    lines.append("rhat: split R-hat from the Welford batches; rank rhat, bulk ess: arviz on the thinned traces;")
-    lines.append("ess: batch means (the estimator behind G_err); tau: sweeps, n/a where the trace cannot support it.")
+    lines += textwrap.wrap(TABLE_NOTES, 110)
     lines.append("")
     lines.extend([f"WARNING: {w}" for w in run.warnings] or ["no warnings"])
     return "\n".join(lines) + "\n"
@@ -87,6 +119,15 @@ def _plt():
     return plt
 
 
+def _depth_axis(ax) -> None:
+    """Depth downwards, integer ticks, labelled."""
+    from matplotlib.ticker import MaxNLocator
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    if not ax.yaxis_inverted():
+        ax.invert_yaxis()
+    ax.set_ylabel(Z_LABEL)
+
+
 def fig_profiles(run, qmodel=False):
     """G(x, z) with one-sigma bands; with ``qmodel``, the q-model's mean dashed beside it."""
     plt = _plt()
@@ -95,41 +136,98 @@ def fig_profiles(run, qmodel=False):
     if qmodel:
         from .qmodel import qmodel_response
         q_mean, _ = qmodel_response(*x.shape)
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, ax = plt.subplots(figsize=PAGE)
     for depth in profile_depths(z, rec):
         i = depth - 1
-        order = np.argsort(x[i])
+        order = run.x_order[i]
         xs, g, e = x[i][order], G[i][order], G_err[i][order]
         line, = ax.plot(xs, g, marker="o", ms=3, label=f"z = {depth}")
         ax.fill_between(xs, g - e, g + e, color=line.get_color(), alpha=0.3)
         if q_mean is not None:
             ax.plot(xs, q_mean[i][order], ls="--", lw=1, color=line.get_color(),
                     label=f"q-model z = {depth}")
-    ax.set_xlabel("x - x0")
-    ax.set_ylabel("G(x, z)")
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel("G(x, z) (response per unit overload)")
     ax.legend()
-    ax.set_title("mean response; bands: one sigma")
+    ax.set_title("mean response at several depths; bands: one sigma")
+    fig.tight_layout()
+    return fig
+
+
+def _bricks(ax, run, values, title, cmap="viridis", norm=None, label=None):
+    """``values`` (L, M) drawn as the packing's rows of unit bricks at ``(x, z)``; returns the colour mapping."""
+    from matplotlib.colors import Normalize
+    finite = values[np.isfinite(values)]
+    if norm is None:
+        norm = Normalize(*(finite.min(), finite.max()) if finite.size else (0, 1))
+    mappable = None
+    for i in np.flatnonzero(run.recorded):
+        order = run.x_order[i]
+        xs = run.x[i][order]
+        edges = np.concatenate([xs - 0.5, xs[-1:] + 0.5])
+        row = np.ma.masked_invalid(values[i][order][None, :])
+        mappable = ax.pcolormesh(edges, [run.z[i] - 0.5, run.z[i] + 0.5], row, cmap=cmap, norm=norm)
+    if mappable is not None:
+        ax.figure.colorbar(mappable, ax=ax, label=label)
+    ax.set_title(title)
+    ax.set_xlabel(X_LABEL)
+    _depth_axis(ax)
+    return mappable
+
+
+def fig_field(run, key="G"):
+    """A map of ``G(x, z)`` (``key = "G"``) or of its error ``G_err`` over the whole packing."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=PAGE)
+    if key == "G":
+        _bricks(ax, run, run.G, "mean response G(x, z)", cmap="magma", label="G (per unit overload)")
+    else:
+        _bricks(ax, run, run.G_err, "one-sigma error G_err(x, z)", cmap="cividis", label="G_err (per unit overload)")
+    fig.tight_layout()
+    return fig
+
+
+def fig_broadening(run):
+    """The width ``dx(z)`` with its propagated error, beside the lattice-line width ``(z - 1)/2``."""
+    plt = _plt()
+    from matplotlib.ticker import MaxNLocator
+    G = np.where(np.isfinite(run.G), run.G, 0.0)
+    err = np.where(np.isfinite(run.G_err), run.G_err, 0.0)
+    dx, dx_err = broadening(G, run.x), broadening_error(G, err, run.x)
+    rec = np.asarray(run.recorded, bool)
+    fig, ax = plt.subplots(figsize=PAGE)
+    ax.errorbar(run.z[rec], dx[rec], yerr=dx_err[rec], marker="o", capsize=3, label="dx(z), one-sigma error bars")
+    ax.plot(run.z, (run.z - 1) / 2, ls="--", color="0.5", label="lattice lines only: (z - 1) / 2")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel(Z_LABEL)
+    ax.set_ylabel("dx(z) (grain spacings)")
+    ax.set_title("broadening dx(z) = sqrt(sum x^2 G - (sum x G)^2); errors: G_err propagated, grains independent")
+    ax.legend()
     fig.tight_layout()
     return fig
 
 
 def fig_maps(run):
+    """R-hat and ESS of every grain of the loaded ensemble, on the packing."""
     plt = _plt()
-    x, z = run.x, run.z
+    from matplotlib.colors import LogNorm
     panels = [(k, t) for k, t in (("rhat_W", "split R-hat (Welford)"), ("rhat_rank_W", "rank R-hat (arviz)"),
                                   ("ess_W", "ESS (batch means)"), ("ess_bulk_W", "bulk ESS (arviz)"))
               if getattr(run.loaded, k) is not None]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
-    zz = np.repeat(z[:, None], x.shape[1], axis=1)
-    for ax, (key, title) in zip(axes[0], panels):
-        v = getattr(run.loaded, key)
-        ok = np.isfinite(v)
-        sc = ax.scatter(x[ok], zz[ok], c=v[ok], s=18, cmap="viridis_r" if "R-hat" in title else "viridis")
-        fig.colorbar(sc, ax=ax)
-        ax.invert_yaxis()
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel("x - x0")
-        ax.set_ylabel("z")
+    rows = 2 if len(panels) > 2 else 1
+    fig, axes = plt.subplots(rows, -(-len(panels) // rows), figsize=PAGE, squeeze=False)
+    for ax, (key, title) in zip(axes.ravel(), panels):
+        v = np.asarray(getattr(run.loaded, key), dtype=float)
+        ok = v[np.isfinite(v) & (v > 0)]
+        if "ESS" in title and ok.size:
+            _bricks(ax, run, np.where(v > 0, v, np.nan), title, norm=LogNorm(ok.min(), max(ok.max(), ok.min() * 1.01)),
+                    label="draws")
+        else:
+            _bricks(ax, run, v, title, cmap="viridis_r", label="R-hat")
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    fig.suptitle(f"loaded ensemble; limits R-hat <= {RHAT_LIMIT}, ESS >= {WARN_MIN_ESS}; blank: constant or not "
+                 "recorded")
     fig.tight_layout()
     return fig
 
@@ -165,7 +263,7 @@ def fig_traces(run):
     picks = slowest(run)
     if tr is None or not picks or tr.shape[1] < 4:
         return None
-    fig, axes = plt.subplots(len(picks), 2, figsize=(10, 2.6 * len(picks)), squeeze=False)
+    fig, axes = plt.subplots(len(picks), 2, figsize=PAGE, squeeze=False)
     for row, (g, k) in zip(axes, picks):
         data = tr[:, :, k]
         sweeps = (np.arange(data.shape[1]) + 1) * thin
@@ -173,12 +271,15 @@ def fig_traces(run):
             row[0].plot(sweeps, data[c], lw=0.7, label=f"chain {c}")
         row[0].set_title(f"trace: {_label(run, g)}", fontsize=9)
         row[0].set_xlabel("recorded sweep")
+        row[0].set_ylabel("W (force)")
         ranks = np.argsort(np.argsort(data.ravel())).reshape(data.shape)
         bins = np.linspace(0, data.size, 21)
         for c in range(data.shape[0]):
             row[1].hist(ranks[c], bins=bins, histtype="step", label=f"chain {c}")
         row[1].axhline(data.shape[1] / 20, color="k", lw=0.8, ls="--")
-        row[1].set_title("rank plot (flat if the chains agree)", fontsize=9)
+        row[1].set_title("rank plot (flat if the chains agree; dashed: the flat level)", fontsize=9)
+        row[1].set_xlabel("rank of the draw among all chains' draws")
+        row[1].set_ylabel("draws per bin")
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     return fig
@@ -190,7 +291,7 @@ def fig_autocorrelation(run):
     picks = slowest(run)
     if tr is None or not picks or tr.shape[1] < 4:
         return None, []
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, ax = plt.subplots(figsize=PAGE)
     notes = []
     for g, k in picks:
         rho = autocorrelation(tr[:, :, k])
@@ -202,9 +303,45 @@ def fig_autocorrelation(run):
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xlabel("lag (sweeps)")
     ax.set_ylabel("autocorrelation")
+    ax.set_title("autocorrelation of the slowest observables (thinned traces, averaged over chains)")
     ax.legend(fontsize=7)
     fig.tight_layout()
     return fig, notes
+
+
+def report_figures(run, qmodel=False) -> tuple[list, list]:
+    """``([(name, title, figure), ...], autocorrelation notes)``: every figure of the report, in order."""
+    acf_fig, acf_notes = fig_autocorrelation(run)
+    figures = [("G_profiles", "G(x, z) at several depths", fig_profiles(run, qmodel)),
+               ("G_map", "G(x, z) over the packing", fig_field(run, "G")),
+               ("G_err_map", "G_err(x, z) over the packing", fig_field(run, "G_err")),
+               ("broadening", "Broadening dx(z) with error bars", fig_broadening(run)),
+               ("convergence_maps", "R-hat and ESS over the packing", fig_maps(run)),
+               ("traces_and_ranks", "Traces and rank plots of the slowest observables", fig_traces(run)),
+               ("autocorrelation", "Autocorrelation of the slowest observables", acf_fig)]
+    return [f for f in figures if f[2] is not None], acf_notes
+
+
+LINES_PER_PAGE = 44
+
+
+def text_pages(run, text: str) -> list:
+    """The PDF's first pages, as figures of the report's page size: the summary (identity, table,
+    warnings), then the scene; long texts run over several pages."""
+    plt = _plt()
+    wrapped = []
+    for line in text.splitlines():
+        wrapped += textwrap.wrap(line, 130, subsequent_indent="    ") or [""]
+    scene = ["scene (every default filled in):", ""] + str(run.scene).splitlines()
+    pages = []
+    for block in (wrapped[1:], scene):  # the first line is the title
+        for start in range(0, len(block), LINES_PER_PAGE):
+            fig = plt.figure(figsize=PAGE)
+            fig.text(0.04, 0.95, wrapped[0], fontsize=16, weight="bold", va="top")
+            fig.text(0.04, 0.89, "\n".join(block[start:start + LINES_PER_PAGE]), family="monospace", fontsize=8.5,
+                     va="top")
+            pages.append(fig)
+    return pages
 
 
 def _png(fig) -> bytes:
@@ -229,14 +366,13 @@ def write_report(run_path, out_dir=None, qmodel=False) -> tuple[str, list[Path]]
     text = summary_text(run)
     files = [out_dir / "summary.txt"]
     files[0].write_text(text)
-    acf_fig, acf_notes = fig_autocorrelation(run)
-    figures = [("G_profiles", "G(x, z) at several depths", fig_profiles(run, qmodel)),
-               ("convergence_maps", "R-hat and ESS over the packing", fig_maps(run)),
-               ("traces_and_ranks", "Traces and rank plots of the slowest observables", fig_traces(run)),
-               ("autocorrelation", "Autocorrelation of the slowest observables", acf_fig)]
-    figures = [f for f in figures if f[2] is not None]
+    figures, acf_notes = report_figures(run, qmodel)
     images = {}
     with PdfPages(out_dir / "report.pdf") as pdf:
+        pdf.infodict()["Title"] = f"mpiforce report: {scene_name(run)}"
+        for page in text_pages(run, text):
+            pdf.savefig(page)
+            plt.close(page)
         for name, _, fig in figures:
             images[name] = _png(fig)
             (out_dir / f"{name}.png").write_bytes(images[name])
@@ -249,40 +385,44 @@ def write_report(run_path, out_dir=None, qmodel=False) -> tuple[str, list[Path]]
     return text, files
 
 
+def _cell(value, spec, bad) -> str:
+    return f"<td class='bad'>{_fmt(value, spec)}</td>" if bad else f"<td>{_fmt(value, spec)}</td>"
+
+
 def _html(run, text, figures, images, acf_notes) -> str:
     warn = run.warnings
     rows = layer_table(run)
     head = ("<tr><th>z</th><th>sum G</th><th>max G_err</th><th>worst R-hat</th><th>worst rank R-hat</th>"
-            "<th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th><th>dx</th></tr>")
+            "<th>worst tail R-hat</th><th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th><th>dx</th></tr>")
     body = "".join(
         f"<tr><td>{r['z']}</td><td>{r['sum_G']:.5f}</td><td>{r['max_G_err']:.2e}</td>"
-        f"<td class='{'bad' if rhat_too_large(r['rhat']) else ''}'>{_fmt(r['rhat'], '.4f')}</td>"
-        f"<td class='{'bad' if rhat_too_large(r['rhat_rank']) else ''}'>"
-        f"{_fmt(r['rhat_rank'], '.4f')}</td><td>{_fmt(r['ess'], '.0f')}</td><td>{_fmt(r['ess_bulk'], '.0f')}</td>"
-        f"<td>{_fmt(r['tau'], '.1f')}</td><td>{r['dx']:.3f}</td></tr>" for r in rows)
+        + _cell(r["rhat"], ".4f", rhat_too_large(r["rhat"])) + _cell(r["rhat_rank"], ".4f", rhat_too_large(r["rhat_rank"]))
+        + _cell(r["rhat_tail"], ".4f", rhat_too_large(r["rhat_tail"])) + _cell(r["ess"], ".0f", ess_too_small(r["ess"]))
+        + _cell(r["ess_bulk"], ".0f", ess_too_small(r["ess_bulk"]))
+        + f"<td>{_fmt(r['tau'], '.1f')}</td><td>{r['dx']:.3f}</td></tr>" for r in rows)
+    ident = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in identity(run))
     banner = ("<div class='warn'><b>Warnings</b><ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warn)
-              + "</ul></div>") if warn else f"<p class='ok'>No warnings: R-hat at most {RHAT_LIMIT} everywhere.</p>"
+              + "</ul></div>") if warn else (f"<p class='ok'>No warnings: R-hat at most {RHAT_LIMIT} and ESS at "
+                                             f"least {WARN_MIN_ESS} everywhere.</p>")
     figs = "".join(
         f"<h2>{html.escape(title)}</h2><img alt='{name}' src='data:image/png;base64,"
         f"{base64.b64encode(images[name]).decode()}'>" for name, title, _ in figures)
     notes = "".join(f"<li>{html.escape(n)}</li>" for n in acf_notes)
+    title = f"mpiforce report: {html.escape(scene_name(run))}"
     return f"""<!DOCTYPE html>
-<html><head><meta charset="utf-8"><title>mpiforce report</title>
+<html><head><meta charset="utf-8"><title>{title}</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}} table{{border-collapse:collapse}}
 td,th{{border:1px solid #999;padding:2px 8px;text-align:right}} .bad{{background:#f99}}
+#identity th{{text-align:left}} #identity td{{text-align:left}}
 .warn{{background:#fdd;border:2px solid #c00;padding:0.5em}} .ok{{color:#060}} img{{max-width:100%}}
 pre{{background:#f4f4f4;padding:0.5em}}</style></head><body>
-<h1>mpiforce report</h1>
-<p>mpiforce {html.escape(str(run.version))}; method {html.escape(str(run.method or '?'))};
-stop reason <b>{html.escape(str(run.stop_reason))}</b>; baseline {html.escape(str(run.baseline))};
-{run.ranks} ranks; {run.steps} steps; {run.wall_seconds:.2f} s sampling.</p>
+<h1>{title}</h1>
+<table id="identity">{ident}</table>
 {banner}
-<h2>Per layer</h2><table>{head}{body}</table>
-<p>R-hat: split, from the Welford batches; rank R-hat and bulk ESS: arviz on the thinned traces; ESS: batch
-means, the estimator behind G_err; tau: integrated autocorrelation time with Sokal's window, n/a where the
-trace is too short or too thinned to support it.</p>
+<h2>Per depth</h2><table id="per-depth">{head}{body}</table>
+<p>{html.escape(TABLE_NOTES)} Red: beyond a limit.</p>
 <ul>{notes}</ul>
-{figs}
 <h2>Scene</h2><pre>{html.escape(str(run.scene))}</pre>
+{figs}
 </body></html>
 """

@@ -63,6 +63,34 @@ def broadening(G, x, half_line: bool = False):
     return out
 
 
+def broadening_error(G, G_err, x):
+    """One-sigma error of :func:`broadening` by linear propagation of ``G_err``, shape (L,).
+
+    With ``s1 = sum_x x G`` and ``s2 = sum_x x^2 G`` (a seam grain counted
+    half at ``-M/2`` and half at ``+M/2``, so it adds to ``s2`` only),
+    ``d dx / d G_k = (x_k^2 - 2 s1 x_k) / (2 dx)``, and the grains' errors
+    are added in quadrature as if independent.  They are not quite (the
+    sum rule ties them), so this is an estimate of the size of the error.
+    Where ``dx = 0`` (the loaded layer) the error is 0 if that layer's
+    ``G_err`` is, else NaN.
+
+    Parameters
+    ----------
+    G, G_err, x : ndarray, shape (L, M)
+    """
+    G, G_err, x = (np.asarray(a, dtype=float) for a in (G, G_err, x))
+    width = G.shape[1]
+    seam = np.isclose(x, -width / 2)
+    a, b = x * x, np.where(seam, 0.0, x)
+    s1 = np.sum(b * G, axis=1, keepdims=True)
+    dx = broadening(G, x)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        grad = (a - 2 * s1 * b) / (2 * dx)
+        err = np.sqrt(np.sum((grad * G_err) ** 2, axis=1))
+    exact = np.all(G_err == 0, axis=1)
+    return np.where(exact, 0.0, np.where(dx[:, 0] > 0, err, np.nan))
+
+
 def lattice_line_response(x):
     """The response when the overload runs only down the two lattice lines, shape (L, M).
 
