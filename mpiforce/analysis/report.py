@@ -168,7 +168,10 @@ def _bricks(ax, run, values, title, cmap="viridis", norm=None, label=None):
         row = np.ma.masked_invalid(values[i][order][None, :])
         mappable = ax.pcolormesh(edges, [run.z[i] - 0.5, run.z[i] + 0.5], row, cmap=cmap, norm=norm)
     if mappable is not None:
-        ax.figure.colorbar(mappable, ax=ax, label=label)
+        bar = ax.figure.colorbar(mappable, ax=ax, label=label)
+        if hasattr(bar.formatter, "set_useOffset"):
+            bar.formatter.set_useOffset(False)  # R-hat reads 1.0004, not +1 and 0.0004
+            bar.update_ticks()
     ax.set_title(title)
     ax.set_xlabel(X_LABEL)
     _depth_axis(ax)
@@ -219,11 +222,13 @@ def fig_maps(run):
     for ax, (key, title) in zip(axes.ravel(), panels):
         v = np.asarray(getattr(run.loaded, key), dtype=float)
         ok = v[np.isfinite(v) & (v > 0)]
-        if "ESS" in title and ok.size:
-            _bricks(ax, run, np.where(v > 0, v, np.nan), title, norm=LogNorm(ok.min(), max(ok.max(), ok.min() * 1.01)),
-                    label="draws")
-        else:
+        if "ESS" not in title:
             _bricks(ax, run, v, title, cmap="viridis_r", label="R-hat")
+        elif ok.size:
+            _bricks(ax, run, np.where(np.isfinite(v) & (v > 0), v, np.nan), title, label="draws",
+                    norm=LogNorm(ok.min(), max(ok.max(), ok.min() * 1.01)))
+        else:
+            _bricks(ax, run, np.full(v.shape, np.nan), title, label="draws")
     for ax in axes.ravel()[len(panels):]:
         ax.set_visible(False)
     fig.suptitle(f"loaded ensemble; limits R-hat <= {RHAT_LIMIT}, ESS >= {WARN_MIN_ESS}; blank: constant or not "

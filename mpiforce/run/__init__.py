@@ -9,6 +9,7 @@ is always passed in.
 - :mod:`~mpiforce.run.output`: the output's lock and the checks before a run;
 - :mod:`~mpiforce.run.ensemble`: the chains of a rank with their checkpoints, and their pooling;
 - :mod:`~mpiforce.run.assemble`: pooled chains to the run's result;
+- :mod:`~mpiforce.run.progress`: start-up stages and progress over all ranks' chains;
 - :mod:`~mpiforce.run.driver`: :func:`run_scene`.
 """
 

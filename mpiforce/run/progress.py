@@ -125,6 +125,8 @@ class RunProgress:
             self.done.update(part)
         n_chains = sum(ens.n_chains for ens in ensembles)
         self.total = n_chains * end
+        if not self.total:
+            return  # nothing is sampled (mu = 0): nothing to show
         self.start_n = self.count()
         self.started = self.last_line = time.perf_counter()
         if self.tty:
