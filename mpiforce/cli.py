@@ -87,6 +87,7 @@ def with_help(parser):
                      + "\n\n'mpiforce COMMAND -h' explains one command. Exit status: 0 done, 2 user error, "
                        "3 stopped by a signal (checkpointed; run again with --resume).")
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    sub.help = sub.help or "what to do; 'mpiforce COMMAND -h' explains one"
     for name, command in sub.choices.items():
         command.formatter_class = argparse.RawDescriptionHelpFormatter
         command.epilog = "examples:\n" + "\n".join(f"  {line}" for line in EXAMPLES.get(name, []))

@@ -36,7 +36,7 @@ def test_every_option_and_positional_of_every_command_has_help_and_each_command_
         text = command.format_help()
         assert "examples:" in text and all(line in text for line in EXAMPLES[name]), name
         assert all(line.startswith("mpi") for line in EXAMPLES[name])
-    assert "examples:" in parser.format_help()
+    assert "examples:" in parser.format_help() and all(action.help for action in parser._actions)
 
 
 def test_an_unknown_key_gets_a_suggestion_on_one_line(tmp_path, comm, capsys, write_scene):
@@ -54,12 +54,18 @@ def test_resume_with_force_is_refused(tmp_path, comm, capsys, write_scene, comma
 
 
 @pytest.mark.parametrize("argv", [["run", "SCENE", "-o", "{d}/a/file/out.h5"],
-                                  ["export", "SCENE", "-o", "{d}/a/file/p.npz"]])
+                                  ["export", "SCENE", "-o", "{d}/a/file/p.npz"],
+                                  ["report", "RUN", "-o", "{d}/a/file/rep"],
+                                  ["export-arviz", "RUN", "-o", "{d}/a/file/t.nc"]])
 def test_an_output_under_a_file_names_the_file(tmp_path, comm, capsys, write_scene, argv):
-    scene = write_scene()
+    scene = write_scene(sampler={"sweeps": 20, "burn_in": 5, "chains": 1})
+    run_file = tmp_path / "r.h5"
+    if "RUN" in argv:
+        assert main(["run", str(scene), "-o", str(run_file)], comm=comm) == 0
+        capsys.readouterr()
     (tmp_path / "a").mkdir()
     (tmp_path / "a" / "file").write_text("not a folder")
-    argv = [str(scene) if a == "SCENE" else a.format(d=tmp_path) for a in argv]
+    argv = [{"SCENE": str(scene), "RUN": str(run_file)}.get(a, a.format(d=tmp_path)) for a in argv]
     assert main(argv, comm=comm) == 2
     line = one_error_line(capsys)
     assert f"{tmp_path / 'a' / 'file'} is a file, not a directory" in line, line

@@ -24,12 +24,22 @@ class Terminal(io.StringIO):
 
 @pytest.fixture
 def run(tmp_path, comm, write_scene, monkeypatch):
-    def go(stream, every="0.000001", **sampler):
+    def go(stream, every="0.000001", resume=False, should_stop=None, **sampler):
         monkeypatch.setenv("MPIFORCE_PROGRESS_EVERY", every)
         path = write_scene(packing={"layers": 3}, sampler={**SAMPLER, **sampler})
-        run_scene(load_scene(path), comm, out_path=tmp_path / "o.h5", force=True, stream=stream)
+        run_scene(load_scene(path), comm, out_path=tmp_path / "o.h5", force=not resume, resume=resume,
+                  stream=stream, should_stop=should_stop)
         return stream.getvalue()
     return go
+
+
+def test_a_resumed_run_starts_where_it_stopped_and_rates_only_the_new_sweeps(run):
+    calls = iter(range(10 ** 6))
+    run(io.StringIO(), should_stop=lambda: next(calls) >= 8)  # stopped by a "signal" after 8 blocks
+    progress = sampling_lines(run(io.StringIO(), resume=True))
+    first = int(progress[0].split(":")[2].split("%")[0])
+    assert 0 < first < 100 and progress[0].split("[")[1].startswith("00:00 elapsed, ETA ?, ? sweeps/s")
+    assert progress[-1].startswith("mpiforce: sampling: 100%")
 
 
 def sampling_lines(text):

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..store import read_result
+from ..store import OutputFileError, parent_problem, read_result
 from .convergence import autocorrelation, integrated_time
 from .criteria import RHAT_LIMIT, WARN_MIN_ESS, ess_too_small, rhat_too_large
 from .response import broadening, broadening_error
@@ -367,6 +367,9 @@ def write_report(run_path, out_dir=None, qmodel=False) -> tuple[str, list[Path]]
     run = read_result(run_path)
     run_path = Path(run_path)
     out_dir = Path(out_dir) if out_dir else run_path.with_name(run_path.stem + "_report")
+    problem = parent_problem(out_dir / "summary.txt")
+    if problem:
+        raise OutputFileError(f"{out_dir}: cannot create the report's folder: {problem}")
     out_dir.mkdir(parents=True, exist_ok=True)
     text = summary_text(run)
     files = [out_dir / "summary.txt"]
