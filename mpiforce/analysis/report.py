@@ -327,7 +327,7 @@ def report_figures(run, qmodel=False) -> tuple[list, list]:
     return [f for f in figures if f[2] is not None], acf_notes
 
 
-LINES_PER_PAGE = 44
+LINES_PER_PAGE = 56
 
 
 def text_pages(run, text: str) -> list:
