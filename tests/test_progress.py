@@ -29,7 +29,7 @@ def run(tmp_path, comm, write_scene, monkeypatch):
         path = write_scene(packing={"layers": 3}, sampler={**SAMPLER, **sampler})
         run_scene(load_scene(path), comm, out_path=tmp_path / "o.h5", force=not resume, resume=resume,
                   stream=stream, should_stop=should_stop)
-        return stream.getvalue()
+        return stream.getvalue() if stream is not None else None
     return go
 
 
@@ -64,6 +64,13 @@ def test_a_log_shows_the_stages_then_lines_up_to_the_whole_run(run):
 def test_a_log_at_the_default_interval_prints_the_first_and_the_last_line_only(run):
     progress = sampling_lines(run(io.StringIO(), every=""))  # 10 s, far longer than this run
     assert len(progress) == 2 and progress[-1].startswith("mpiforce: sampling: 100%")
+
+
+def test_the_default_stream_is_stderr_at_the_time_of_the_call(run, monkeypatch):
+    terminal = Terminal()
+    monkeypatch.setattr("sys.stderr", terminal)
+    run(None)  # run_scene's stream=None
+    assert "\r" in terminal.getvalue() and "100%|" in terminal.getvalue()
 
 
 def test_a_terminal_gets_one_line_redrawn_in_place(run):

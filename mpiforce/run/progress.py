@@ -6,7 +6,7 @@ sweeps per second over all chains and the ETA from that measured rate
 (tqdm's), how many chains are past burn-in, and for a target run its worst
 ``G_err`` against the target.  On a terminal the line is redrawn in place
 (a tqdm bar); in a log (not a TTY, as under Slurm) a line is printed every
-``MPIFORCE_PROGRESS_EVERY`` seconds (default 10).
+``MPIFORCE_PROGRESS_EVERY`` seconds (default 10; 0: no lines).
 
 Other ranks tell rank 0 how far their chains are with non-blocking
 point-to-point messages on a duplicate of the communicator: at a block's
@@ -34,7 +34,7 @@ DEFAULT_EVERY = 10.0
 
 
 def log_interval() -> float:
-    """Seconds between progress lines in a log: ``MPIFORCE_PROGRESS_EVERY``, default 10."""
+    """Seconds between progress lines in a log: ``MPIFORCE_PROGRESS_EVERY``, default 10 (0: none; not a number: 10)."""
     raw = os.environ.get("MPIFORCE_PROGRESS_EVERY", "")
     try:
         value = float(raw) if raw else DEFAULT_EVERY
@@ -70,7 +70,7 @@ class RunProgress:
         self.pcomm = comm.Dup() if comm.size > 1 else None
         self.stream = sys.stderr if stream is None else stream
         self.every = log_interval() if every is None else every
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.bar = None
         self.done = {}  # rank 0: (ensemble, chain) -> sweeps done, over all ranks
         self.local = {}  # this rank's chains
