@@ -226,8 +226,8 @@ _DATASET_META = {
     "/j": ("1", "index j of a grain in its layer (lattice order, periodic mod M); dimension scale of every "
                 "(L, M) dataset; grain (i, j) sits at /geometry/x[i, j]", ("j",)),
     "/geometry/x": ("grain spacing", "horizontal position of grain (i, j) relative to the loaded grain, in lattice "
-                                     "order, wrapped into [-M/2, M/2) at the seam (MODEL.md); sort a layer with "
-                                     "/geometry/x_order to plot it", _GRID),
+                                     "order (with periodic sides wrapped into [-M/2, M/2) at the seam, MODEL.md); "
+                                     "sort a layer with /geometry/x_order to plot it", _GRID),
     "/geometry/x_order": ("1", "per layer, the indices j in order of increasing x: x[i, x_order[i]] is sorted",
                           _GRID),
     "/geometry/z": ("1", "depth z = i + 1 of layer i, 1..L", ("z",)),
@@ -235,7 +235,8 @@ _DATASET_META = {
                            ("z",)),
     "/response/G": ("1", "mean response G = (<W>_loaded - <W>_reference) / F of grain (i, j) to the overload F",
                     _GRID),
-    "/response/G_err": ("1", "one-sigma Monte Carlo standard error of G (batch means, pooled over chains)", _GRID),
+    "/response/G_err": ("1", "one-sigma Monte Carlo standard error of G (batch means pooled over chains, raised "
+                             "where the traces show a run short against tau)", _GRID),
     "/ensembles/*/mean_W": ("force", "ensemble mean of W, the vertical force on grain (i, j) from above", _GRID),
     "/ensembles/*/mcse_W": ("force", "Monte Carlo standard error of mean_W (batch means, pooled over chains; "
                                      "0 where exact)", _GRID),
@@ -279,10 +280,15 @@ def describe_dataset(path: str) -> tuple:
     Other formats that carry the same quantities (the arviz export) take
     their units and descriptions from here.
     """
+    return _DATASET_META[_meta_key(path)]
+
+
+def _meta_key(path: str) -> str:
+    """``path`` with an ensemble's name as ``*`` (``/ensembles/*/mean_W``)."""
     parts = path.split("/")
     if len(parts) == 4 and parts[2] in ENSEMBLES:
         parts[2] = "*"
-    return _DATASET_META["/".join(parts)]
+    return "/".join(parts)
 
 
 def _scales(result: RunResult) -> dict:
@@ -313,6 +319,8 @@ def _describe(f) -> None:
     names = []
     f.visititems(lambda name, obj: names.append("/" + name) if isinstance(obj, h5py.Dataset) else None)
     for path in sorted(names):
+        if _meta_key(path) not in _DATASET_META:
+            continue  # a dataset added without its entry above: tests/test_self_describing.py says which
         units, description, dims = describe_dataset(path)
         ds = f[path]
         ds.attrs["units"] = units
