@@ -18,6 +18,7 @@ import base64
 import html
 import io
 import textwrap
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +66,6 @@ def _fmt(v, spec):
 
 def scene_name(run) -> str:
     """The scene's ``name`` (from its stored text)."""
-    import tomllib
     try:
         return str(tomllib.loads(str(run.scene)).get("name", "?"))
     except tomllib.TOMLDecodeError:
