@@ -46,7 +46,7 @@ def sampling_lines(text):
     return [line for line in text.splitlines() if line.startswith("mpiforce: sampling:")]
 
 
-def test_a_log_shows_the_stages_then_lines_up_to_the_whole_run(run):
+def test_a_log_shows_the_stages_then_lines_up_to_the_whole_run(run, tmp_path):
     text = run(io.StringIO())
     lines = text.splitlines()
     assert re.match(r"mpiforce: building the model \(hexagonal L = 3, M = 7\) \.\.\. \d+\.\d s$", lines[0])
@@ -56,9 +56,23 @@ def test_a_log_shows_the_stages_then_lines_up_to_the_whole_run(run):
     assert progress[0].startswith("mpiforce: sampling:   0%") and "past burn-in: 0/4 chains" in progress[0]
     assert progress[-1].startswith(f"mpiforce: sampling: 100% {total}/{total} sweeps of all chains")
     assert "recording" in progress[-1] and "sweeps/s" in progress[-1] and "ETA" in progress[-1]
+    after = lines[lines.index(progress[-1]) + 1:]
+    assert [line.split(" ...")[0] for line in after] == ["mpiforce: pooling the chains and their diagnostics",
+                                                         f"mpiforce: writing {tmp_path / 'o.h5'}"]
     percents = [int(line.split(":")[2].split("%")[0]) for line in progress]
     assert percents == sorted(percents)
     assert "\r" not in text and len(progress) == len(set(progress))  # no line printed twice
+
+
+def test_a_stage_that_fails_ends_its_line():
+    from mpi4py import MPI
+
+    from mpiforce.run.progress import RunProgress
+    stream = io.StringIO()
+    with pytest.raises(OSError):
+        with RunProgress(MPI.COMM_SELF, stream).stage("writing o.h5"):
+            raise OSError("disk full")
+    assert stream.getvalue() == "mpiforce: writing o.h5 ... failed\n"
 
 
 def test_a_log_at_the_default_interval_prints_the_first_and_the_last_line_only(run):

@@ -138,12 +138,14 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
     wall = max_over_ranks(comm, time.perf_counter() - start)
     earlier = on_root(comm, ckpt.segments) if resuming else []
 
-    if pooled is None or stop_reason == "signal":
-        pooled = pool(ensembles, rows, exact_reference)
-    result = assemble_result(plan, comm, ensembles, pooled, stop_reason=stop_reason,
-                             wall_seconds=wall + sum(earlier), segments=len(earlier) + 1, writer=writer,
-                             polytope=polytopes[0])
-    write_result(out_path, result, comm)
+    with progress.stage("pooling the chains and their diagnostics"):
+        if pooled is None or stop_reason == "signal":
+            pooled = pool(ensembles, rows, exact_reference)
+        result = assemble_result(plan, comm, ensembles, pooled, stop_reason=stop_reason,
+                                 wall_seconds=wall + sum(earlier), segments=len(earlier) + 1, writer=writer,
+                                 polytope=polytopes[0])
+    with progress.stage(f"writing {out_path}"):
+        write_result(out_path, result, comm)
     comm.barrier()
     stopped = stop_reason == "signal"
     if comm.rank == 0:

@@ -89,10 +89,14 @@ class RunProgress:
         if self.rank == 0:
             self.stream.write(f"mpiforce: {text} ...")
             self.stream.flush()
-        yield
-        if self.rank == 0:
-            self.stream.write(f" {time.perf_counter() - start:.1f} s\n")
-            self.stream.flush()
+        ended = " failed"  # an error's own line then starts on a line of its own
+        try:
+            yield
+            ended = f" {time.perf_counter() - start:.1f} s"
+        finally:
+            if self.rank == 0:
+                self.stream.write(ended + "\n")
+                self.stream.flush()
 
     def note(self, text: str) -> None:
         """A line from rank 0 that does not break the bar (a target round's verdict)."""
