@@ -128,13 +128,14 @@ def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, cap
     text = capsys.readouterr().out
     assert "worst rhat" in text and "sum G" in text and "bulk ess" in text
     assert (rep / "summary.txt").read_text() == text
-    for name in ("G_profiles", "convergence_maps", "traces_and_ranks", "autocorrelation"):
+    for name in ("G_profiles", "G_map", "G_err_map", "broadening", "convergence_maps", "traces_and_ranks",
+                 "autocorrelation"):
         assert (rep / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     assert (rep / "report.pdf").read_bytes()[:5] == b"%PDF-"
     assert run(["report", str(out), "-o", str(tmp_path / "repq"), "--qmodel"], comm) == 0
     assert (tmp_path / "repq" / "G_profiles.png").read_bytes() != (rep / "G_profiles.png").read_bytes()
     page = (rep / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 4 and "http" not in page.replace("http-equiv", "")
+    assert page.count("data:image/png;base64,") == 7 and "http" not in page.replace("http-equiv", "")
     r = read_result(out)
     worst = np.nanmax(r.loaded.rhat_W)
     assert f"{worst:.4f}" in page and r.stop_reason in page
@@ -161,9 +162,10 @@ def test_export_arviz_round_trips(tmp_path, comm, scene_file):
     idata = az.from_netcdf(nc)
     chains = read_result(out).loaded.chains
     trace, draws = chains.trace, int(chains.trace_draws[0])
-    np.testing.assert_array_equal(idata.posterior["W_loaded"].values, trace[:, :draws])
+    # (chain, draw, z, j) without the constant top layer z = 1
+    np.testing.assert_array_equal(idata.posterior["W_loaded"].values, trace[:, :draws].reshape(2, draws, 4, 9)[:, :, 1:])
     assert "W_reference" in idata.posterior and idata.posterior["W_loaded"].shape[:2] == (2, draws)
-    assert set(idata.posterior["grain_z"].values) == {1, 2, 3, 4}
+    assert idata.posterior["z"].values.tolist() == [2, 3, 4] and idata.posterior.attrs["constant_layers"] == [1]
 
 
 def test_report_refuses_a_foreign_hdf5(tmp_path, comm, capsys):

@@ -150,11 +150,16 @@ def test_sampled_forces_match_the_exact_centroid(name):
 
 
 def test_batch_jackknife_of_G_is_the_runs_G_err(walled_run):
-    """On a real run (sampled reference too) the jackknife of G itself gives back the batch-means G_err."""
+    """On a real run (sampled reference too) the jackknife of G itself gives back the batch-means G_err.
+
+    The run's G_err is the batch means raised, where a grain's trace resolves its correlation, to what its
+    bulk ESS implies (``with_trace_floor``); the jackknife, built from the batches, follows the batch means,
+    so it matches G_err on the typical grain and never exceeds it by much.
+    """
     from mpiforce.analysis.bootstrap import BatchJackknife
     _, out = walled_run
     r = read_result(out)
     G, err = BatchJackknife.from_run(r, 3.0).estimate(lambda g: g)
     np.testing.assert_array_equal(G, r.G)
     ratio = err[1:] / r.G_err[1:]
-    assert 0.8 < np.nanmedian(ratio) < 1.25 and np.nanmin(ratio) > 0.4
+    assert 0.8 < np.nanmedian(ratio) < 1.25 and np.nanmax(ratio) < 1.5

@@ -18,5 +18,6 @@ only through ``store``.  Never runs a sampler.
 from .diagnostics import EnsembleSummary, exact_summary, summarize_chains, summarize_ensemble
 from .response import broadening, clipped_width, lattice_line_response, response
 
-__all__ = ["EnsembleSummary", "broadening", "clipped_width", "exact_summary", "lattice_line_response", "response",
+__all__ = ["EnsembleSummary", "broadening", "clipped_width", "exact_summary",
+           "lattice_line_response", "response",
            "summarize_chains", "summarize_ensemble"]

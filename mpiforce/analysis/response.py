@@ -136,7 +136,6 @@ def clipped_width(G, x, clip: float = CLIP, max_iter: int = 100):
             out[i] = np.mean(widths[-2:])
     return out
 
-
 def lattice_line_response(x):
     """The response when the overload runs only down the two lattice lines, shape (L, M).
 
