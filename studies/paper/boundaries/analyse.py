@@ -1,0 +1,126 @@
+"""Issue 15's boundary experiments: which convention gives the paper's hexagonal crossover?
+
+Usage: .venv/bin/python studies/paper/boundaries/analyse.py [--runs runs/boundaries] [--bootstrap 200]
+       [--delta-sweeps 20000] [--no-delta]
+
+Reads the runs of the scenes beside this script (``run_boundaries`` runs them
+with ``mpiforce run --resume``; see README.md) and reports, per run, its
+precision and convergence and three crossover depths with chain-bootstrap
+errors (definitions: :mod:`mpiforce.analysis.profile`):
+
+- ``z*`` (3 sigma): the first depth below which no depth has a second peak
+  3 standard errors above the centre (moves with precision);
+- ``z*_line``: the depth where G at the centre reaches G on the lattice
+  line (interpolated; does not move with precision);
+- ``z*_curv``: the depth where the curvature of G at the centre turns
+  negative (a central peak; interpolated).
+
+It then compares the conventions: (a) depth L = 20, 30, 40, 60; (b) the
+global lateral sum against one per layer at L = 20, 30; (c) the width M =
+41, 81, 161 at L = 20 (G at the same x and z, in sigma); (d) walls at L =
+20, with delta(z) on the lattice line and G at z = 15.  Unless
+``--no-delta``, ``delta`` (the horizontal-force fluctuation) and ``z_x``
+come from ``--delta-sweeps`` in-process chains per scene
+(:mod:`mpiforce.harness.fluctuations`).  Writes ``results.md`` and
+``profiles.png`` beside this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from mpiforce import load_scene
+from mpiforce.analysis.profile import crossover, crossover_curvature, crossover_line_centre, mirror
+from mpiforce.harness import RunFile, pyplot, save_figure, write_table
+from mpiforce.harness.fluctuations import measure
+
+HERE = Path(__file__).resolve().parent
+
+
+def fmt(v, e, digits=3):
+    return "not reached" if not np.isfinite(v) else f"{v:.{digits}g} +- {e:.2g}"
+
+
+def converged(r) -> str:
+    res = r.result
+    worst = max(np.nanmax(res.loaded.rhat_W), np.nanmax(res.loaded.rhat_rank_W))
+    return f"{worst:.3f} / {np.nanmin(res.loaded.ess_bulk_W):.0f}"
+
+
+def compare(a, b, z):
+    """Largest |G_a - G_b| at depth ``z`` over common x, and the largest |diff| / sigma."""
+    i = z - 1
+    xa, xb = np.round(a.x[i], 6), np.round(b.x[i], 6)
+    common = np.intersect1d(xa[np.isfinite(xa)], xb[np.isfinite(xb)])
+    ia = [int(np.flatnonzero(xa == v)[0]) for v in common]
+    ib = [int(np.flatnonzero(xb == v)[0]) for v in common]
+    d = a.G[i][ia] - b.G[i][ib]
+    s = np.hypot(a.G_err[i][ia], b.G_err[i][ib])
+    return float(np.max(np.abs(d))), float(np.max(np.abs(d) / s))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", default="runs/boundaries")
+    ap.add_argument("--bootstrap", type=int, default=200)
+    ap.add_argument("--delta-sweeps", type=int, default=20000)
+    ap.add_argument("--no-delta", action="store_true")
+    args = ap.parse_args()
+    rng = np.random.default_rng(2006)
+    runs = {p.stem: RunFile(p) for p in sorted(Path(args.runs).glob("*.h5"))}
+    lines = [f"# Boundary experiments (runs in {args.runs}; errors: chain bootstrap, {args.bootstrap} resamples)", "",
+             "| run | L | M | boundary | stop | chains x sweeps | worst R-hat / min bulk ESS | max G_err (z >= 2) "
+             "| z* (3 sigma) | z*_line | z*_curv | z_x (delta: std) |", "|" + "---|" * 12]
+    table = {}
+    for name, r in runs.items():
+        pk = r.scene["packing"]
+        boundary = "walls" if pk.get("sides") == "walls" else f"periodic, {pk.get('lateral_sum', 'layer')} sum"
+        z3, e3 = r.bootstrap(lambda G: crossover(G, r.x, r.G_err), args.bootstrap, rng)
+        zl, el = r.bootstrap(lambda G: crossover_line_centre(G, r.x), args.bootstrap, rng)
+        zc, ec = r.bootstrap(lambda G: crossover_curvature(G, r.x), args.bootstrap, rng)
+        zx = ezx = np.nan
+        if not args.no_delta:
+            scene = HERE / f"{name}.toml"
+            f = measure(load_scene(scene), 4, args.delta_sweeps, args.bootstrap, rng)
+            zx, ezx = f.crossings["std"]
+            table.setdefault("delta", {})[name] = f
+        sweeps = int(np.max(r.result.loaded.chains.sweeps_done)) - r.scene["sampler"]["burn_in"]
+        table[name] = dict(z3=(z3, e3), zl=(zl, el), zc=(zc, ec), zx=(zx, ezx))
+        lines.append(f"| {name} | {r.L} | {r.M} | {boundary} | {r.result.stop_reason} | "
+                     f"{r.scene['sampler']['chains']} x {sweeps} | {converged(r)} | {np.nanmax(r.G_err[1:]):.4f} "
+                     f"| {fmt(z3, e3)} | {fmt(zl, el)} | {fmt(zc, ec)} | {fmt(zx, ezx)} |")
+        print(lines[-1], flush=True)
+    lines += ["", "## (b) one global lateral sum against one per layer, and (c) the width", "",
+              "| pair | depth | max abs(G_a - G_b) | max abs(diff) / sigma |", "|---|---|---|---|"]
+    pairs = [("b-hex-L20-F10-global", "b-hex-L20-F10-layer"), ("b-hex-L30-F10-global", "b-hex-L30-F10-layer"),
+             ("c-hex-L20-M81-F10", "b-hex-L20-F10-layer"), ("c-hex-L20-M161-F10", "b-hex-L20-F10-layer"),
+             ("d-hex-L20-F10-walls", "b-hex-L20-F10-layer")]
+    for a, b in pairs:
+        if a in runs and b in runs:
+            for z in (5, 10, 15, 20):
+                if z <= min(runs[a].L, runs[b].L):
+                    d, s = compare(runs[a], runs[b], z)
+                    lines.append(f"| {a} vs {b} | {z} | {d:.4f} | {s:.1f} |")
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.2))
+    for name, r in runs.items():
+        for ax, z in zip(axes, (5, 15, min(r.L, 30))):
+            if z <= r.L:
+                keys, gm = mirror(r.G, r.x, z - 1)
+                ax.plot(keys, gm, marker="o", ms=2.5, label=name)
+                ax.set_title(f"z = {z}")
+    for ax in axes:
+        ax.set_xlabel("|x| (grain spacings)")
+        ax.set_ylabel("G, mirror average")
+        ax.legend(fontsize=6)
+    fig.suptitle("Hexagonal F = 10, k = 1: profiles under each convention", fontsize=10)
+    save_figure(fig, HERE / "profiles")
+    write_table(HERE / "results", lines)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
