@@ -41,7 +41,7 @@ import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
 from mpiforce.analysis.convergence import autocorrelation_times, rank_diagnostics
-from mpiforce.analysis.diagnostics import summarize_chains
+from mpiforce.analysis.diagnostics import estimate_ensemble
 from mpiforce.chains import ChainRunner, ChainSettings
 from mpiforce.harness import (chain_seconds_per_sweep, geometric_checkpoints, pyplot, run_replica, save_figure,
                               seconds_per_sweep, sweeps_for, write_table)
@@ -65,9 +65,10 @@ def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0, slow_direc
         total = sweeps_for(seconds, per_sweep)
         settings = ChainSettings(method, total, total // 10, seed, n_batches=64, trace_draws=TRACE_DRAWS, **kw)
         rep = run_replica(P, settings, rows, 0, geometric_checkpoints(total))
-        summary = summarize_chains([rep.chain])
+        summary, _, _ = estimate_ensemble([rep.chain], P, rows)
         trace = rep.chain.trace
-        return rep.checkpoints, dict(own_ess=summary.ess, var_W=summary.var, ess_by="batch means (mpiforce)",
+        return rep.checkpoints, dict(own_ess=summary.ess, var_W=summary.var,
+                                     ess_by="batch means with the trace floor (mpiforce's G_err)",
                                      trace=trace.values[:trace.n_draws].copy(), thin=trace.thin, dim=P.dim)
     return run
 
