@@ -10,7 +10,7 @@ import numpy as np
 from ..analysis.convergence import TraceDiagnostics, trace_diagnostics
 from ..analysis.diagnostics import EnsembleSummary, exact_summary, summarize_ensemble
 from ..chains import Chain, ChainRunner, chains_of_rank
-from ..errors import SceneError
+from ..store import CheckpointError
 from .collective import gather_chains, max_over_ranks
 
 
@@ -41,14 +41,21 @@ class RankChains:
         self.saved = {c.index: c.done for c in self.local}
 
     def _restore(self, index):
-        arrays = self.ckpt.load(self.ensemble, index)
+        """Chain ``index`` from its checkpoint (checked against this run), or from its seed if it has none."""
+        fresh = self.runner.new_chain(index)
+        shapes = {k: np.shape(v) for k, v in fresh.to_arrays().items() if k != "meta"}
+        arrays = self.ckpt.load(self.ensemble, index, shapes)
         if arrays is None:
-            return self.runner.new_chain(index)
+            return fresh
+        path = self.ckpt.chain_path(self.ensemble, index)
         try:
-            return Chain.from_arrays(arrays)
-        except (KeyError, ValueError) as exc:
-            raise SceneError(f"{self.ckpt.chain_path(self.ensemble, index)}: checkpoint file is damaged "
-                             f"({exc.__class__.__name__})") from None
+            chain = Chain.from_arrays(arrays)
+        except (KeyError, ValueError, TypeError) as exc:
+            raise CheckpointError(f"{path}: checkpoint file is damaged ({exc.__class__.__name__})") from None
+        if (chain.index, chain.ensemble) != (index, self.ensemble) or not 0 <= chain.done <= self.runner.total():
+            raise CheckpointError(f"{path}: checkpoint file is damaged (its counters say chain {chain.index}, "
+                                  f"{chain.done} sweeps)")
+        return chain
 
     @property
     def sampled(self) -> bool:

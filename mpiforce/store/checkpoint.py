@@ -1,26 +1,39 @@
-"""Crash-safe checkpoints: one file per chain, written new and then switched over.
+"""Crash-safe checkpoints: one file per chain, written new and then switched over, each bound to its run.
 
 A run's checkpoint is a directory ``OUT.h5.ckpt/`` beside its output, with
-``meta.json`` (the scene and the model version it belongs to) and one
-``E-CCCCCC.npz`` per chain (``E`` the ensemble, ``CCCCCC`` the global chain
-index).  Each file is written to a temporary name, flushed and fsynced, and
-renamed over the old one, so a kill at any instant leaves the last good
-checkpoint of every chain readable.  Chains are independent, so any chain
-can be resumed on any rank: a checkpoint does not depend on the number of
-ranks that wrote it.
+``meta.json`` (the identity of the run it belongs to: the scene's values
+and the model and format versions) and one ``E-CCCCCC.npz`` per chain
+(``E`` the ensemble, ``CCCCCC`` the global chain index).  Each file is
+written to a temporary name, flushed and fsynced, and renamed over the old
+one, so a kill at any instant leaves the last good checkpoint of every
+chain readable.  Chains are independent, so any chain can be resumed on any
+rank: a checkpoint does not depend on the number of ranks that wrote it.
+
+Every chain file carries its own identity record (array ``identity``):
+the scene's name and the hash of the run's identity, the model and format
+versions, its ensemble and chain index, the shape and dtype of every array
+and a SHA-256 digest of their bytes.  :meth:`Checkpoint.load` checks all of
+it against the run and against the file's own name, so a chain file copied
+over another chain's, one of another scene, of another shape, or damaged in
+any byte, is refused with one line naming the file and what it belongs to,
+never resumed into a wrong result.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SceneError
+from .result import identity_text
+
+ENSEMBLE_NAMES = ("loaded", "reference")
+_OWN_FILES = ("meta.json", "segments.json")  # besides E-CCCCCC.npz and *.tmp
 
 
 class CheckpointError(SceneError):
@@ -61,6 +74,34 @@ def _atomic_write(path: Path, write) -> None:
                               "the previous checkpoint is still valid") from None
 
 
+def scene_hash(identity: dict) -> str:
+    """Short SHA-256 of a run's canonical identity text (scene values, model and format versions)."""
+    return hashlib.sha256(identity_text(identity).encode()).hexdigest()[:16]
+
+
+def _digest(arrays: dict) -> str:
+    """SHA-256 over every array's name, dtype, shape and bytes, in name order."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _shapes(arrays: dict) -> dict:
+    return {name: list(np.shape(a)) for name, a in arrays.items()}
+
+
+def file_fingerprint(path) -> dict | None:
+    """Size, modification time and inode of an existing file (to recognise it later), or None."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return {"size": st.st_size, "mtime_ns": st.st_mtime_ns, "inode": st.st_ino}
+
+
 class Checkpoint:
     """The checkpoint directory of one run.
 
@@ -75,38 +116,87 @@ class Checkpoint:
     def __init__(self, directory, identity: dict):
         self.directory = Path(directory)
         self.identity = identity
+        self.hash = scene_hash(identity)
+
+    def _name(self) -> str:
+        return str(self.identity.get("scene", {}).get("name", "?"))
+
+    def check_place(self) -> None:
+        """Refuse a checkpoint path that holds something that is not an mpiforce checkpoint."""
+        d = self.directory
+        if d.is_symlink() or (d.exists() and not d.is_dir()):
+            raise CheckpointError(f"{d}: exists and is not a checkpoint directory; move it away")
+        if d.is_dir():
+            try:
+                names = [p.name for p in d.iterdir()]
+            except OSError as exc:
+                raise CheckpointError(f"{d}: checkpoint directory unreadable ({exc.strerror or exc})") from None
+            strangers = [n for n in names if n not in _OWN_FILES and not n.endswith((".npz", ".tmp"))]
+            if strangers:
+                raise CheckpointError(f"{d}: holds {strangers[0]!r}, which is not part of an mpiforce checkpoint; "
+                                      "move it away")
 
     def exists(self) -> bool:
-        return (self.directory / "meta.json").exists()
+        return (self.directory / "meta.json").is_file()
 
-    def create(self) -> None:
-        """Start a fresh checkpoint (removing any old one)."""
-        if self.directory.exists():
-            shutil.rmtree(self.directory)
-        self.directory.mkdir(parents=True)
-        _atomic_write(self.directory / "meta.json", lambda fh: fh.write(json.dumps(self.identity, indent=1).encode()))
+    def has_chains(self) -> bool:
+        """True if any chain has been checkpointed (something a fresh start would lose)."""
+        return self.directory.is_dir() and any(self.directory.glob("*.npz"))
+
+    def create(self, replacing: dict | None = None) -> None:
+        """Start a fresh checkpoint (removing any old one).
+
+        Parameters
+        ----------
+        replacing : dict, optional
+            :func:`file_fingerprint` of the output this run was allowed to
+            replace (with ``--force``), so that ``--resume`` knows it may.
+        """
+        self.check_place()
+        try:
+            if self.directory.exists():
+                shutil.rmtree(self.directory)
+            self.directory.mkdir(parents=True)
+        except OSError as exc:
+            raise CheckpointError(f"{self.directory}: cannot create the checkpoint directory "
+                                  f"({exc.strerror or exc})") from None
+        meta = {**self.identity, "replacing": replacing}
+        _atomic_write(self.directory / "meta.json", lambda fh: fh.write(json.dumps(meta, indent=1).encode()))
+
+    def _meta(self) -> dict:
+        try:
+            meta = json.loads((self.directory / "meta.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise CheckpointError(f"{self.directory}: checkpoint metadata unreadable ({exc.__class__.__name__})") from None
+        if not isinstance(meta, dict):
+            raise CheckpointError(f"{self.directory}: checkpoint metadata is not an mpiforce record")
+        return meta
 
     def validate(self) -> None:
         """Refuse a checkpoint of another scene or another model version."""
-        try:
-            stored = json.loads((self.directory / "meta.json").read_text())
-        except (OSError, ValueError) as exc:
-            raise CheckpointError(f"{self.directory}: checkpoint metadata unreadable ({exc.__class__.__name__})") from None
+        stored = self._meta()
         for key in ("format", "model_version"):
             if stored.get(key) != self.identity.get(key):
                 raise CheckpointError(f"{self.directory}: checkpoint was written with {key} {stored.get(key)!r}, "
                                       f"this is {self.identity.get(key)!r}; it cannot be resumed")
         old, new = stored.get("scene", {}), self.identity["scene"]
+        if not isinstance(old, dict):
+            raise CheckpointError(f"{self.directory}: checkpoint metadata is not an mpiforce record")
         differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
         if differ:
             raise CheckpointError(f"{self.directory}: checkpoint belongs to another scene "
                                   f"(differs in {', '.join(differ)}); it cannot be resumed")
 
+    def may_replace(self, fingerprint: dict | None) -> bool:
+        """True if the run that started this checkpoint was allowed to replace the file now at the output."""
+        return fingerprint is not None and self._meta().get("replacing") == fingerprint
+
     def segments(self) -> list[float]:
         """Sampling seconds of the earlier segments of this run (each ended by a signal)."""
         try:
-            return json.loads((self.directory / "segments.json").read_text())
-        except (OSError, ValueError):
+            done = json.loads((self.directory / "segments.json").read_text())
+            return [float(s) for s in done]
+        except (OSError, ValueError, TypeError):
             return []
 
     def add_segment(self, seconds: float) -> None:
@@ -117,19 +207,72 @@ class Checkpoint:
         return self.directory / f"{ensemble}-{index:06d}.npz"
 
     def save(self, ensemble: int, index: int, arrays: dict) -> None:
-        """Write one chain's named arrays, crash-safely."""
-        _atomic_write(self.chain_path(ensemble, index), lambda fh: np.savez(fh, **arrays))
+        """Write one chain's named arrays with their identity record, crash-safely."""
+        record = {"scene_name": self._name(), "scene_hash": self.hash, "format": self.identity.get("format"),
+                  "model_version": self.identity.get("model_version"), "ensemble": ensemble, "chain": index,
+                  "shapes": _shapes(arrays), "digest": _digest(arrays)}
+        blob = np.frombuffer(json.dumps(record, sort_keys=True).encode(), dtype=np.uint8)
+        _atomic_write(self.chain_path(ensemble, index), lambda fh: np.savez(fh, identity=blob, **arrays))
 
-    def load(self, ensemble: int, index: int) -> dict | None:
-        """The named arrays of the chain's last checkpoint (see ``Chain.to_arrays``), or None."""
+    def load(self, ensemble: int, index: int, shapes: dict | None = None) -> dict | None:
+        """The named arrays of the chain's last checkpoint (see ``Chain.to_arrays``), or None if it has none.
+
+        Parameters
+        ----------
+        ensemble, index : int
+            The chain asked for; the file must say it is that chain.
+        shapes : dict, optional
+            ``{name: shape}`` the run expects for each array (``meta`` aside).
+
+        Raises
+        ------
+        CheckpointError
+            If the file is damaged, or belongs to another scene, model
+            version, ensemble, chain or shape.
+        """
         path = self.chain_path(ensemble, index)
         if not path.exists():
             return None
+        arrays, record = self._read(path)
+        what = f"chain {record.get('chain')} of the {_ensemble_name(record.get('ensemble'))} ensemble of scene " \
+               f"{record.get('scene_name')!r} (#{record.get('scene_hash')})"
+        if (record.get("scene_hash"), record.get("model_version"), record.get("format")) != \
+                (self.hash, self.identity.get("model_version"), self.identity.get("format")):
+            raise CheckpointError(f"{path}: belongs to {what}, not to this run's scene {self._name()!r} "
+                                  f"(#{self.hash}); it cannot be resumed")
+        if (record.get("ensemble"), record.get("chain")) != (ensemble, index):
+            raise CheckpointError(f"{path}: belongs to {what}, not to chain {index} of the "
+                                  f"{_ensemble_name(ensemble)} ensemble; it cannot be resumed")
+        if shapes is not None:
+            for name, shape in shapes.items():
+                if name in arrays and list(arrays[name].shape) != list(shape):
+                    raise CheckpointError(f"{path}: its {name} has shape {tuple(arrays[name].shape)}, this run's "
+                                          f"chains have {tuple(shape)}; it cannot be resumed")
+        return arrays
+
+    @staticmethod
+    def _read(path: Path) -> tuple[dict, dict]:
+        """A chain file's arrays and identity record, checked against its shapes and digest."""
+        def damaged(reason):
+            return CheckpointError(f"{path}: checkpoint file is damaged ({reason}); "
+                                   "delete it to restart that chain from its seed")
         try:
-            with np.load(path) as z:
-                return {k: z[k] for k in z.files}
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
-            raise CheckpointError(f"{path}: checkpoint file is damaged ({exc.__class__.__name__})") from None
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            record = json.loads(bytes(arrays.pop("identity")).decode())
+        except KeyError:
+            raise damaged("no identity record: written by an older mpiforce, or not a chain checkpoint") from None
+        except Exception as exc:  # a damaged zip or npy can fail in many ways; every one means "damaged"
+            raise damaged(exc.__class__.__name__) from None
+        if not isinstance(record, dict):
+            raise damaged("identity record unreadable")
+        if record.get("shapes") != _shapes(arrays) or record.get("digest") != _digest(arrays):
+            raise damaged("its arrays do not match their digest")
+        return arrays, record
 
     def remove(self) -> None:
         shutil.rmtree(self.directory, ignore_errors=True)
+
+
+def _ensemble_name(ensemble) -> str:
+    return ENSEMBLE_NAMES[ensemble] if ensemble in (0, 1) else repr(ensemble)
