@@ -111,7 +111,7 @@ def test_existing_output_is_not_overwritten(comm, capsys, scene_file):
     (["run", "nope.toml"], "cannot read"),
     (["run"], "required"),
     (["frobnicate"], "invalid choice"),
-    (["report", "nope.h5"], "not a readable HDF5"),
+    (["report", "nope.h5"], "No such file or directory"),
 ])
 def test_errors_are_one_line_exit_2(tmp_path, comm, capsys, argv, match):
     assert run(argv, comm) == 2

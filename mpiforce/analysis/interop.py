@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import SceneError
-from ..store import partial_path, read_result
+from ..store import check_writable, read_result, written_new
 
 
 def to_inference_data(run):
@@ -41,11 +41,14 @@ def to_inference_data(run):
     return idata
 
 
-def export_arviz(run_path, out_path) -> Path:
-    """Write the run's traces as an arviz netCDF file; returns its path."""
+def export_arviz(run_path, out_path, force: bool = False) -> Path:
+    """Write the run's traces as an arviz netCDF file; returns its path.
+
+    An existing ``out_path`` is replaced only with ``force``; the run file
+    itself never.  The file is written to ``OUT.partial`` and renamed.
+    """
+    out_path = check_writable(out_path, force=force, inputs=[run_path])
     idata = to_inference_data(read_result(run_path))
-    out_path = Path(out_path)
-    tmp = partial_path(out_path)
-    idata.to_netcdf(str(tmp))
-    tmp.replace(out_path)
+    with written_new(out_path, force) as tmp:
+        idata.to_netcdf(str(tmp))
     return out_path

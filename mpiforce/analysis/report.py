@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..store import read_result
+from ..store import OutputFileError, check_writable, read_result, written_new
 from .convergence import autocorrelation, integrated_time
 from .criteria import RHAT_LIMIT, rhat_too_large
 from .response import broadening
@@ -213,39 +213,66 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def write_report(run_path, out_dir=None, qmodel=False) -> tuple[str, list[Path]]:
+FIGURES = (("G_profiles", "G(x, z) at several depths"),
+           ("convergence_maps", "R-hat and ESS over the packing"),
+           ("traces_and_ranks", "Traces and rank plots of the slowest observables"),
+           ("autocorrelation", "Autocorrelation of the slowest observables"))
+REPORT_FILES = ("summary.txt",) + tuple(f"{name}.png" for name, _ in FIGURES) + ("report.pdf", "report.html")
+
+
+def report_dir(run_path, out_dir=None) -> Path:
+    """Where the report of ``run_path`` goes: ``out_dir``, or ``RUN_report/`` beside the run file."""
+    run_path = Path(run_path)
+    return Path(out_dir) if out_dir else run_path.with_name(run_path.stem + "_report")
+
+
+def check_report_dir(run_path, out_dir=None, force: bool = False) -> Path:
+    """Refuse, before any work, a report place that is a file or holds an earlier report (unless ``force``)."""
+    out_dir = report_dir(run_path, out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputFileError(f"{out_dir}: exists and is not a directory (the report is a directory of files)")
+    for name in REPORT_FILES:
+        check_writable(out_dir / name, force=force, inputs=[run_path])
+    return out_dir
+
+
+def write_report(run_path, out_dir=None, qmodel=False, force=False) -> tuple[str, list[Path]]:
     """Summary text, PNGs, a self-contained ``report.html`` and ``report.pdf``.
 
     With ``qmodel`` the response profiles show the q-model's mean beside ``G``.
+    Files of an earlier report are replaced only with ``force``; each file
+    is written to ``NAME.partial`` and renamed.
 
     Returns ``(summary text, [files written])``.
     """
     from matplotlib.backends.backend_pdf import PdfPages
     plt = _plt()
     run = read_result(run_path)
-    run_path = Path(run_path)
-    out_dir = Path(out_dir) if out_dir else run_path.with_name(run_path.stem + "_report")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = check_report_dir(run_path, out_dir, force)
     text = summary_text(run)
-    files = [out_dir / "summary.txt"]
-    files[0].write_text(text)
+    files = []
+
+    def write(name, data: bytes):
+        with written_new(out_dir / name, force) as tmp:
+            tmp.write_bytes(data)
+        files.append(out_dir / name)
+
+    write("summary.txt", text.encode())
     acf_fig, acf_notes = fig_autocorrelation(run)
-    figures = [("G_profiles", "G(x, z) at several depths", fig_profiles(run, qmodel)),
-               ("convergence_maps", "R-hat and ESS over the packing", fig_maps(run)),
-               ("traces_and_ranks", "Traces and rank plots of the slowest observables", fig_traces(run)),
-               ("autocorrelation", "Autocorrelation of the slowest observables", acf_fig)]
-    figures = [f for f in figures if f[2] is not None]
+    made = {"G_profiles": fig_profiles(run, qmodel), "convergence_maps": fig_maps(run),
+            "traces_and_ranks": fig_traces(run), "autocorrelation": acf_fig}
+    figures = [(name, title, made[name]) for name, title in FIGURES if made[name] is not None]
     images = {}
-    with PdfPages(out_dir / "report.pdf") as pdf:
-        for name, _, fig in figures:
-            images[name] = _png(fig)
-            (out_dir / f"{name}.png").write_bytes(images[name])
-            files.append(out_dir / f"{name}.png")
-            pdf.savefig(fig)
-            plt.close(fig)
+    for name, _, fig in figures:
+        images[name] = _png(fig)
+        write(f"{name}.png", images[name])
+    with written_new(out_dir / "report.pdf", force) as tmp:
+        with PdfPages(tmp) as pdf:
+            for _, _, fig in figures:
+                pdf.savefig(fig)
+                plt.close(fig)
     files.append(out_dir / "report.pdf")
-    (out_dir / "report.html").write_text(_html(run, text, figures, images, acf_notes))
-    files.append(out_dir / "report.html")
+    write("report.html", _html(run, text, figures, images, acf_notes).encode())
     return text, files
 
 

@@ -18,14 +18,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
+import stat
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from .files import OutputFileError, partial_path
+from .files import (WRITE_ERRORS, OutputFileError, check_regular_input, check_space, partial_path, publish,
+                    write_error_reason, written_new)
 
 ENSEMBLES = ("loaded", "reference")
 
@@ -200,6 +202,8 @@ _DIAGNOSTICS = ("rhat_rank_W", "ess_bulk_W", "ess_tail_W", "tau_W")
 _CHAIN_TABLES = ("sweeps_done", "batch_count", "batch_mean", "batch_m2", "batch_size", "trace_thin", "trace_draws",
                  "recorded_grains")
 _PER_CHAIN = ("trace", "final_t")
+_REQUIRED = ("response/G", "response/G_err", "geometry/x", "geometry/z") + tuple(
+    f"ensembles/{name}/{key}" for name in ENSEMBLES for key in _ESTIMATES)
 
 
 def _layout(result: RunResult):
@@ -256,12 +260,22 @@ def write_result(path, result: RunResult, comm=None) -> None:
         Needed for the ``"mpio"`` writer, and for ``"gather"`` on more than
         one rank (rank 0 then collects the rows and writes alone).  Call on
         every rank.
+
+    Raises
+    ------
+    OutputFileError
+        On every rank alike (``collective``): the file system has no room
+        for the file (checked before anything is written), or a write
+        failed.  Nothing is left behind but the old ``path``, if any.
     """
+    path = Path(path)
     datasets, per_chain, root, groups = _layout(result)
-    if result.writer == "mpio":
-        _write_mpio(Path(path), comm, datasets, per_chain, root, groups)
-        return
     size = 1 if comm is None else comm.size
+    need = _file_bytes(datasets, per_chain)
+    if result.writer == "mpio":
+        _shared(comm, lambda: check_space(path, need) if comm.rank == 0 else None)
+        _write_mpio(path, comm, datasets, per_chain, root, groups)
+        return
     gathered = {}
     for name, rows in per_chain.items():
         if isinstance(rows, PerRank):
@@ -272,52 +286,145 @@ def write_result(path, result: RunResult, comm=None) -> None:
                     merged.update(part)
                 rows = PerRank(rows.shape, merged).full()
         gathered[name] = rows
-    if comm is None or comm.rank == 0:
-        _write_gather(Path(path), datasets, gathered, root, groups)
+
+    def write_on_root():
+        if comm is None or comm.rank == 0:
+            check_space(path, need)
+            _write_gather(path, datasets, gathered, root, groups)
+    _shared(comm, write_on_root)
+
+
+def _shared(comm, fn) -> None:
+    """Run ``fn`` (an action of rank 0, or of each rank); its OutputFileError is raised on every rank."""
+    error = None
+    try:
+        fn()
+    except OutputFileError as exc:
+        error = str(exc)
+    if comm is not None and comm.size > 1:
+        error = next((e for e in comm.allgather(error) if e), None)
+    if error is not None:
+        exc = OutputFileError(error)
+        exc.collective = True
+        raise exc
+
+
+def _file_bytes(datasets, per_chain) -> int:
+    """Bytes the run file will take, about: its arrays, and room for HDF5's metadata and the attributes."""
+    arrays = sum(np.asarray(v).nbytes for v in datasets.values())
+    rows = sum(8 * int(np.prod(v.shape if isinstance(v, PerRank) else np.shape(v))) for v in per_chain.values())
+    return arrays + rows + 4096 * (len(datasets) + len(per_chain)) + 2 ** 18
 
 
 def _write_gather(path, datasets, per_chain, root, groups):
-    tmp = partial_path(path)
-    try:
+    with written_new(path, force=True) as tmp:  # the run decided beforehand that it may replace ``path``
         with h5py.File(tmp, "w") as f:
             for name, value in datasets.items():
                 f.create_dataset(name, data=value)
             for name, value in per_chain.items():
                 f.create_dataset(name, data=value)
             _set_attrs(f, root, groups)
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise OutputFileError(f"{path}: writing failed: {exc}") from None
+
+
+# h5py says "file write failed" as a ValueError when a dataset's allocation meets a full disk.
+H5_WRITE_ERRORS = WRITE_ERRORS + (ValueError,)
+# How long a rank whose write failed waits for the others to hear of it before it aborts the job
+# (they may be stuck inside a collective HDF5 call that it left).
+AGREE_SECONDS = 10.0
+
+
+class _Stranded(Exception):
+    """This rank's write failed and the other ranks did not come to hear of it."""
+
+
+def _any_failure(comm, error):
+    """Every rank's ``error`` (None if it had none) agreed on; the first one, or None.
+
+    A failing rank waits at most :data:`AGREE_SECONDS` for the others and
+    raises :class:`_Stranded` if they do not arrive.
+    """
+    flags = np.zeros(comm.size, np.int8)
+    request = comm.Iallgather(np.array([error is not None], np.int8), flags)
+    if error is None:
+        request.Wait()
+    else:
+        deadline = time.monotonic() + AGREE_SECONDS
+        while not request.Test():
+            if time.monotonic() > deadline:
+                raise _Stranded(error)
+            time.sleep(0.01)
+    if not flags.any():
+        return None
+    return next(e for e in comm.allgather(error) if e)
 
 
 def _write_mpio(path, comm, datasets, per_chain, root, groups):
-    """All ranks: structure collectively, in the same order; rank 0 the shared data, each rank its rows."""
+    """All ranks: structure collectively, in the same order; rank 0 the shared data, each rank its rows.
+
+    Every step is followed by an agreement on whether it failed anywhere,
+    so no rank goes on to the next collective call alone: a failure seen
+    by all ranks (the usual full disk) is raised on every rank as the same
+    collective :class:`OutputFileError`.  A rank that fails inside a
+    collective call the others are still in (so they cannot hear of it)
+    removes the partial file and raises a rank-local error, on which the
+    command line aborts the job.
+    """
     tmp = partial_path(path)
-    error = None
-    try:
-        with h5py.File(tmp, "w", driver="mpio", comm=comm) as f:
-            handles = {name: f.create_dataset(name, shape=np.shape(value), dtype=np.asarray(value).dtype)
-                       for name, value in datasets.items()}
-            chain_sets = {name: f.create_dataset(name, shape=rows.shape, dtype="f8", fillvalue=np.nan)
-                          for name, rows in per_chain.items()}
-            _set_attrs(f, root, groups)
-            if comm.rank == 0:
-                for name, value in datasets.items():
-                    handles[name][...] = value
-            for name, rows in per_chain.items():
-                for index, value in rows.rows.items():
-                    chain_sets[name][index] = value
-    except OSError as exc:
-        error = f"{path}: writing failed: {exc}"
-    errors = comm.allgather(error)
-    if any(errors):
+    state = {"file": None}
+    handles, chain_sets = {}, {}
+
+    def open_file():
+        state["file"] = h5py.File(tmp, "w", driver="mpio", comm=comm)
+
+    def create(name, shape, dtype, table, **kw):
+        def action():
+            table[name] = state["file"].create_dataset(name, shape=shape, dtype=dtype, **kw)
+        return action
+
+    def write_rows():
         if comm.rank == 0:
-            tmp.unlink(missing_ok=True)
-        raise OutputFileError(next(e for e in errors if e))
+            for name, value in datasets.items():
+                handles[name][...] = value
+        for name, rows in per_chain.items():
+            for index, value in rows.rows.items():
+                chain_sets[name][index] = value
+
+    steps = [open_file]
+    steps += [create(name, np.shape(value), np.asarray(value).dtype, handles) for name, value in datasets.items()]
+    steps += [create(name, rows.shape, "f8", chain_sets, fillvalue=np.nan) for name, rows in per_chain.items()]
+    steps += [lambda: _set_attrs(state["file"], root, groups), write_rows, lambda: state["file"].close()]
+    failure = None
+    try:
+        for action in steps:
+            error = None
+            try:
+                action()
+            except H5_WRITE_ERRORS as exc:
+                error = write_error_reason(exc)
+            failure = _any_failure(comm, error)
+            if failure is not None:
+                break
+    except _Stranded as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputFileError(f"{path}: writing failed on rank {comm.rank} ({exc}); nothing was written") from None
+    if failure is None:
+        _shared(comm, lambda: _publish_or_fail(tmp, path) if comm.rank == 0 else None)
+        return
+    # The file is left open: after a failed collective write, HDF5's close can wait forever on the
+    # other ranks.  The process ends soon (the command line exits without finalizing HDF5).
     if comm.rank == 0:
-        os.replace(tmp, path)
-    comm.barrier()
+        tmp.unlink(missing_ok=True)
+    exc = OutputFileError(f"{path}: writing failed ({failure}); nothing was written")
+    exc.collective = True
+    raise exc
+
+
+def _publish_or_fail(tmp, path):
+    try:
+        publish(tmp, path, replace=True)
+    except WRITE_ERRORS as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputFileError(f"{path}: writing failed ({write_error_reason(exc)})") from None
 
 
 def has_parallel_hdf5() -> bool:
@@ -333,6 +440,8 @@ def identity_text(identity: dict) -> str:
 def read_status(path) -> dict | None:
     """``stop_reason`` and ``identity`` of an existing run file, or None if it is not one."""
     try:
+        if not stat.S_ISREG(Path(path).stat().st_mode):
+            return None  # a FIFO or a device is no run file (and opening a FIFO would block)
         with h5py.File(path, "r") as f:
             return {"stop_reason": _plain(f.attrs.get("stop_reason")), "identity": _plain(f.attrs.get("identity"))}
     except (OSError, ValueError):
@@ -347,23 +456,29 @@ def read_result(path) -> RunResult:
     OutputFileError
         If the file is not readable HDF5, or not an mpiforce run file.
     """
-    path = Path(path)
+    path = check_regular_input(path, "an mpiforce run file")
     try:
         f = h5py.File(path, "r")
     except (OSError, ValueError) as exc:
         raise OutputFileError(f"{path}: not a readable HDF5 file ({exc.__class__.__name__})") from None
     with f:
-        if "response/G" not in f or "scene" not in f.attrs:
-            raise OutputFileError(f"{path}: not an mpiforce run file (no /response/G or scene attribute)")
-        ensembles = {name: _read_ensemble(f, name) for name in ENSEMBLES}
-        root = {key: _plain(f.attrs.get(key)) for key in _ROOT_ATTRS}
-        warnings = root.pop("warnings")
-        return RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
-                         recorded=f["geometry/recorded"][()] if "geometry/recorded" in f
-                         else np.ones(len(f["geometry/z"]), bool),
-                         G=f["response/G"][()], G_err=f["response/G_err"][()], **ensembles,
-                         warnings=[] if warnings is None else ([warnings] if isinstance(warnings, str) else
-                                                               list(warnings)), **root)
+        missing = [name for name in _REQUIRED if name not in f] + [f"attribute {key}" for key in ("scene", "version")
+                                                                    if key not in f.attrs]
+        if missing:
+            raise OutputFileError(f"{path}: not an mpiforce run file (no {missing[0]})")
+        try:
+            ensembles = {name: _read_ensemble(f, name) for name in ENSEMBLES}
+            root = {key: _plain(f.attrs.get(key)) for key in _ROOT_ATTRS}
+            warnings = root.pop("warnings")
+            return RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
+                             recorded=f["geometry/recorded"][()] if "geometry/recorded" in f
+                             else np.ones(len(f["geometry/z"]), bool),
+                             G=f["response/G"][()], G_err=f["response/G_err"][()], **ensembles,
+                             warnings=[] if warnings is None else ([warnings] if isinstance(warnings, str) else
+                                                                   list(warnings)), **root)
+        except (KeyError, ValueError, TypeError, OSError) as exc:
+            raise OutputFileError(f"{path}: damaged or incomplete mpiforce run file ({exc.__class__.__name__}: "
+                                  f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
 
 
 def _read_ensemble(f, name) -> EnsembleResult:
