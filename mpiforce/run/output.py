@@ -8,7 +8,7 @@ import socket
 from pathlib import Path
 
 from ..errors import SceneError
-from ..store import Checkpoint, check_writable, checkpoint_dir, identity_text, read_status
+from ..store import Checkpoint, check_writable, checkpoint_dir, file_fingerprint, identity_text, read_status
 
 
 class OutputLock:
@@ -53,6 +53,13 @@ class OutputLock:
 def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
     """Rank 0: lock, check the output and the checkpoint.
 
+    ``--resume`` acts only on an output of the same scene: it continues a
+    checkpoint of this scene, or finds the output finished, or (the
+    checkpoint lost) starts the same scene over from its seeds.  An output
+    or checkpoint of another scene is refused unless ``force`` discards it.
+    A resumed checkpoint may replace the output its run was started over
+    (with ``--force``), and nothing else.
+
     Returns
     -------
     str
@@ -64,19 +71,34 @@ def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
         raise SceneError(f"{out_path}: output path is a directory")
     lock.acquire()
     ckpt = Checkpoint(checkpoint_dir(out_path), plan.identity())
-    existing = read_status(out_path) if Path(out_path).exists() else None
+    ckpt.check_place()
+    exists = Path(out_path).exists()
+    existing = read_status(out_path) if exists else None
+    same = existing is not None and existing.get("identity") == identity_text(plan.identity())
+    finished = same and existing.get("stop_reason") != "signal"
     if resume:
-        if existing is not None and existing.get("stop_reason") != "signal":
-            if existing.get("identity") == identity_text(plan.identity()):
-                return "complete"
-            raise SceneError(f"{out_path}: output exists and belongs to another scene; not resuming over it")
+        ours = False
         if ckpt.exists():
-            ckpt.validate()
+            try:
+                ckpt.validate()
+                ours = True
+            except SceneError as exc:
+                if not force:
+                    raise SceneError(f"{exc}; pass --force to discard it") from None
+        if finished:
+            if ours:
+                ckpt.remove()  # killed after the output was complete: nothing left to resume
+            return "complete"
+        if exists and not same and not force and not (ours and ckpt.may_replace(file_fingerprint(out_path))):
+            what = "belongs to another scene" if existing is not None else "is not an mpiforce run file"
+            raise SceneError(f"{out_path}: output exists and {what}; not resuming over it "
+                             "(pass --force to replace it)")
+        if ours:
             check_writable(out_path, force=True)
             return "resume"
-    elif ckpt.exists() and not force:
+    elif ckpt.has_chains() and not force:
         raise SceneError(f"{ckpt.directory}: a checkpoint of an unfinished run exists; "
                          "pass --resume to continue it or --force to start over")
-    check_writable(out_path, force=force or (resume and existing is not None))
-    ckpt.create()
+    check_writable(out_path, force=force or (resume and same))
+    ckpt.create(replacing=file_fingerprint(out_path))
     return "fresh"
