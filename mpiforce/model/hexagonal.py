@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from .lattice import check_positive, grain_positions, lattice_width, translation_invariant_baseline
 from .load import Load
-from .polytope import AffineLayer, ForcePolytope, assemble, split_affine
+from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, split_affine
 
 SQRT3 = math.sqrt(3.0)
 
@@ -56,6 +56,14 @@ class HexagonalPacking:
     def exact_baseline(self, load: Load) -> np.ndarray:
         """``<W[i, j]>_p = p + i w``: translation invariance of the periodic packing; shape (L, M)."""
         return translation_invariant_baseline(load, self.layers, self.width)
+
+    def size(self) -> PolytopeSize:
+        """``d = L (M - 1)``, ``m = 3 L M``; a change of ``h`` runs down a few lattice lines, so
+        ``A`` has about ``4 L^2 M + 6 L M`` nonzeros (measured: ``(4.0 .. 5.2) L^2 M``), and ``C``, ``D`` no more."""
+        L, M = self.layers, self.width
+        nnz = 4 * L * L * M + 6 * L * M
+        return PolytopeSize(dim=L * (M - 1), n_constraints=3 * L * M, n_grains=L * M, n_forces=3 * L * M,
+                            nnz_A=nnz, nnz_C=nnz, nnz_D=nnz)
 
     def polytope(self, load: Load) -> ForcePolytope:
         """The ensemble under ``load``.

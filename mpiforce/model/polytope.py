@@ -113,6 +113,31 @@ class ForcePolytope:
         return float(np.max(-self.slack(t) / np.maximum(self.row_scale(t), 1e-300)))
 
 
+@dataclass(frozen=True)
+class PolytopeSize:
+    """How big a packing's polytope will be, known before it is built.
+
+    The dimensions are exact; the nonzeros are estimates from formulas in
+    ``L`` and ``M`` that each packing fits to its built matrices
+    (``L = 5..40``, ``M = 11..201``), at or slightly above the true counts.
+
+    Attributes
+    ----------
+    dim, n_constraints, n_grains, n_forces : int
+        ``d``, ``m``, ``L M`` and the rows of ``D``.
+    nnz_A, nnz_C, nnz_D : int
+        Estimated nonzeros of ``A``, ``C`` and ``D``.
+    """
+
+    dim: int
+    n_constraints: int
+    n_grains: int
+    n_forces: int
+    nnz_A: int
+    nnz_C: int
+    nnz_D: int
+
+
 class AffineLayer:
     """Affine functions of ``t`` for the ``M`` grains of one layer.
 

@@ -17,7 +17,7 @@ import scipy.sparse as sp
 from ..errors import ParameterError
 from .lattice import grain_positions, lattice_width, translation_invariant_baseline
 from .load import Load
-from .polytope import AffineLayer, ForcePolytope, assemble, split_affine
+from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, split_affine
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,15 @@ class RectangularPacking:
     def exact_baseline(self, load: Load) -> np.ndarray:
         """``<W[i, j]>_p = p + i w``: translation invariance of the periodic packing; shape (L, M)."""
         return translation_invariant_baseline(load, self.layers, self.width)
+
+    def size(self) -> PolytopeSize:
+        """``d = L M``, ``m = 4 L M``; a change of ``Ta`` spreads in a cone below it, so ``A`` has about
+        ``(3.3 L^2 + 0.33 L^3) M`` nonzeros (at most ``m d``), ``C`` under half and ``D`` under 3/4 of that."""
+        L, M = self.layers, self.width
+        d, m = L * M, 4 * L * M
+        nnz = min(round((3.3 * L * L + 0.33 * L ** 3) * M), m * d)
+        return PolytopeSize(dim=d, n_constraints=m, n_grains=L * M, n_forces=m, nnz_A=nnz, nnz_C=nnz // 2,
+                            nnz_D=3 * nnz // 4)
 
     def polytope(self, load: Load) -> ForcePolytope:
         """The ensemble under ``load``.

@@ -73,6 +73,54 @@ class SamplerPlan:
         return [self.burn_in + min(k * self.sweeps, self.max_sweeps) for k in range(1, 1 + n)]
 
 
+# Bytes per estimated nonzero of A held while one polytope is built and sampled (A, C, D in CSR/CSC, the
+# sampler's column copies and the build's temporaries): 92-105 measured at peak RSS, hexagonal and
+# rectangular L = 40, 60.
+MODEL_BYTES_PER_NONZERO = 120
+# The interpreter with numpy, scipy, numba's kernels, h5py and arviz loaded: about 200 MB measured per rank.
+RUNTIME_BYTES = 250 * 2 ** 20
+
+
+@dataclass(frozen=True)
+class MemoryNeed:
+    """Bytes one rank needs for a run, by part, estimated from the plan before anything is built.
+
+    Attributes
+    ----------
+    model : int
+        The polytopes (both ensembles' where the baseline is sampled) and the runtime.
+    slacks : int
+        The local chains' points, slacks and the sampler's work arrays.
+    traces : int
+        Thinned traces: the local chains', every chain's again after the
+        gathering (twice: the messages and the copies), the diagnostics'
+        copies, and the writer's table.
+    batches : int
+        Welford batches of the local chains and, gathered, of every chain.
+    checkpoints : int
+        One chain's arrays being written.
+    """
+
+    model: int
+    slacks: int
+    traces: int
+    batches: int
+    checkpoints: int
+
+    @property
+    def total(self) -> int:
+        return self.model + self.slacks + self.traces + self.batches + self.checkpoints
+
+    def describe(self) -> str:
+        parts = ", ".join(f"{name} {_gb(getattr(self, name))}" for name in
+                          ("model", "slacks", "traces", "batches", "checkpoints"))
+        return f"{_gb(self.total)} ({parts})"
+
+
+def _gb(n: int) -> str:
+    return f"{n / 2 ** 30:.3g} GB"
+
+
 @dataclass(frozen=True)
 class OutputPlan:
     """The ``[output]`` section: the run file's path and the writer asked for (``auto``, ``gather``, ``mpio``)."""
@@ -117,6 +165,29 @@ class RunPlan:
         """What a checkpoint or a finished output must match to belong to this run."""
         values = {k: v for k, v in self.scene.values.items() if not k.startswith("output.")}
         return {"format": CHECKPOINT_FORMAT, "model_version": MODEL_VERSION, "scene": values}
+
+    def memory_need(self, ranks: int = 1) -> MemoryNeed:
+        """What one of ``ranks`` ranks needs, from the scene alone (nothing is built).
+
+        Every rank builds the polytopes and gathers every chain's batches and
+        traces (:func:`~mpiforce.run.collective.gather_chains`); it runs at
+        most ``ceil(chains / ranks)`` chains itself.
+        """
+        size = self.packing.size()
+        s = self.sampler
+        sampled = 0 if self.packing.is_single_point() else (2 if s.baseline == "sampled" else 1)
+        n_obs = len(s.depths) * self.packing.width
+        local = -(-s.chains // ranks)
+        f8 = 8
+        point = (3 * size.dim + 2 * size.n_constraints) * f8 + 4096  # t, slack, work arrays, the Chain object
+        trace = s.trace_draws * n_obs * f8
+        batches = 2 * s.batches * (2 * n_obs + 1) * f8
+        return MemoryNeed(
+            model=max(sampled, 1) * MODEL_BYTES_PER_NONZERO * size.nnz_A + RUNTIME_BYTES,
+            slacks=sampled * local * point,
+            traces=sampled * (local + 2 * s.chains + 2 * s.chains + s.chains) * trace,
+            batches=sampled * (local + 2 * s.chains) * batches,
+            checkpoints=min(sampled, 1) * (trace + batches + point))
 
     def with_output(self, path) -> "RunPlan":
         """The same plan writing to ``path`` (``-o``); the scene's own ``output.path`` is kept in its text."""

@@ -1,0 +1,61 @@
+"""Refuse, before anything is built, a run that would not fit in this machine's memory."""
+
+from __future__ import annotations
+
+from ..errors import SceneError
+from .collective import on_every_rank
+
+MEMINFO = "/proc/meminfo"
+
+
+def available_memory(meminfo: str = MEMINFO) -> int | None:
+    """Bytes the kernel says can be had without swapping (``MemAvailable``), or None where unknown."""
+    try:
+        with open(meminfo) as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def ranks_on_this_node(comm) -> int:
+    """How many ranks of ``comm`` share this rank's memory (collective)."""
+    if comm.size == 1:
+        return 1
+    from mpi4py import MPI
+    node = comm.Split_type(MPI.COMM_TYPE_SHARED)
+    try:
+        return node.size
+    finally:
+        node.Free()
+
+
+def check_memory(plan, comm, available=None) -> None:
+    """Collective: refuse the run if the ranks on any node would need more than its available memory.
+
+    Parameters
+    ----------
+    plan : RunPlan
+    comm : communicator
+    available : int, optional
+        Bytes available (default: this node's ``MemAvailable``; unknown: no check).
+
+    Raises
+    ------
+    SceneError
+        On every rank, naming the estimate and what is available.
+    """
+    here = ranks_on_this_node(comm)
+
+    def check():
+        free = available_memory() if available is None else available
+        need = plan.memory_need(comm.size)
+        if free is not None and here * need.total > free:
+            per_rank = f"; per rank {need.describe()}" if here > 1 else f": {need.describe()}"
+            raise SceneError(f"scene {plan.name!r} would need about {here * need.total / 2 ** 30:.3g} GB of memory "
+                             f"on this node{per_rank}; {free / 2 ** 30:.3g} GB is available (MemAvailable); "
+                             "reduce sampler.chains, sampler.trace_draws, sampler.batches, sampler.layers or the "
+                             "packing")
+    on_every_rank(comm, check)
