@@ -20,8 +20,19 @@ ensemble in granular media", Phys. Rev. Lett. 97, 208001 (2006).
 """
 
 from .errors import ParameterError, SceneError
-from .model import ForcePolytope, HexagonalPacking, Load, RectangularPacking, hexagonal_packing, rectangular_packing
 from .version import __version__
+
+# The model's names are imported when first used, so that ``python -m mpiforce`` installs its signal
+# handler (``mpiforce.cli``) before numpy and scipy are loaded.
+_MODEL_NAMES = ("ForcePolytope", "HexagonalPacking", "Load", "RectangularPacking", "hexagonal_packing",
+                "rectangular_packing")
+
+
+def __getattr__(name):
+    if name in _MODEL_NAMES:
+        from . import model
+        return getattr(model, name)
+    raise AttributeError(f"module 'mpiforce' has no attribute {name!r}")
 
 __all__ = ["ForcePolytope", "HexagonalPacking", "Load", "ParameterError", "RectangularPacking", "SceneError",
            "__version__", "hexagonal_packing", "load_scene", "read_result", "rectangular_packing", "run_scene"]

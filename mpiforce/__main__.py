@@ -1,7 +1,5 @@
 """``python -m mpiforce`` (and ``python -m mpi4py -m mpiforce`` under mpirun)."""
 
-import sys
+from .cli import exit_process, main
 
-from .cli import main
-
-sys.exit(main())
+exit_process(main())

@@ -27,7 +27,8 @@ def _parser():
     r.add_argument("scene")
     r.add_argument("-o", "--output", help="output file (default: the scene's output.path)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scene key")
-    r.add_argument("--force", action="store_true", help="replace an existing output file")
+    r.add_argument("--force", action="store_true",
+                   help="replace an existing output file; discard a checkpoint (also one of another scene)")
     r.add_argument("--resume", action="store_true",
                    help="continue from the checkpoint beside the output (a finished output is left as it is)")
     e = sub.add_parser("export", help="write the loaded ensemble's polytope as .npz")
@@ -35,6 +36,7 @@ def _parser():
     e.add_argument("-o", "--output", required=True)
     e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     e.add_argument("--sparse", action="store_true", help="A and D as CSR parts")
+    e.add_argument("--force", action="store_true", help="replace an existing output file")
     sl = sub.add_parser("slurm", help="print an sbatch script that runs the scenes to the end")
     sl.add_argument("scenes", nargs="+")
     sl.add_argument("--ntasks", type=int, default=1)
@@ -44,20 +46,27 @@ def _parser():
     ea = sub.add_parser("export-arviz", help="write the stored traces as an arviz InferenceData (netCDF)")
     ea.add_argument("run")
     ea.add_argument("-o", "--output", required=True)
+    ea.add_argument("--force", action="store_true", help="replace an existing output file")
     rep = sub.add_parser("report", help="summary and figures of a run file")
     rep.add_argument("run")
     rep.add_argument("-o", "--output", help="directory for the report (default: RUN_report/)")
     rep.add_argument("--qmodel", action="store_true", help="draw the q-model's mean response beside G")
+    rep.add_argument("--force", action="store_true", help="replace the files of an earlier report")
     return p
 
 
 class StopFlag:
-    """Set by SIGTERM or SIGUSR1; polled by the chains between blocks of sweeps."""
+    """Set by SIGTERM, SIGINT or SIGUSR1; polled by the chains between blocks of sweeps.
 
-    SIGNALS = ("SIGTERM", "SIGUSR1")
+    Installed by :func:`main` before anything heavy is imported, so a signal
+    during start-up also ends in a checkpoint and exit status 3.
+    """
+
+    SIGNALS = ("SIGTERM", "SIGINT", "SIGUSR1")
 
     def __init__(self):
         self.signum = None
+        self.previous = {}
 
     def __call__(self) -> bool:
         return self.signum is not None
@@ -65,33 +74,37 @@ class StopFlag:
     def _handle(self, signum, frame):
         self.signum = signum
 
-    def install(self):
+    def install(self) -> "StopFlag":
         import signal
-        previous = {}
         for name in self.SIGNALS:
             sig = getattr(signal, name)
-            previous[sig] = signal.signal(sig, self._handle)
-        return previous
+            self.previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def restore(self) -> None:
+        import signal
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        self.previous = {}
+
+
+def _checked_plan(args):
+    """The run's plan, after every check that needs no communication (scene, output, memory)."""
+    from .run import load_scene
+    from .store import check_not_input
+    plan = load_scene(args.scene, args.set)
+    if args.output is not None:
+        plan = plan.with_output(args.output)
+    check_not_input(plan.output.path, [args.scene])
+    return plan
 
 
 def cmd_run(args, comm, stream=None, should_stop=None):
-    import signal
-
-    from .run import EXIT_STOPPED, load_scene, run_scene
+    from .run import EXIT_STOPPED, check_memory, on_every_rank, run_scene
     stream = stream or sys.stderr
-    plan = load_scene(args.scene, args.set)
-    flag = None
-    previous = {}
-    if should_stop is None:
-        flag = StopFlag()
-        previous = flag.install()
-        should_stop = flag
-    try:
-        outcome = run_scene(plan, comm, out_path=args.output, force=args.force, resume=args.resume,
-                            stream=stream, should_stop=should_stop)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    plan = on_every_rank(comm, lambda: _checked_plan(args))
+    check_memory(plan, comm)
+    outcome = run_scene(plan, comm, force=args.force, resume=args.resume, stream=stream, should_stop=should_stop)
     if outcome.status == "already-complete":
         if comm.rank == 0:
             print(f"mpiforce: {outcome.path} is already complete; nothing to do", file=stream)
@@ -109,9 +122,9 @@ def cmd_export(args):
     import numpy as np
 
     from .run import load_scene
-    from .store import check_writable
+    from .store import check_writable, written_new
     plan = load_scene(args.scene, args.set, allow_reference=True)
-    out = check_writable(args.output, force=True)
+    out = check_writable(args.output, force=args.force, inputs=[args.scene])
     P = plan.polytope()
     arrays = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0, C=P.C.toarray())
     m, d = P.A.shape
@@ -123,8 +136,9 @@ def cmd_export(args):
         if m * d > DENSE_LIMIT:
             raise SceneError(f"export: m * d = {m * d:.3g} > {DENSE_LIMIT:.0e}; use --sparse")
         arrays.update(A=P.A.toarray(), D=P.D.toarray())
-    with open(out, "wb") as fh:
-        np.savez(fh, **arrays)
+    with written_new(out, args.force) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
     return 0
 
 
@@ -153,43 +167,61 @@ def cmd_slurm(args, stream=None):
 
 def cmd_report(args):
     from .analysis.report import write_report
-    text, files = write_report(args.run, args.output, qmodel=args.qmodel)
+    text, files = write_report(args.run, args.output, qmodel=args.qmodel, force=args.force)
     sys.stdout.write(text)
     for f in files:
         print(f"mpiforce: wrote {f}", file=sys.stderr)
     return 0
 
 
+def _world():
+    """``MPI.COMM_WORLD`` if MPI is already up (``python -m mpi4py``, or an earlier import), else None."""
+    mpi = sys.modules.get("mpi4py.MPI")
+    if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized():
+        return mpi.COMM_WORLD
+    return None
+
+
 def main(argv=None, comm=None) -> int:
-    """Entry point; returns the exit status (0, or 2 for a user error)."""
+    """Entry point; returns the exit status (0; 2 for a user error; 3 stopped by a signal, checkpointed).
+
+    Under mpirun a user error is decided on every rank alike: rank 0 prints
+    the one line and every rank returns 2.  An error that only one rank
+    meets while the others carry on (a full disk while it checkpoints)
+    aborts the whole job instead, so that no rank waits forever.
+    """
+    comm = comm or _world()
+    flag = None
     try:
         args = _parser().parse_args(argv)
         if args.command == "run":
+            flag = StopFlag().install()  # before the heavy imports: no signal is lost from here on
             if comm is None:
                 from mpi4py import MPI
                 comm = MPI.COMM_WORLD
-            try:
-                return cmd_run(args, comm)
-            except SceneError as exc:
-                if comm.size > 1 and not exc.collective:
-                    # Only this rank failed: the others would wait for it forever.
-                    print(f"mpiforce: error on rank {comm.rank}: {one_line(str(exc))}", file=sys.stderr, flush=True)
-                    comm.Abort(2)
-                raise
+            return cmd_run(args, comm, should_stop=flag)
         if args.command == "export":
             return cmd_export(args)
         if args.command == "slurm":
             return cmd_slurm(args)
         if args.command == "export-arviz":
             from .analysis.interop import export_arviz
-            from .store import check_writable
-            check_writable(args.output, force=True)
-            print(f"mpiforce: wrote {export_arviz(args.run, args.output)}", file=sys.stderr)
+            print(f"mpiforce: wrote {export_arviz(args.run, args.output, force=args.force)}", file=sys.stderr)
             return 0
         return cmd_report(args)
     except SceneError as exc:
+        if comm is not None and comm.size > 1:
+            if not exc.collective:
+                # Only this rank failed: the others would wait for it forever.
+                print(f"mpiforce: error on rank {comm.rank}: {one_line(str(exc))}", file=sys.stderr, flush=True)
+                comm.Abort(2)
+            if comm.rank != 0:
+                return 2
         print(f"mpiforce: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
+    finally:
+        if flag is not None:
+            flag.restore()
 
 
 def one_line(text: str) -> str:
@@ -199,5 +231,25 @@ def one_line(text: str) -> str:
                    for ch in text)
 
 
+def exit_process(status: int):
+    """Leave the process with ``status``.
+
+    Under ``python -m mpi4py`` a non-zero ``SystemExit`` becomes
+    ``MPI_Abort`` (and its banner).  A non-zero status is reached by every
+    rank alike (a collective user error, or a stop by a signal once every
+    rank has written its part), so the process leaves directly instead,
+    without MPI's finalization, which can wait forever on a file that a
+    failed parallel write left open.  mpirun still prints its own notice of
+    a non-zero exit status unless it runs with ``--quiet``.
+    """
+    mpi = sys.modules.get("mpi4py.MPI")
+    if status and mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized():
+        import os
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 def _console():  # pragma: no cover
-    sys.exit(main())
+    exit_process(main())

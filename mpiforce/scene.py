@@ -164,6 +164,8 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
     """
     path = Path(path)
     try:
+        if path.exists() and not path.is_dir() and not path.is_file():
+            raise SceneError(f"{path}: not a regular file, not a scene file")  # a FIFO would block forever
         raw = path.read_bytes()
     except IsADirectoryError:
         raise SceneError(f"{path}: is a directory, not a scene file") from None
@@ -210,6 +212,8 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
             if isinstance(v, bool) or not isinstance(v, types):
                 want = " or ".join(t.__name__ for t in types)
                 raise SceneError(f"{key} must be {want}, got {v!r}")
+            if isinstance(v, str) and any(ord(ch) < 32 or ord(ch) == 127 for ch in v):
+                raise SceneError(f"{key} must not contain control characters, got {v!r}")
             values[key] = v
         elif default is REQUIRED:
             raise SceneError(f"missing required key {key!r}")
@@ -264,7 +268,9 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
             raise SceneError(f"sampler.layers must be a non-empty list of depths between 1 and {L}, got {depths!r}")
         values["sampler.layers"] = sorted(set(depths))
     if values["name"] is None:
-        values["name"] = default_name
+        values["name"] = default_name  # a file stem: it may hold any character but NUL
+        if any(ord(ch) < 32 or ord(ch) == 127 for ch in default_name):
+            raise SceneError(f"name: the scene file's name {default_name!r} has control characters; set name")
     if values["output.path"] is None:
         values["output.path"] = f"runs/{values['name']}.h5"
     return Scene(values)

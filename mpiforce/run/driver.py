@@ -11,9 +11,9 @@ import numpy as np
 from ..analysis.criteria import target_verdict
 from ..analysis.response import response
 from ..errors import SceneError
-from ..store import ENSEMBLES, Checkpoint, RunResult, checkpoint_dir, has_parallel_hdf5, write_result
+from ..store import ENSEMBLES, Checkpoint, OutputFileError, RunResult, checkpoint_dir, has_parallel_hdf5, write_result
 from .assemble import assemble_result
-from .collective import max_over_ranks, on_root
+from .collective import JobStop, max_over_ranks, on_every_rank, on_root
 from .ensemble import RankChains, pool, rhats_and_bulk_ess
 from .output import OutputLock, prepare_output
 from .progress import ProgressLine
@@ -59,9 +59,10 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=sys.s
     stream : file
         Where rank 0 prints progress lines.
     should_stop : callable, optional
-        Polled between blocks of sweeps (a signal flag); when true the
-        chains are checkpointed and the run stops with ``stop_reason =
-        "signal"``.
+        This rank's stop flag (a signal handler's), polled between blocks
+        of sweeps.  When it turns true on any rank, every rank checkpoints
+        its chains at its next block boundary (:class:`~mpiforce.run.collective.JobStop`)
+        and the run stops with ``stop_reason = "signal"``.
 
     Notes
     -----
@@ -102,7 +103,8 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
     rows = plan.recorded_rows
     polytopes = [plan.polytope()] + ([plan.polytope(reference=True)] if s.baseline == "sampled" else [])
     exact_reference = None if s.baseline == "sampled" else polytopes[0].exact_baseline().ravel()[rows]
-    ensembles = [RankChains(P, s, e, rows, comm, ckpt, resuming) for e, P in enumerate(polytopes)]
+    ensembles = on_every_rank(comm, lambda: [RankChains(P, s, e, rows, comm, ckpt, resuming)
+                                             for e, P in enumerate(polytopes)])
     ensembles[0].runner.warm_up()  # compile before the clock starts
     sampled = [ens for ens in ensembles if ens.sampled]
     ends = s.round_ends()
@@ -110,6 +112,7 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
         furthest = max([ens.furthest() for ens in sampled], default=0)
         ends = [e for e in ends if e >= furthest] or ends[-1:]
 
+    stop = JobStop(comm, should_stop)
     comm.barrier()
     start = time.perf_counter()
     stop_reason, pooled = "sweeps", None  # pooled: the chains of the last completed round (target runs)
@@ -117,8 +120,8 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
         for ens, label in zip(ensembles, ENSEMBLES):
             if ens.sampled:
                 progress = ProgressLine(label, ens.n_chains, until, stream) if comm.rank == 0 else None
-                ens.run(until, should_stop, progress)
-        if max_over_ranks(comm, any(c.done < until for ens in sampled for c in ens.local)):
+                ens.run(until, stop, progress)
+        if stop.max_over_ranks(any(c.done < until for ens in sampled for c in ens.local)):
             stop_reason = "signal"
             break
         if s.target_run:
@@ -131,6 +134,7 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
                 break
             if until == ends[-1]:
                 stop_reason = "max_sweeps"
+    stop.close()
     wall = max_over_ranks(comm, time.perf_counter() - start)
     earlier = on_root(comm, ckpt.segments) if resuming else []
 
@@ -139,7 +143,11 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
     result = assemble_result(plan, comm, ensembles, pooled, stop_reason=stop_reason,
                              wall_seconds=wall + sum(earlier), segments=len(earlier) + 1, writer=writer,
                              polytope=polytopes[0])
-    write_result(out_path, result, comm)
+    try:
+        write_result(out_path, result, comm)
+    except OutputFileError as exc:
+        exc.args = (f"{exc}; the checkpoint is kept: make room and run again with --resume",)
+        raise
     comm.barrier()
     stopped = stop_reason == "signal"
     if comm.rank == 0:
