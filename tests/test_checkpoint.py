@@ -132,3 +132,178 @@ def test_chain_state_round_trips_through_arrays():
     np.testing.assert_array_equal(chain.batches.mean, copy.batches.mean)
     np.testing.assert_array_equal(chain.trace.values, copy.trace.values)
     assert chain.state.radius == copy.state.radius and chain.steps == copy.steps
+
+
+# --- A checkpoint is bound to its scene, ensemble and chain: tampering is refused or harmless. ---
+
+TAMPER_SAMPLER = dict(chains=3, sweeps=240, burn_in=20, seed=21, checkpoint_every=30, refresh_every=20,
+                      trace_draws=16, baseline="sampled")
+
+
+class Tampered:
+    """A stopped run's checkpoint directory, and the runs that check ``--resume`` on damaged copies of it."""
+
+    def __init__(self, root, comm):
+        from conftest import scene_text
+        self.root, self.comm = root, comm
+        self.scenes = {}
+        for key, packing, load in (("own", {"layers": 3}, {"overload": 5.0}),
+                                   ("foreign", {"layers": 3}, {"overload": 2.0}),
+                                   ("shape", {"layers": 4}, {"overload": 5.0})):
+            path = root / f"{key}.toml"
+            path.write_text(scene_text("tamper", packing={"kind": "hexagonal", **packing}, load=load,
+                                       sampler=TAMPER_SAMPLER))
+            self.scenes[key] = path
+        ref = root / "ref.h5"
+        run_scene(load_scene(self.scenes["own"]), comm, out_path=ref)
+        self.want = read_result(ref)
+        self.snapshots = {key: self._stopped(key) for key in self.scenes}
+
+    def _stopped(self, key):
+        """The checkpoint of a run of scene ``key`` stopped partway (chains 0 and 1 saved, 2 not)."""
+        out = self.root / f"stopped-{key}" / "o.h5"
+        res = run_scene(load_scene(self.scenes[key]), self.comm, out_path=out, should_stop=StopAfter(180))
+        assert res.status == "stopped"
+        ckpt = checkpoint_dir(out)
+        assert {p.name for p in ckpt.glob("*.npz")} == {"0-000000.npz", "0-000001.npz"}, sorted(ckpt.iterdir())
+        return ckpt
+
+    def resume(self, label, tamper, capsys):
+        """Copy the own snapshot, ``tamper(ckpt_dir, snapshots)``, resume; returns ``(exit status, stderr lines)``."""
+        import shutil
+        from mpiforce.cli import main
+        out = self.root / label / "o.h5"
+        shutil.copytree(self.snapshots["own"], checkpoint_dir(out))
+        tamper(checkpoint_dir(out), self.snapshots)
+        capsys.readouterr()
+        code = main(["run", str(self.scenes["own"]), "-o", str(out), "--resume"], comm=self.comm)
+        err = capsys.readouterr().err.strip().splitlines()
+        if code == 0:
+            got = read_result(out)
+            for name in ("G", "G_err"):
+                np.testing.assert_array_equal(getattr(got, name), getattr(self.want, name), err_msg=label)
+            np.testing.assert_array_equal(got.loaded.chains.trace, self.want.loaded.chains.trace, err_msg=label)
+            assert got.steps == self.want.steps, label
+        else:
+            assert code == 2, (label, err)
+            assert len(err) == 1 and err[0].startswith("mpiforce: error: ") and ".ckpt" in err[0], (label, err)
+            assert "Traceback" not in "\n".join(err)
+            assert not out.exists(), label
+        return code, err
+
+
+@pytest.fixture(scope="module")
+def tampered(tmp_path_factory):
+    from mpi4py import MPI
+    return Tampered(tmp_path_factory.mktemp("tamper"), MPI.COMM_SELF)
+
+
+def _copy(src, dst):
+    def tamper(d, snaps):
+        (d / dst).write_bytes((d / src).read_bytes())
+    return tamper
+
+
+def _swap(a, b):
+    def tamper(d, snaps):
+        x, y = (d / a).read_bytes(), (d / b).read_bytes()
+        (d / a).write_bytes(y)
+        (d / b).write_bytes(x)
+    return tamper
+
+
+def _move(src, dst):
+    return lambda d, snaps: (d / src).rename(d / dst)
+
+
+def _foreign(key, name, files=("0-000000.npz",)):
+    def tamper(d, snaps):
+        for f in files:
+            (d / f).write_bytes((snaps[key] / f).read_bytes())
+    return tamper
+
+
+def _truncate(name, keep):
+    """Keep the first ``keep`` bytes (a negative ``keep``: cut that many; a float: that fraction)."""
+    def tamper(d, snaps):
+        data = (d / name).read_bytes()
+        n = int(len(data) * keep) if isinstance(keep, float) else (keep if keep >= 0 else len(data) + keep)
+        assert n < len(data)
+        (d / name).write_bytes(data[:n])
+    return tamper
+
+
+def _flip(name, position):
+    def tamper(d, snaps):
+        data = bytearray((d / name).read_bytes())
+        data[position % len(data)] ^= 0xFF
+        (d / name).write_bytes(bytes(data))
+    return tamper
+
+
+def _delete(*names):
+    def tamper(d, snaps):
+        for n in names:
+            (d / n).unlink()
+    return tamper
+
+
+A, B, C = "0-000000.npz", "0-000001.npz", "0-000002.npz"
+REFUSED = {  # each must exit 2 naming the file and what it belongs to
+    "copy 1 over 0": (_copy(B, A), ["0-000000.npz", "chain 1"]),
+    "copy 0 over 1": (_copy(A, B), ["0-000001.npz", "chain 0"]),
+    "swap 0 and 1": (_swap(A, B), ["chain 1"]),
+    "copy 1 into the missing slot 2": (_copy(B, C), ["0-000002.npz", "chain 1"]),
+    "move 1 to slot 2": (_move(B, C), ["0-000002.npz", "chain 1"]),
+    "loaded chain 0 as reference chain 0": (_move(A, "1-000000.npz"), ["1-000000.npz", "loaded"]),
+    "foreign scene, same shape": (_foreign("foreign", A), ["0-000000.npz", "belongs to", "scene 'tamper'"]),
+    "foreign shape": (_foreign("shape", A), ["0-000000.npz", "belongs to"]),
+    "foreign scene's meta.json": (_foreign("foreign", "meta.json", ("meta.json",)), ["another scene",
+                                                                                     "load.overload"]),
+    "zero-length chain file": (_truncate(A, 0), ["0-000000.npz", "damaged"]),
+    "truncated to half": (_truncate(A, 0.5), ["0-000000.npz", "damaged"]),
+    "last byte cut": (_truncate(B, -1), ["0-000001.npz", "damaged"]),
+}
+IDENTICAL = {  # each must give the bit-identical uninterrupted result
+    "delete chain 0": _delete(A),
+    "delete every chain file": _delete(A, B),
+    "delete segments.json": _delete("segments.json"),
+}
+
+
+@pytest.mark.parametrize("label", sorted(REFUSED))
+def test_tampered_checkpoint_is_refused_naming_the_file(tampered, capsys, label):
+    tamper, words = REFUSED[label]
+    code, err = tampered.resume(label, tamper, capsys)
+    assert code == 2, f"{label}: resumed with exit 0"
+    for w in words:
+        assert w in err[0], (label, err[0])
+
+
+@pytest.mark.parametrize("label", sorted(IDENTICAL))
+def test_missing_chain_files_restart_from_their_seeds(tampered, capsys, label):
+    assert tampered.resume(label, IDENTICAL[label], capsys)[0] == 0
+
+
+def test_byte_flips_are_refused_or_harmless(tampered, capsys):
+    """Flip one byte at seeded random places of a chain file: exit 2 naming it, or the identical result."""
+    rng = np.random.default_rng(14)
+    size = (tampered.snapshots["own"] / A).stat().st_size
+    codes = []
+    for k, position in enumerate(rng.integers(0, size, 10).tolist() + [0, size - 1, size // 2]):
+        codes.append(tampered.resume(f"flip-{k}", _flip(A if k % 2 == 0 else B, position), capsys)[0])
+    assert 2 in codes  # the flips did reach the data
+
+
+def test_chain_file_of_the_right_identity_but_other_shapes_is_refused(tmp_path):
+    from mpiforce.store import Checkpoint, CheckpointError
+    ck = Checkpoint(tmp_path / "c.ckpt", {"format": 1, "model_version": 1, "scene": {"name": "x"}})
+    ck.create()
+    ck.save(0, 0, {"t": np.zeros(5), "meta": np.zeros(3, np.uint8)})
+    assert ck.load(0, 0, {"t": (5,)})["t"].shape == (5,)
+    with pytest.raises(CheckpointError, match=r"its t has shape \(5,\), this run's chains have \(6,\)"):
+        ck.load(0, 0, {"t": (6,)})
+    # Negative control: the same file under another identity is refused before its shapes are looked at.
+    other = Checkpoint(ck.directory, {"format": 1, "model_version": 1, "scene": {"name": "y"}})
+    with pytest.raises(CheckpointError, match="belongs to chain 0 of the loaded ensemble of scene 'x'"):
+        other.load(0, 0, {"t": (5,)})
