@@ -129,3 +129,251 @@ def test_two_runs_on_one_output_the_second_is_refused(tmp_path, write_scene):
     finally:
         first.kill()
         first.wait()
+
+
+# --- Nothing overwritten: exports, reports and --resume (issue: "nothing silently wrong, nothing overwritten") ---
+
+def one_error_line(capsys, *words):
+    """The captured stderr is one ``mpiforce: error:`` line holding every word."""
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mpiforce: error:"), err
+    for w in words:
+        assert w in err[0], (w, err[0])
+    return err[0]
+
+
+def test_export_arviz_never_writes_onto_its_run_file(run_file, capsys):
+    before = run_file.read_bytes()
+    for extra in ([], ["--force"]):
+        assert main(["export-arviz", str(run_file), "-o", str(run_file), *extra]) == 2
+        one_error_line(capsys, "input")
+        assert run_file.read_bytes() == before
+
+
+def test_export_and_export_arviz_replace_only_with_force(run_file, tmp_path, capsys, scene):
+    scene_file = tmp_path / "s.toml"
+    before = run_file.read_bytes()
+    assert main(["export", str(scene_file), "-o", str(run_file)]) == 2
+    one_error_line(capsys, "exists", "--force")
+    assert run_file.read_bytes() == before
+    assert main(["export", str(scene_file), "-o", str(scene_file), "--force"]) == 2  # its own input
+    one_error_line(capsys, "input")
+    nc = tmp_path / "t.nc"
+    nc.write_bytes(b"keep me")
+    assert main(["export-arviz", str(run_file), "-o", str(nc)]) == 2
+    one_error_line(capsys, "exists")
+    assert nc.read_bytes() == b"keep me"
+    assert main(["export-arviz", str(run_file), "-o", str(nc), "--force"]) == 0
+    assert nc.read_bytes()[:4] == b"\x89HDF"  # netCDF-4
+    npz = tmp_path / "p.npz"
+    assert main(["export", str(scene_file), "-o", str(npz)]) == 0
+    assert main(["export", str(scene_file), "-o", str(npz), "--force"]) == 0
+    assert not list(tmp_path.glob("*.partial"))
+
+
+def test_run_never_writes_onto_its_scene(tmp_path, comm, capsys, write_scene):
+    p = write_scene(packing={"layers": 3}, sampler={"sweeps": 50})
+    before = p.read_bytes()
+    assert main(["run", str(p), "-o", str(p), "--force"], comm=comm) == 2
+    one_error_line(capsys, "input")
+    assert p.read_bytes() == before
+
+
+def test_report_refuses_a_file_an_earlier_report_and_unwritable_places(run_file, tmp_path, capsys):
+    target = tmp_path / "a_file"
+    target.write_text("keep")
+    assert main(["report", str(run_file), "-o", str(target)]) == 2
+    one_error_line(capsys, "not a directory")
+    assert target.read_text() == "keep"
+    rep = tmp_path / "rep"
+    assert main(["report", str(run_file), "-o", str(rep)]) == 0
+    capsys.readouterr()
+    first = (rep / "summary.txt").read_bytes()
+    (rep / "summary.txt").write_text("my notes")
+    assert main(["report", str(run_file), "-o", str(rep)]) == 2
+    one_error_line(capsys, "summary.txt", "--force")
+    assert (rep / "summary.txt").read_text() == "my notes"
+    assert main(["report", str(run_file), "-o", str(rep), "--force"]) == 0
+    assert (rep / "summary.txt").read_bytes() == first
+    assert not list(rep.glob("*.partial"))
+
+
+@pytest.fixture
+def mounted(tmp_path):
+    """``mounted(options) -> dir``: a tmpfs mounted with ``options``; unmounted at the end."""
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting a tmpfs needs root")
+    mounts = []
+
+    def mount(options):
+        mnt = tmp_path / f"mnt{len(mounts)}"
+        mnt.mkdir()
+        proc = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(mnt)], capture_output=True)
+        if proc.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.decode().strip()}")
+        mounts.append(mnt)
+        return mnt
+    yield mount
+    for mnt in mounts:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_report_and_export_arviz_onto_full_or_read_only_file_systems(run_file, capsys, mounted):
+    full = mounted("size=64k")
+    read_only = mounted("ro,size=64k")
+    for argv, words in ((["report", str(run_file), "-o", str(full / "rep")], ["writing failed"]),
+                        (["report", str(run_file), "-o", str(read_only / "rep")], ["Read-only"]),
+                        (["export-arviz", str(run_file), "-o", str(full / "t.nc")], ["nothing was written"]),
+                        (["export-arviz", str(run_file), "-o", str(read_only / "t.nc")], ["not writable"])):
+        assert main(argv) == 2, argv
+        one_error_line(capsys, *words)
+    assert not [p for p in full.rglob("*") if p.suffix == ".partial"]
+
+
+def test_resume_with_another_scene_never_replaces_a_signal_stopped_output(tmp_path, comm, scene):
+    from mpiforce.store import checkpoint_dir
+    out = tmp_path / "o.h5"
+    assert run_scene(scene(), comm, out_path=out, should_stop=lambda: True).status == "stopped"
+    shutil.rmtree(checkpoint_dir(out))
+    before = out.read_bytes()
+    with pytest.raises(SceneError, match="belongs to another scene"):
+        run_scene(scene(**{"load.overload": 2.0}), comm, out_path=out, resume=True)
+    assert out.read_bytes() == before
+    # The same scene starts over from its seeds (its checkpoint is gone) and gives the uninterrupted result.
+    sc = scene(**{"sampler.sweeps": 300})
+    assert run_scene(sc, comm, out_path=tmp_path / "ref.h5").status == "complete"
+    run_scene(sc, comm, out_path=tmp_path / "p.h5", should_stop=lambda: True)
+    shutil.rmtree(checkpoint_dir(tmp_path / "p.h5"))
+    assert run_scene(sc, comm, out_path=tmp_path / "p.h5", resume=True).status == "complete"
+    np.testing.assert_array_equal(read_result(tmp_path / "p.h5").G, read_result(tmp_path / "ref.h5").G)
+
+
+class Killed(BaseException):
+    """Ends a run where it stands, as ``kill -9`` would (nothing after it runs)."""
+
+
+def kill_after(n):
+    def poll():
+        poll.n -= 1
+        if poll.n < 0:
+            raise Killed
+        return False
+    poll.n = n
+    return poll
+
+
+def test_forced_run_over_another_scenes_output_killed_then_resumed(run_file, tmp_path, comm, scene):
+    """A --force run of scene B over A's output, killed: --resume of B finishes; another file is never replaced."""
+    b = scene(**{"sampler.sweeps": 300, "load.overload": 2.0})
+    before = run_file.read_bytes()
+    with pytest.raises(Killed):
+        run_scene(b, comm, out_path=run_file, force=True, should_stop=kill_after(40))
+    assert run_file.read_bytes() == before  # A's result is still there while B runs
+    assert run_scene(b, comm, out_path=run_file, resume=True).status == "complete"
+    ref = tmp_path / "ref.h5"
+    run_scene(b, comm, out_path=ref)
+    np.testing.assert_array_equal(read_result(run_file).G, read_result(ref).G)
+    # Negative control: a file that appeared at the output after B's start is not B's to replace.
+    with pytest.raises(Killed):
+        run_scene(b, comm, out_path=tmp_path / "x.h5", should_stop=kill_after(40))
+    (tmp_path / "x.h5").write_bytes(before)
+    with pytest.raises(SceneError, match="belongs to another scene"):
+        run_scene(b, comm, out_path=tmp_path / "x.h5", resume=True)
+    assert (tmp_path / "x.h5").read_bytes() == before
+    # A checkpoint of another scene is discarded only when asked.
+    with pytest.raises(SceneError, match="another scene.*--force"):
+        run_scene(scene(**{"sampler.sweeps": 300}), comm, out_path=tmp_path / "x.h5", resume=True)
+    assert run_scene(b, comm, out_path=tmp_path / "x.h5", resume=True, force=True).status == "complete"
+
+
+def test_checkpoint_path_that_is_not_a_checkpoint_is_refused(tmp_path, comm, capsys, write_scene):
+    p = write_scene(packing={"layers": 3}, sampler={"sweeps": 50})
+    out = tmp_path / "o.h5"
+    (tmp_path / "o.h5.ckpt").write_text("a plain file")
+    for extra in ([], ["--force"], ["--resume"]):
+        assert main(["run", str(p), "-o", str(out), *extra], comm=comm) == 2
+        one_error_line(capsys, "o.h5.ckpt", "not a checkpoint directory")
+    (tmp_path / "o.h5.ckpt").unlink()
+    (tmp_path / "o.h5.ckpt").mkdir()
+    (tmp_path / "o.h5.ckpt" / "thesis.tex").write_text("precious")
+    assert main(["run", str(p), "-o", str(out), "--force"], comm=comm) == 2
+    one_error_line(capsys, "thesis.tex")
+    assert (tmp_path / "o.h5.ckpt" / "thesis.tex").read_text() == "precious"
+
+
+def test_a_checkpoint_without_chain_files_does_not_block_a_fresh_run(tmp_path, comm, scene):
+    """What a crash before the first chain checkpoint leaves (say, out of memory) is no work to lose."""
+    from mpiforce.store import Checkpoint, checkpoint_dir
+    sc = scene(**{"sampler.sweeps": 300})
+    out = tmp_path / "o.h5"
+    Checkpoint(checkpoint_dir(out), sc.identity()).create()
+    assert run_scene(sc, comm, out_path=out).status == "complete"
+    # Negative control: one chain file is work, and is not discarded silently.
+    ckpt = checkpoint_dir(tmp_path / "p.h5")
+
+    def killed_once_a_chain_is_saved():
+        if list(ckpt.glob("*.npz")):
+            raise Killed
+        return False
+    with pytest.raises(Killed):
+        run_scene(sc, comm, out_path=tmp_path / "p.h5", should_stop=killed_once_a_chain_is_saved)
+    assert list(checkpoint_dir(tmp_path / "p.h5").glob("*.npz"))
+    with pytest.raises(SceneError, match="--resume"):
+        run_scene(sc, comm, out_path=tmp_path / "p.h5")
+
+
+def test_hdf5_files_that_are_almost_run_files(run_file, tmp_path, capsys):
+    cases = {}
+    with h5py.File(tmp_path / "g_only.h5", "w") as f:
+        f["response/G"] = np.zeros((2, 3))
+        f.attrs["scene"] = "x"
+    cases["g_only.h5"] = "no "
+    data = {}
+    with h5py.File(run_file) as src:
+        src.visititems(lambda name, obj: data.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+        attrs = dict(src.attrs)
+    with h5py.File(tmp_path / "no_version.h5", "w") as f:
+        for name, value in data.items():
+            f[name] = value
+        for k, v in attrs.items():
+            if k != "version":
+                f.attrs[k] = v
+    cases["no_version.h5"] = "version"
+    with h5py.File(tmp_path / "no_chains_grains.h5", "w") as f:
+        for name, value in data.items():
+            if name != "chains/loaded/recorded_grains":
+                f[name] = value
+        for k, v in attrs.items():
+            f.attrs[k] = v
+    cases["no_chains_grains.h5"] = "damaged or incomplete"
+    for name, word in cases.items():
+        for command in ("report", "export-arviz"):
+            argv = [command, str(tmp_path / name), "-o", str(tmp_path / f"{name}.{command}")]
+            assert main(argv) == 2, (name, command)
+            one_error_line(capsys, name, word)
+
+
+def test_a_fifo_is_refused_not_waited_on(tmp_path, write_scene):
+    fifo = tmp_path / "scene.toml"
+    os.mkfifo(fifo)
+    os.mkfifo(tmp_path / "run.h5")
+    for argv in (["run", str(fifo)], ["export", str(fifo), "-o", str(tmp_path / "x.npz")],
+                 ["report", str(tmp_path / "run.h5")], ["export-arviz", str(tmp_path / "run.h5"), "-o", "x.nc"]):
+        proc = subprocess.run([sys.executable, "-m", "mpiforce", *argv], capture_output=True, text=True, timeout=120,
+                              cwd=tmp_path)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1 and "not a regular file" in lines[0], (argv, proc.stderr)
+    # --resume onto a FIFO output: refused, not opened.
+    p = write_scene(file="ok.toml", packing={"layers": 3}, sampler={"sweeps": 50})
+    proc = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(p), "-o", str(tmp_path / "run.h5"),
+                           "--resume"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "not an mpiforce run file" in proc.stderr, proc.stderr
+
+
+def test_control_characters_in_name_are_refused_before_sampling(tmp_path, comm, capsys, write_scene):
+    p = write_scene(packing={"layers": 3}, sampler={"sweeps": 50})
+    p.write_text('name = "bad\\u0000name"\n' + p.read_text())
+    out = tmp_path / "o.h5"
+    assert main(["run", str(p), "-o", str(out)], comm=comm) == 2
+    one_error_line(capsys, "name", "control characters")
+    assert not out.exists() and not (tmp_path / "o.h5.ckpt").exists()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import SceneError
-from ..store import check_writable, read_result, written_new
+from ..store import check_space, check_writable, read_result, written_new
 
 
 def to_inference_data(run):
@@ -49,6 +49,8 @@ def export_arviz(run_path, out_path, force: bool = False) -> Path:
     """
     out_path = check_writable(out_path, force=force, inputs=[run_path])
     idata = to_inference_data(read_result(run_path))
+    # HDF5 under h5netcdf can crash on a full disk, so the room is checked first (uncompressed size).
+    check_space(out_path, idata.posterior.nbytes + 2 ** 18)
     with written_new(out_path, force) as tmp:
         idata.to_netcdf(str(tmp))
     return out_path

@@ -117,9 +117,11 @@ class ForcePolytope:
 class PolytopeSize:
     """How big a packing's polytope will be, known before it is built.
 
-    The dimensions are exact; the nonzeros are estimates from formulas in
-    ``L`` and ``M`` that each packing fits to its built matrices
-    (``L = 5..40``, ``M = 11..201``), at or slightly above the true counts.
+    The dimensions are exact; the nonzeros of ``A`` are estimates from
+    formulas in ``L`` and ``M`` that each packing fits to its built
+    matrices (``L = 3..60``, ``M = 7..301``), at or above the true counts
+    (within 1.3x from ``L = 3``, within 5% from ``L = 20``); those of ``C``
+    and ``D`` are upper bounds.
 
     Attributes
     ----------

@@ -71,12 +71,11 @@ class RectangularPacking:
 
     def size(self) -> PolytopeSize:
         """``d = L M``, ``m = 4 L M``; a change of ``Ta`` spreads in a cone below it, so ``A`` has about
-        ``(3.3 L^2 + 0.33 L^3) M`` nonzeros (at most ``m d``), ``C`` under half and ``D`` under 3/4 of that."""
+        ``(3.3 L^2 + 0.33 L^3) M`` nonzeros (at most ``m d``); ``C`` and ``D`` have fewer."""
         L, M = self.layers, self.width
         d, m = L * M, 4 * L * M
         nnz = min(round((3.3 * L * L + 0.33 * L ** 3) * M), m * d)
-        return PolytopeSize(dim=d, n_constraints=m, n_grains=L * M, n_forces=m, nnz_A=nnz, nnz_C=nnz // 2,
-                            nnz_D=3 * nnz // 4)
+        return PolytopeSize(dim=d, n_constraints=m, n_grains=L * M, n_forces=m, nnz_A=nnz, nnz_C=nnz, nnz_D=nnz)
 
     def polytope(self, load: Load) -> ForcePolytope:
         """The ensemble under ``load``.

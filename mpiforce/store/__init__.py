@@ -10,11 +10,12 @@ was.  The communicator, where one is needed, is passed in.
 """
 
 from .checkpoint import Checkpoint, CheckpointError, checkpoint_dir, file_fingerprint
-from .files import OutputFileError, check_not_input, check_regular_input, check_writable, partial_path, written_new
+from .files import (OutputFileError, check_not_input, check_regular_input, check_space, check_writable, partial_path,
+                    written_new)
 from .result import (ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, has_parallel_hdf5,
                      identity_text, read_result, read_status, write_result)
 
 __all__ = ["ENSEMBLES", "ChainTables", "Checkpoint", "CheckpointError", "EnsembleResult", "OutputFileError", "PerRank",
-           "RunResult", "SamplingInfo", "check_not_input", "check_regular_input", "check_writable", "checkpoint_dir",
-           "file_fingerprint", "has_parallel_hdf5", "identity_text", "partial_path", "read_result", "read_status",
+           "RunResult", "SamplingInfo", "check_not_input", "check_regular_input", "check_space", "check_writable",
+           "checkpoint_dir", "file_fingerprint", "has_parallel_hdf5", "identity_text", "partial_path", "read_result", "read_status",
            "write_result", "written_new"]
