@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -49,8 +50,11 @@ LONG_SCENE = scene_text("e2e", packing={**PACKING, "layers": 6}, load={"overload
 def read(path):
     """The arrays a resumed or re-ranked run must reproduce bit for bit, and the result."""
     r = read_result(path)
-    return {"G": r.G, "G_err": r.G_err, "loaded rhat_W": r.loaded.rhat_W, "reference ess_W": r.reference.ess_W,
-            "loaded trace": r.loaded.chains.trace, "reference final_t": r.reference.chains.final_t}, r
+    arrays = {"G": r.G, "G_err": r.G_err, "loaded rhat_W": r.loaded.rhat_W, "reference ess_W": r.reference.ess_W,
+              "loaded trace": r.loaded.chains.trace}
+    if r.reference.chains is not None:  # a sampled baseline
+        arrays["reference final_t"] = r.reference.chains.final_t
+    return arrays, r
 
 
 def wait_for_first_checkpoint(out, job, timeout=60.0):
@@ -202,3 +206,218 @@ def test_library_tests_pass_under_mpirun_pytest(tmp_path):
     proc = subprocess.run(cmd, env=mpi_env(), capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert proc.stdout.count("3 passed") == 2, proc.stdout[-3000:]
+
+
+# --- Signals stop the whole job; user errors are one line; a full disk at the end loses nothing. ---
+
+MID_SCENE = scene_text("e2e", packing={**PACKING, "layers": 6}, load={"overload": 3.0},
+                       sampler={**SAMPLER, "chains": 4, "sweeps": 24000, "checkpoint_every": 1000, "trace_draws": 64})
+
+
+@pytest.fixture(scope="module")
+def long_run(tmp_path_factory):
+    """A scene that runs some seconds (MID_SCENE), and its uninterrupted result (one process)."""
+    root = tmp_path_factory.mktemp("long")
+    scene = root / "s.toml"
+    scene.write_text(MID_SCENE)
+    ref = root / "ref.h5"
+    proc = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(scene), "-o", str(ref)], env=mpi_env(),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return scene, read(ref)[0]
+
+
+def single_cmd(scene, out, *extra):
+    return [sys.executable, "-m", "mpiforce", "run", str(scene), "-o", str(out), *extra]
+
+
+def assert_resumes_identically(cmd, want):
+    """Run ``cmd`` (a ``--resume``); its output has the arrays of ``want``, bit for bit."""
+    proc = subprocess.run(cmd, env=mpi_env(), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    got, _ = read(Path(cmd[cmd.index("-o") + 1]))
+    assert sorted(got) == sorted(want)
+    assert_same(got, want)
+
+
+def test_cli_imports_nothing_heavy_before_its_signal_handler():
+    code = "import sys, mpiforce.cli; print(sorted(m for m in ('numpy', 'scipy', 'h5py', 'mpi4py') if m in sys.modules))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.stdout.strip() == "[]", proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_or_sigterm_alone_checkpoints_and_exits_3(tmp_path, long_run, sig):
+    scene, want = long_run
+    out = tmp_path / "o.h5"
+    job = subprocess.Popen(single_cmd(scene, out), env=mpi_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    wait_for_first_checkpoint(out, job)
+    job.send_signal(sig)
+    _, err = job.communicate(timeout=120)
+    assert job.returncode == 3, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+    assert read_result(out).stop_reason == "signal"
+    assert_resumes_identically(single_cmd(scene, out, "--resume"), want)
+
+
+def test_sigterm_during_start_up_checkpoints_and_exits_3(tmp_path, long_run):
+    """The signal lands while the scene is being built (the lock is taken first): nothing is lost."""
+    scene, want = long_run
+    out = tmp_path / "o.h5"
+    lock = tmp_path / "o.h5.lock"
+    job = subprocess.Popen(single_cmd(scene, out), env=mpi_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    deadline = time.monotonic() + 60
+    while not (lock.exists() and lock.read_text()):
+        assert job.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    job.send_signal(signal.SIGTERM)
+    _, err = job.communicate(timeout=120)
+    assert job.returncode == 3, err
+    assert read_result(out).stop_reason == "signal"
+    assert_resumes_identically(single_cmd(scene, out, "--resume"), want)
+
+
+def rank_pids(job):
+    """The rank processes of a local mpirun job."""
+    proc = subprocess.run(["pgrep", "-P", str(job.pid)], capture_output=True, text=True)
+    return [int(p) for p in proc.stdout.split()]
+
+
+@needs_mpirun
+def test_sigterm_to_one_rank_stops_every_rank_at_its_next_block(tmp_path, long_run):
+    scene, want = long_run
+    out = tmp_path / "o.h5"
+    job = subprocess.Popen(mpi_cmd(2, scene, out), env=mpi_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, start_new_session=True)
+    try:
+        wait_for_first_checkpoint(out, job)
+        pids = rank_pids(job)
+        assert len(pids) == 2, pids
+        os.kill(pids[-1], signal.SIGTERM)
+        _, err = job.communicate(timeout=120)
+    finally:
+        if job.poll() is None:
+            os.killpg(job.pid, signal.SIGKILL)
+    assert job.returncode == 3, err
+    partial = read_result(out)
+    assert partial.stop_reason == "signal"
+    total = 30 + 24000
+    for ens in (partial.loaded, partial.reference):
+        done = ens.chains.sweeps_done
+        # Neither rank ran its whole share (chains 0-1 on rank 0, 2-3 on rank 1) after the signal.
+        assert done[:2].min() < total and done[2:].min() < total, done
+    assert_resumes_identically(mpi_cmd(2, scene, out, "--resume"), want)
+
+
+@needs_mpirun
+def test_sigterm_to_mpirun_itself_leaves_a_resumable_checkpoint(tmp_path, long_run):
+    """mpirun turns SIGTERM into its own kill (SIGTERM to the ranks, SIGKILL a second later) and exits 1,
+    whatever the ranks return: the ranks checkpoint on the SIGTERM, and resume gives the identical result."""
+    scene, want = long_run
+    out = tmp_path / "o.h5"
+    job = subprocess.Popen(mpi_cmd(2, scene, out), env=mpi_env(), stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        wait_for_first_checkpoint(out, job)
+        job.send_signal(signal.SIGTERM)
+        job.wait(timeout=120)
+    finally:
+        if job.poll() is None:
+            os.killpg(job.pid, signal.SIGKILL)
+    assert job.returncode != 0
+    assert_resumes_identically(mpi_cmd(2, scene, out, "--resume"), want)
+
+
+def mpiforce_lines(stderr):
+    return [line for line in stderr.splitlines() if line.startswith("mpiforce:")]
+
+
+@needs_mpirun
+@pytest.mark.parametrize("quiet", [False, True])
+def test_user_error_under_mpirun_is_one_line_without_mpi_abort(tmp_path, quiet):
+    scene = tmp_path / "bad.toml"
+    scene.write_text(scene_text("e2e", packing={**PACKING, "mu": 1.5}, load={"overload": 3.0}, sampler=SAMPLER))
+    env = mpi_env()
+    if quiet:
+        env["OMPI_MCA_orte_execute_quiet"] = "1"
+    proc = subprocess.run(mpi_cmd(2, scene, tmp_path / "o.h5"), env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert "MPI_ABORT" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    lines = mpiforce_lines(proc.stderr)
+    assert len(lines) == 1 and "packing.mu" in lines[0], proc.stderr
+    if quiet:  # mpirun's own notice of a non-zero exit status is silenced too: exactly one line
+        assert proc.stderr.strip().splitlines() == lines, proc.stderr
+
+
+@needs_mpirun
+def test_tampered_checkpoint_under_mpirun_is_one_line_naming_the_rank(tmp_path, long_run):
+    scene, _ = long_run
+    out = tmp_path / "o.h5"
+    job = subprocess.Popen(mpi_cmd(2, scene, out), env=mpi_env(), stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    ckpt = out.with_name(out.name + ".ckpt")
+    deadline = time.monotonic() + 120
+    while not (ckpt / "0-000000.npz").exists() or not (ckpt / "0-000002.npz").exists():
+        assert job.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    job.send_signal(signal.SIGUSR1)
+    job.wait(timeout=120)
+    (ckpt / "0-000002.npz").write_bytes((ckpt / "0-000000.npz").read_bytes())  # rank 1's chain 2 := chain 0
+    env = {**mpi_env(), "OMPI_MCA_orte_execute_quiet": "1"}
+    proc = subprocess.run(mpi_cmd(2, scene, out, "--resume"), env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines() == mpiforce_lines(proc.stderr), proc.stderr
+    line, = mpiforce_lines(proc.stderr)
+    assert "on rank 1" in line and "0-000002.npz" in line and "chain 0" in line, line
+
+
+DISK_SCENE = scene_text("disk", packing={"kind": "hexagonal", "layers": 8}, load={"overload": 5.0},
+                        sampler={"chains": 4, "sweeps": 1200, "burn_in": 20, "seed": 3, "checkpoint_every": 300,
+                                 "trace_draws": 512})
+NO_SPACE_CHECK = ("import sys, mpiforce.store.result as r; r.check_space = lambda path, nbytes: None; "
+                  "from mpiforce.cli import main, exit_process; exit_process(main(sys.argv[1:]))")
+
+
+@needs_mpirun
+def test_full_disk_when_the_mpio_writer_writes_the_output(tmp_path):
+    """Checkpoints fit, the output does not: exit 2 in one line, no .partial, the checkpoint resumes identically.
+
+    Sizes (4 chain files of 0.70 MB, an output of 2.8 MB) put the failure in the space check (4.6 MB), and,
+    with that check switched off, inside HDF5's collective writes: on one rank (4.9 MB) or on all (5.2 MB).
+    """
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting a tmpfs needs root")
+    if not h5py.get_config().mpi:
+        pytest.skip("h5py without MPI: no mpio writer")
+    scene = tmp_path / "disk.toml"
+    scene.write_text(DISK_SCENE)
+    ref = tmp_path / "ref.h5"
+    assert run_mpi(2, scene, ref).returncode == 0
+    want = read(ref)[0]
+    env = {**mpi_env(), "OMPI_MCA_orte_execute_quiet": "1"}
+    for size, check in (("4600k", True), ("4900k", False), ("5200k", False)):
+        mnt = tmp_path / f"disk{size}{check}"
+        mnt.mkdir()
+        mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)],
+                                 capture_output=True, text=True)
+        if mounted.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.strip()}")
+        try:
+            out = mnt / "o.h5"
+            argv = ["run", str(scene), "-o", str(out)]
+            cmd = mpi_cmd(2, scene, out) if check else ["mpirun", "-n", "2", "--oversubscribe", sys.executable,
+                                                        "-m", "mpi4py", "-c", NO_SPACE_CHECK, *argv]
+            proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+            assert proc.returncode == 2, (size, proc.stderr)
+            assert proc.stderr.strip().splitlines() == mpiforce_lines(proc.stderr), (size, proc.stderr)
+            line, = mpiforce_lines(proc.stderr)
+            assert "o.h5" in line and "nothing was written" in line and "--resume" in line, line
+            assert not out.exists() and not (mnt / "o.h5.partial").exists(), (size, sorted(mnt.iterdir()))
+            big = tmp_path / f"big{size}" / "o.h5"
+            shutil.copytree(mnt / "o.h5.ckpt", big.with_name("o.h5.ckpt"))
+        finally:
+            subprocess.run(["umount", "-l", str(mnt)], check=False)
+        assert_resumes_identically(mpi_cmd(2, scene, big, "--resume"), want)

@@ -1,6 +1,5 @@
 """Memory is checked before anything is built: the estimate, its parts, and the scenes that would not fit."""
 
-import resource
 import subprocess
 import sys
 
@@ -64,12 +63,12 @@ def test_estimate_bounds_the_peak_memory_of_a_trace_heavy_run(tmp_path, write_sc
     plan = load_scene(p)
     need = plan.memory_need(1)
     assert need.traces > need.model - 250 * 2 ** 20  # the traces dominate what the scene adds
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    proc = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(p), "-o", str(tmp_path / "o.h5")],
+    code = ("import resource, sys; from mpiforce.cli import main; status = main(sys.argv[1:]); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(status)")
+    proc = subprocess.run([sys.executable, "-c", code, "run", str(p), "-o", str(tmp_path / "o.h5")],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
-    assert peak > before * 1024, "another child had a larger peak; measure in a fresh process"
+    peak = int(proc.stdout.split()[-1]) * 1024
     print(f"peak RSS {peak / 2 ** 20:.0f} MB, estimate {need.describe()}")
     assert peak <= need.total <= 3 * peak, (peak / 2 ** 20, need.describe())
     assert np.isfinite(need.total)
