@@ -89,7 +89,7 @@ class StopFlag:
 
 
 def _checked_plan(args):
-    """The run's plan, after every check that needs no communication (scene, output, memory)."""
+    """The run's plan, after the checks each rank makes alone: the scene, and an output that is not the scene."""
     from .run import load_scene
     from .store import check_not_input
     plan = load_scene(args.scene, args.set)
@@ -182,6 +182,15 @@ def _world():
     return None
 
 
+def _launcher_rank() -> int | None:
+    """This process's rank as mpirun (Open MPI, MPICH, PMIx) says it in the environment, or None."""
+    import os
+    for name in ("OMPI_COMM_WORLD_RANK", "PMIX_RANK", "PMI_RANK"):
+        if os.environ.get(name, "").isdigit():
+            return int(os.environ[name])
+    return None
+
+
 def main(argv=None, comm=None) -> int:
     """Entry point; returns the exit status (0; 2 for a user error; 3 stopped by a signal, checkpointed).
 
@@ -193,7 +202,11 @@ def main(argv=None, comm=None) -> int:
     comm = comm or _world()
     flag = None
     try:
-        args = _parser().parse_args(argv)
+        try:
+            args = _parser().parse_args(argv)
+        except SceneError as exc:
+            exc.collective = True  # every rank has the same command line
+            raise
         if args.command == "run":
             flag = StopFlag().install()  # before the heavy imports: no signal is lost from here on
             if comm is None:
@@ -217,6 +230,8 @@ def main(argv=None, comm=None) -> int:
                 comm.Abort(2)
             if comm.rank != 0:
                 return 2
+        elif comm is None and exc.collective and _launcher_rank() not in (None, 0):
+            return 2  # MPI is not up yet (a bad command line): rank 0 of the launcher says it
         print(f"mpiforce: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     finally:

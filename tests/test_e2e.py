@@ -342,14 +342,15 @@ def test_user_error_under_mpirun_is_one_line_without_mpi_abort(tmp_path, quiet):
     env = mpi_env()
     if quiet:
         env["OMPI_MCA_orte_execute_quiet"] = "1"
-    proc = subprocess.run(mpi_cmd(2, scene, tmp_path / "o.h5"), env=env, capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 2, proc.stderr
-    assert "MPI_ABORT" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
-    lines = mpiforce_lines(proc.stderr)
-    assert len(lines) == 1 and "packing.mu" in lines[0], proc.stderr
-    if quiet:  # mpirun's own notice of a non-zero exit status is silenced too: exactly one line
-        assert proc.stderr.strip().splitlines() == lines, proc.stderr
+    bad_option = mpi_cmd(2, scene, tmp_path / "o.h5")[:-2] + ["--frobnicate"]
+    for cmd, word in ((mpi_cmd(2, scene, tmp_path / "o.h5"), "packing.mu"), (bad_option, "frobnicate")):
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 2, proc.stderr
+        assert "MPI_ABORT" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+        lines = mpiforce_lines(proc.stderr)
+        assert len(lines) == 1 and word in lines[0], proc.stderr
+        if quiet:  # mpirun's own notice of a non-zero exit status is silenced too: exactly one line
+            assert proc.stderr.strip().splitlines() == lines, proc.stderr
 
 
 @needs_mpirun

@@ -98,7 +98,7 @@ def _sample(plan, comm, resuming, stream, should_stop) -> RunOutcome:
     """The body of :func:`run_scene`, once the output is locked and checked."""
     out_path = plan.output.path
     ckpt = Checkpoint(checkpoint_dir(out_path), plan.identity())
-    writer = choose_writer(plan.output.writer, comm)
+    writer = on_every_rank(comm, lambda: choose_writer(plan.output.writer, comm))
     s = plan.sampler
     rows = plan.recorded_rows
     polytopes = [plan.polytope()] + ([plan.polytope(reference=True)] if s.baseline == "sampled" else [])
