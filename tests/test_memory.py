@@ -63,8 +63,9 @@ def test_estimate_bounds_the_peak_memory_of_a_trace_heavy_run(tmp_path, write_sc
     plan = load_scene(p)
     need = plan.memory_need(1)
     assert need.traces > need.model - 250 * 2 ** 20  # the traces dominate what the scene adds
-    code = ("import resource, sys; from mpiforce.cli import main; status = main(sys.argv[1:]); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(status)")
+    # VmHWM is this process image's own peak (ru_maxrss would count the forking parent's pages too).
+    code = ("import sys; from mpiforce.cli import main; status = main(sys.argv[1:]); "
+            "print([l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')][0]); sys.exit(status)")
     proc = subprocess.run([sys.executable, "-c", code, "run", str(p), "-o", str(tmp_path / "o.h5")],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
