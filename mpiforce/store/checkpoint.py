@@ -179,13 +179,17 @@ class Checkpoint:
             if stored.get(key) != self.identity.get(key):
                 raise CheckpointError(f"{self.directory}: checkpoint was written with {key} {stored.get(key)!r}, "
                                       f"this is {self.identity.get(key)!r}; it cannot be resumed")
-        old, new = stored.get("scene", {}), self.identity["scene"]
-        if not isinstance(old, dict):
+        if not isinstance(stored.get("scene", {}), dict):
             raise CheckpointError(f"{self.directory}: checkpoint metadata is not an mpiforce record")
-        differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        differ = self._differ(stored.get("scene", {}))
         if differ:
             raise CheckpointError(f"{self.directory}: checkpoint belongs to another scene "
                                   f"(differs in {', '.join(differ)}); it cannot be resumed")
+
+    def _differ(self, scene: dict) -> list[str]:
+        """The scene keys in which ``scene`` differs from this run's."""
+        new = self.identity["scene"]
+        return sorted(k for k in set(scene) | set(new) if scene.get(k) != new.get(k))
 
     def may_replace(self, fingerprint: dict | None) -> bool:
         """True if the run that started this checkpoint was allowed to replace the file now at the output."""
@@ -208,7 +212,8 @@ class Checkpoint:
 
     def save(self, ensemble: int, index: int, arrays: dict) -> None:
         """Write one chain's named arrays with their identity record, crash-safely."""
-        record = {"scene_name": self._name(), "scene_hash": self.hash, "format": self.identity.get("format"),
+        record = {"scene_name": self._name(), "scene_hash": self.hash, "scene": self.identity.get("scene"),
+                  "format": self.identity.get("format"),
                   "model_version": self.identity.get("model_version"), "ensemble": ensemble, "chain": index,
                   "shapes": _shapes(arrays), "digest": _digest(arrays)}
         blob = np.frombuffer(json.dumps(record, sort_keys=True).encode(), dtype=np.uint8)
@@ -238,8 +243,11 @@ class Checkpoint:
                f"{record.get('scene_name')!r} (#{record.get('scene_hash')})"
         if (record.get("scene_hash"), record.get("model_version"), record.get("format")) != \
                 (self.hash, self.identity.get("model_version"), self.identity.get("format")):
+            scene = record.get("scene")
+            differ = self._differ(scene) if isinstance(scene, dict) else []
+            because = f" (differs in {', '.join(differ)})" if differ else ""
             raise CheckpointError(f"{path}: belongs to {what}, not to this run's scene {self._name()!r} "
-                                  f"(#{self.hash}); it cannot be resumed")
+                                  f"(#{self.hash}){because}; it cannot be resumed")
         if (record.get("ensemble"), record.get("chain")) != (ensemble, index):
             raise CheckpointError(f"{path}: belongs to {what}, not to chain {index} of the "
                                   f"{_ensemble_name(ensemble)} ensemble; it cannot be resumed")
