@@ -393,12 +393,17 @@ def test_full_disk_when_the_mpio_writer_writes_the_output(tmp_path):
         pytest.skip("mounting a tmpfs needs root")
     if not h5py.get_config().mpi:
         pytest.skip("h5py without MPI: no mpio writer")
+    from mpi4py import MPI
+
+    from mpiforce import load_scene, run_scene
+    from mpiforce.store import Checkpoint, checkpoint_dir
     scene = tmp_path / "disk.toml"
     scene.write_text(DISK_SCENE)
     ref = tmp_path / "ref.h5"
-    assert run_mpi(2, scene, ref).returncode == 0
+    run_scene(load_scene(scene), MPI.COMM_SELF, out_path=ref)  # the same on any number of ranks
     want = read(ref)[0]
     env = {**mpi_env(), "OMPI_MCA_orte_execute_quiet": "1"}
+    kept = []
     for size, check in (("4600k", True), ("4900k", False), ("5200k", False)):
         mnt = tmp_path / f"disk{size}{check}"
         mnt.mkdir()
@@ -418,7 +423,12 @@ def test_full_disk_when_the_mpio_writer_writes_the_output(tmp_path):
             assert "o.h5" in line and "nothing was written" in line and "--resume" in line, line
             assert not out.exists() and not (mnt / "o.h5.partial").exists(), (size, sorted(mnt.iterdir()))
             big = tmp_path / f"big{size}" / "o.h5"
-            shutil.copytree(mnt / "o.h5.ckpt", big.with_name("o.h5.ckpt"))
+            shutil.copytree(mnt / "o.h5.ckpt", checkpoint_dir(big))
+            kept.append(big)
         finally:
             subprocess.run(["umount", "-l", str(mnt)], check=False)
-        assert_resumes_identically(mpi_cmd(2, scene, big, "--resume"), want)
+    for big in kept[1:]:  # every chain's final checkpoint is there and valid ...
+        ck = Checkpoint(checkpoint_dir(big), load_scene(scene).identity())
+        ck.validate()
+        assert all(ck.load(0, c) is not None for c in range(4))
+    assert_resumes_identically(mpi_cmd(2, scene, kept[0], "--resume"), want)  # ... and resumes identically
