@@ -308,3 +308,14 @@ def test_chain_file_of_the_right_identity_but_other_shapes_is_refused(tmp_path):
     other = Checkpoint(ck.directory, {"format": 1, "model_version": 1, "scene": {"name": "y"}})
     with pytest.raises(CheckpointError, match="belongs to chain 0 of the loaded ensemble of scene 'x'"):
         other.load(0, 0, {"t": (5,)})
+
+
+def test_chain_file_without_identity_record_is_refused(tmp_path):
+    """A chain file as mpiforce wrote it before chain files named their run (or any other npz)."""
+    from mpiforce.store import Checkpoint, CheckpointError
+    ck = Checkpoint(tmp_path / "c.ckpt", {"format": 1, "model_version": 1, "scene": {"name": "x"}})
+    ck.create()
+    np.savez(ck.chain_path(0, 0), t=np.zeros(5))
+    with pytest.raises(CheckpointError, match="0-000000.npz: checkpoint file is damaged .no identity record"):
+        ck.load(0, 0)
+    assert ck.load(0, 1) is None  # negative control: no file, no error (the chain restarts from its seed)
