@@ -241,7 +241,8 @@ def assert_resumes_identically(cmd, want):
 
 
 def test_cli_imports_nothing_heavy_before_its_signal_handler():
-    code = "import sys, mpiforce.cli; print(sorted(m for m in ('numpy', 'scipy', 'h5py', 'mpi4py') if m in sys.modules))"
+    code = ("import sys, mpiforce.cli; "
+            "print(sorted(m for m in ('numpy', 'scipy', 'h5py', 'mpi4py') if m in sys.modules))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.stdout.strip() == "[]", proc.stdout + proc.stderr
 

@@ -167,7 +167,8 @@ class Checkpoint:
         try:
             meta = json.loads((self.directory / "meta.json").read_text())
         except (OSError, ValueError) as exc:
-            raise CheckpointError(f"{self.directory}: checkpoint metadata unreadable ({exc.__class__.__name__})") from None
+            raise CheckpointError(f"{self.directory}: checkpoint metadata unreadable "
+                                  f"({exc.__class__.__name__})") from None
         if not isinstance(meta, dict):
             raise CheckpointError(f"{self.directory}: checkpoint metadata is not an mpiforce record")
         return meta
