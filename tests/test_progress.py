@@ -65,14 +65,17 @@ def test_a_log_shows_the_stages_then_lines_up_to_the_whole_run(run, tmp_path):
 
 
 def test_a_stage_shows_its_time_and_a_failed_one_nothing():
-    """In a log a stage is one line when done; one that fails leaves the error its own single line."""
+    """In a log a start-up stage is one line, written once sampling starts; one that fails shows nothing."""
     from mpi4py import MPI
 
     from mpiforce.run.progress import RunProgress
     stream = io.StringIO()
-    with RunProgress(MPI.COMM_SELF, stream).stage("writing o.h5"):
+    progress = RunProgress(MPI.COMM_SELF, stream)
+    with progress.stage("building the model"):
         pass
-    assert re.fullmatch(r"mpiforce: writing o\.h5 \.\.\. \d+\.\d s\n", stream.getvalue())
+    assert stream.getvalue() == ""  # an error before sampling would stay the only line
+    progress.start([], 0, 0)
+    assert re.fullmatch(r"mpiforce: building the model \.\.\. \d+\.\d s\n", stream.getvalue())
     stream = io.StringIO()
     with pytest.raises(OSError):
         with RunProgress(MPI.COMM_SELF, stream).stage("writing o.h5"):

@@ -10,11 +10,11 @@ import numpy as np
 from ..analysis.criteria import target_verdict
 from ..analysis.response import response
 from ..errors import SceneError
-from ..store import Checkpoint, RunResult, checkpoint_dir, has_parallel_hdf5, write_result
+from ..store import Checkpoint, OutputFileError, RunResult, checkpoint_dir, has_parallel_hdf5, write_result
 from .assemble import assemble_result
-from .collective import max_over_ranks, on_root
+from .collective import JobStop, max_over_ranks, on_every_rank, on_root
 from .ensemble import RankChains, pool, rhats_and_bulk_ess
-from .output import OutputLock, prepare_output
+from .output import OutputLock, create_checkpoint, prepare_output
 from .progress import RunProgress
 
 EXIT_STOPPED = 3  # stopped by a signal; resume to continue
@@ -58,9 +58,10 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
     stream : file, optional
         Where rank 0 shows progress (default: ``sys.stderr`` at the time of the call).
     should_stop : callable, optional
-        Polled between blocks of sweeps (a signal flag); when true the
-        chains are checkpointed and the run stops with ``stop_reason =
-        "signal"``.
+        This rank's stop flag (a signal handler's), polled between blocks
+        of sweeps.  When it turns true on any rank, every rank checkpoints
+        its chains at its next block boundary (:class:`~mpiforce.run.collective.JobStop`)
+        and the run stops with ``stop_reason = "signal"``.
 
     Notes
     -----
@@ -81,10 +82,10 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
         # Built before a new checkpoint exists, so that a scene with no ensemble (walls too weak for the
         # load) leaves none behind.
         with progress.stage(_model_stage(plan)):
-            polytopes = [plan.polytope()] + ([plan.polytope(reference=True)] if plan.sampler.baseline == "sampled"
-                                             else [])
+            polytopes = on_every_rank(comm, lambda: [plan.polytope()] + (
+                [plan.polytope(reference=True)] if plan.sampler.baseline == "sampled" else []))
         if status == "fresh":
-            on_root(comm, Checkpoint(checkpoint_dir(plan.output.path), plan.identity()).create)
+            on_root(comm, lambda: create_checkpoint(plan))
         return _sample(plan, polytopes, progress, comm, status == "resume", should_stop)
     finally:
         lock.release()
@@ -104,11 +105,12 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
     """The body of :func:`run_scene`, once the output is locked and checked; ``polytopes``: loaded[, reference]."""
     out_path = plan.output.path
     ckpt = Checkpoint(checkpoint_dir(out_path), plan.identity())
-    writer = choose_writer(plan.output.writer, comm)
+    writer = on_every_rank(comm, lambda: choose_writer(plan.output.writer, comm))
     s = plan.sampler
     rows = plan.recorded_rows
     exact_reference = None if s.baseline == "sampled" else polytopes[0].exact_baseline().ravel()[rows]
-    ensembles = [RankChains(P, s, e, rows, comm, ckpt, resuming) for e, P in enumerate(polytopes)]
+    ensembles = on_every_rank(comm, lambda: [RankChains(P, s, e, rows, comm, ckpt, resuming)
+                                             for e, P in enumerate(polytopes)])
     with progress.stage("compiling the kernels (numba, cached after the first run)"):
         ensembles[0].runner.warm_up()  # compile before the clock starts
     sampled = [ens for ens in ensembles if ens.sampled]
@@ -118,15 +120,16 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
         ends = [e for e in ends if e >= furthest] or ends[-1:]
     progress.start(sampled, s.burn_in, ends[-1])
 
+    stop = JobStop(comm, should_stop)
     comm.barrier()
     start = time.perf_counter()
     stop_reason, pooled = "sweeps", None  # pooled: the chains of the last completed round (target runs)
     for until in ends:
         for ens in ensembles:
             if ens.sampled:
-                ens.run(until, should_stop, progress.on_block)
+                ens.run(until, stop, progress.on_block)
         progress.end_round()
-        if max_over_ranks(comm, any(c.done < until for ens in sampled for c in ens.local)):
+        if stop.max_over_ranks(any(c.done < until for ens in sampled for c in ens.local)):
             stop_reason = "signal"
             break
         if s.target_run:
@@ -140,6 +143,7 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
             if until == ends[-1]:
                 stop_reason = "max_sweeps"
     progress.close()
+    stop.close()
     wall = max_over_ranks(comm, time.perf_counter() - start)
     earlier = on_root(comm, ckpt.segments) if resuming else []
 
@@ -149,8 +153,12 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
         result = assemble_result(plan, comm, ensembles, pooled, stop_reason=stop_reason,
                                  wall_seconds=wall + sum(earlier), segments=len(earlier) + 1, writer=writer,
                                  polytope=polytopes[0])
-    with progress.stage(f"writing {out_path}"):
-        write_result(out_path, result, comm)
+    try:
+        with progress.stage(f"writing {out_path}"):
+            write_result(out_path, result, comm)
+    except OutputFileError as exc:
+        exc.args = (f"{exc}; the checkpoint is kept: make room and run again with --resume",)
+        raise
     comm.barrier()
     stopped = stop_reason == "signal"
     if comm.rank == 0:

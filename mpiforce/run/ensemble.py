@@ -10,7 +10,7 @@ import numpy as np
 from ..analysis.convergence import TraceDiagnostics
 from ..analysis.diagnostics import EnsembleSummary, estimate_ensemble, exact_summary
 from ..chains import Chain, ChainRunner, chains_of_rank
-from ..errors import SceneError
+from ..store import CheckpointError
 from .collective import gather_chains, max_over_ranks
 
 
@@ -41,14 +41,28 @@ class RankChains:
         self.saved = {c.index: c.done for c in self.local}
 
     def _restore(self, index):
-        arrays = self.ckpt.load(self.ensemble, index)
+        """Chain ``index`` from its checkpoint (checked against this run), or from its seed if it has none."""
+        fresh = self.runner.new_chain(index)
+        # The slow directions are learned at the end of burn-in: their number is checked below, not their shape.
+        shapes = {k: np.shape(v) for k, v in fresh.to_arrays().items() if k not in ("meta", "directions", "A_directions")}
+        arrays = self.ckpt.load(self.ensemble, index, shapes)
         if arrays is None:
-            return self.runner.new_chain(index)
+            return fresh
+        path = self.ckpt.chain_path(self.ensemble, index)
         try:
-            return Chain.from_arrays(arrays)
-        except (KeyError, ValueError) as exc:
-            raise SceneError(f"{self.ckpt.chain_path(self.ensemble, index)}: checkpoint file is damaged "
-                             f"({exc.__class__.__name__})") from None
+            chain = Chain.from_arrays(arrays)
+        except (KeyError, ValueError, TypeError) as exc:
+            raise CheckpointError(f"{path}: checkpoint file is damaged ({exc.__class__.__name__})") from None
+        if (chain.index, chain.ensemble) != (index, self.ensemble) or not 0 <= chain.done <= self.runner.total():
+            raise CheckpointError(f"{path}: checkpoint file is damaged (its counters say chain {chain.index}, "
+                                  f"{chain.done} sweeps)")
+        U, AU = chain.state.directions, chain.state.A_directions
+        K = self.runner.settings.slow_directions if self.runner.settings.learns_directions else 0
+        if U.ndim != 2 or U.shape[1] != self.polytope.dim or AU.shape != (len(U), self.polytope.n_constraints) \
+                or len(U) > K or (len(U) and chain.pilot is not None):
+            raise CheckpointError(f"{path}: its slow directions have shape {U.shape}, this run's chains learn up to "
+                                  f"{K} of dimension {self.polytope.dim}; it cannot be resumed")
+        return chain
 
     @property
     def sampled(self) -> bool:

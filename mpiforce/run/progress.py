@@ -80,16 +80,20 @@ class RunProgress:
         self.target_text = ""
         self.started = self.last_line = 0.0
         self.last_n = None  # the count of the last line printed
+        self.pending = []  # a log's start-up stage lines, written once sampling starts
+        self.live = False  # start() was called: stage lines are written as they end
 
     # -- start-up stages -------------------------------------------------
     @contextmanager
     def stage(self, text: str):
         """``with progress.stage("compiling the kernels"):`` shows ``text ...`` and its time when done.
 
-        On a terminal the line is shown at once and completed at the end; in a
+        On a terminal the line is shown at once and completed at the end.  In a
         log, where a line cannot be taken back, it is written when the stage
-        is done.  A stage that fails shows nothing, so that a user error stays
-        the one line the command line prints.
+        is done, and the start-up stages only once sampling starts (:meth:`start`):
+        a user error found before then (a checkpoint of another run, a
+        scene with no ensemble) stays the one line the command line prints.
+        A stage that fails shows nothing.
         """
         start = time.perf_counter()
         if self.rank == 0 and self.tty:
@@ -104,8 +108,18 @@ class RunProgress:
             raise
         if self.rank == 0:
             done = f" {time.perf_counter() - start:.1f} s\n"
-            self.stream.write(done if self.tty else f"mpiforce: {text} ...{done}")
-            self.stream.flush()
+            if self.tty:
+                self.stream.write(done)
+                self.stream.flush()
+            else:
+                self.pending.append(f"mpiforce: {text} ...{done}")
+                if self.live:
+                    self._flush_pending()
+
+    def _flush_pending(self) -> None:
+        self.stream.write("".join(self.pending))
+        self.stream.flush()
+        self.pending = []
 
     def note(self, text: str) -> None:
         """A line from rank 0 that does not break the bar (a target round's verdict)."""
@@ -134,6 +148,8 @@ class RunProgress:
         self.burn_in = burn_in
         if self.rank != 0:
             return
+        self.live = True
+        self._flush_pending()
         for part in parts:
             self.done.update(part)
         n_chains = sum(ens.n_chains for ens in ensembles)
