@@ -122,12 +122,12 @@ def test_jackknife_error_of_G_is_the_batch_standard_error():
     assert 0.75 < np.median(err[1:] / 0.01) < 1.25
 
 
-def flamant_profile(L, M, origin=1.0):
+def flamant_profile(L, M, origin=1.0, spacing=1.0):
     x = grain_positions(L, M)
     G = np.zeros((L, M))
     G[0] = np.isclose(x[0], 0.0)
     for i in range(1, L):
-        g = flamant(x[i], i + 1 - origin)
+        g = flamant(x[i], (i + 1 - origin) * spacing)
         G[i] = g / g.sum()
     return G, x
 
@@ -162,6 +162,19 @@ def test_flamant_collapse_holds_within_errors_and_the_qmodel_does_not_collapse()
     assert np.all(collapse_residuals(noisy, err, x, depths) < 1.3)
     Q, _ = qmodel_profile(20, 161)
     assert np.all(collapse_residuals(Q, err, x, depths) > 10)
+
+
+@pytest.mark.parametrize("kind", ["hexagonal", "rectangular"])
+def test_flamant_collapse_uses_the_packings_layer_spacing(kind):
+    from mpiforce.model import HexagonalPacking, RectangularPacking
+    h = (HexagonalPacking(20) if kind == "hexagonal" else RectangularPacking(20)).layer_spacing
+    assert h == pytest.approx(np.sqrt(3) / 2 if kind == "hexagonal" else 0.5)
+    G, x = flamant_profile(20, 161, spacing=h)          # an elastic half-plane with the packing's aspect
+    err = np.full(G.shape, 1e-4)
+    err[0] = 0.0
+    depths = [6, 10, 15, 20]
+    assert np.all(collapse_residuals(G, err, x, depths, spacing=h) < 0.5)
+    assert np.all(collapse_residuals(G, err, x, depths) > 10)   # negative control: lattice units do not collapse it
 
 
 def test_linearity_in_sigma():

@@ -14,7 +14,7 @@
 - **Linearity.** Linear elasticity gives ``G(F) = G(-F)``; the difference in
   units of its error.
 
-Depth is measured from the loaded grain, ``s = z - origin`` with ``origin = 1``
+Depth is measured from the loaded grain, ``s = (z - origin) * spacing`` with ``origin = 1``
 (the loaded layer): the source of the response is the loaded grain, and the
 q-model's width is exactly ``sqrt(z - 1) / 2``.
 
@@ -45,7 +45,7 @@ def flamant_scaled(u):
     return 2.0 / (np.pi * (1.0 + u * u) ** 2)
 
 
-def collapse(G, x, depths, G_err=None, origin: float = ORIGIN):
+def collapse(G, x, depths, G_err=None, origin: float = ORIGIN, spacing: float = 1.0):
     """``(u, s G, s G_err)`` of each depth in ``depths``, for the collapse against Flamant.
 
     Parameters
@@ -56,6 +56,11 @@ def collapse(G, x, depths, G_err=None, origin: float = ORIGIN):
         Depths ``z > origin``.
     G_err : ndarray, shape (L, M), optional
     origin : float
+    spacing : float
+        The packing's ``layer_spacing`` (vertical distance between layers in
+        grain spacings, the unit of ``x``), so that ``s = (z - origin) *
+        spacing`` and ``x`` are lengths in one unit, as Flamant's solution
+        needs; 1 compares in lattice units.
 
     Returns
     -------
@@ -64,7 +69,7 @@ def collapse(G, x, depths, G_err=None, origin: float = ORIGIN):
     """
     out = []
     for z in depths:
-        i, s = z - 1, z - origin
+        i, s = z - 1, (z - origin) * spacing
         keep = np.isfinite(x[i])
         order = np.argsort(x[i][keep])
         u = x[i][keep][order] / s
@@ -73,23 +78,23 @@ def collapse(G, x, depths, G_err=None, origin: float = ORIGIN):
     return out
 
 
-def collapse_residuals(G, G_err, x, depths, origin: float = ORIGIN):
+def collapse_residuals(G, G_err, x, depths, origin: float = ORIGIN, spacing: float = 1.0):
     """Per depth, ``sqrt(mean(((s G - Flamant) / (s G_err))^2))`` over the grains: 1 where Flamant holds within errors."""
     out = []
-    for u, sg, err in collapse(G, x, depths, G_err, origin):
+    for u, sg, err in collapse(G, x, depths, G_err, origin, spacing):
         ok = np.isfinite(sg) & (err > 0)
         out.append(float(np.sqrt(np.mean(((sg[ok] - flamant_scaled(u[ok])) / err[ok]) ** 2))))
     return np.array(out)
 
 
-def fig_collapse(G, x, depths, G_err=None, origin: float = ORIGIN):
+def fig_collapse(G, x, depths, G_err=None, origin: float = ORIGIN, spacing: float = 1.0):
     """``s G`` against ``x / s`` at several depths, beside Flamant's curve; a matplotlib figure."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6.5, 4))
     u_max = 0.0
-    for z, (u, sg, err) in zip(depths, collapse(G, x, depths, G_err, origin)):
+    for z, (u, sg, err) in zip(depths, collapse(G, x, depths, G_err, origin, spacing)):
         line, = ax.plot(u, sg, marker="o", ms=3, lw=0.8, label=f"z = {z}")
         if np.isfinite(err).any():
             ax.fill_between(u, sg - err, sg + err, color=line.get_color(), alpha=0.25)

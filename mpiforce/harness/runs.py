@@ -9,6 +9,7 @@ import numpy as np
 
 from ..analysis.bootstrap import BatchJackknife, ChainBootstrap
 from ..analysis.criteria import finite_max, finite_min
+from ..model import PACKINGS
 from ..store import read_result
 
 
@@ -53,6 +54,12 @@ class RunFile:
     @property
     def kind(self) -> str:
         return self.scene["packing"]["kind"]
+
+    @property
+    def packing(self):
+        """The run's packing (:class:`~mpiforce.model.HexagonalPacking` or ``RectangularPacking``), from its scene."""
+        values = dict(self.scene["packing"])
+        return PACKINGS[values.pop("kind")](**values)
 
     def bootstrap(self, fn, n: int, rng):
         """``fn(G)`` and its standard deviation over ``n`` chain-bootstrap resamples."""

@@ -83,6 +83,11 @@ class HexagonalPacking:
                                                                  LATERAL_SUMS))
 
     @property
+    def layer_spacing(self) -> float:
+        """Vertical distance between layers, in grain spacings: ``sqrt(3) / 2`` (touching disks)."""
+        return SQRT3 / 2
+
+    @property
     def walls(self) -> bool:
         """True for the walled box."""
         return self.sides == "walls"

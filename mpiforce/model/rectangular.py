@@ -73,6 +73,11 @@ class RectangularPacking:
         """``<W[i, j]>_p = p + i w``: translation invariance of the periodic packing; shape (L, M)."""
         return translation_invariant_baseline(load, self.layers, self.width)
 
+    @property
+    def layer_spacing(self) -> float:
+        """Vertical distance between layers, in grain spacings: ``tan(angle) / 2`` (a contact spans half a spacing)."""
+        return math.tan(math.radians(self.angle)) / 2
+
     def size(self) -> PolytopeSize:
         """``d = L M``, ``m = 4 L M``; a change of ``Ta`` spreads in a cone below it, so ``A`` has about
         ``(3.3 L^2 + 0.33 L^3) M`` nonzeros (at most ``m d``); ``C`` and ``D`` have fewer."""
