@@ -74,3 +74,23 @@ def test_profiles_use_within_chain_variance_and_subtract_the_background():
     value = profiles(P, [(100.0, mean_a, m2), (100.0, mean_b, m2)], np.full(P.layers, 1.0))
     np.testing.assert_allclose(value[1], 0.5)          # delta on the line
     np.testing.assert_allclose(value[4], 0.0)          # (W - background) / delta with W = 1
+
+
+@pytest.mark.parametrize("lateral_sum", ["layer", "global"])
+def test_measure_records_the_mean_horizontal_force_and_its_sum_rule(write_scene, lateral_sum):
+    from mpiforce.harness.fluctuations import measure
+    from mpiforce.run import load_scene
+    plan = load_scene(write_scene(packing={"lateral_sum": lateral_sum}, sampler={"chains": 2, "sweeps": 400}))
+    f = measure(plan, 2, 400, 5, np.random.default_rng(3))
+    L, M = plan.packing.layers, plan.packing.width
+    assert f.mean_h.shape == f.delta.shape == (L, M)
+    k, p, w = plan.packing.lateral, plan.load.pressure, plan.load.gravity
+    target = np.array([M * k * (p + (i + 0.5) * w) / np.sqrt(3) for i in range(L)])
+    # One pinned sum per layer holds in every sample, so in the mean; one global sum only over the packing.
+    if lateral_sum == "layer":
+        assert np.allclose(f.mean_h.sum(axis=1), target, rtol=1e-9)
+    else:
+        assert np.isclose(f.mean_h.sum(), target.sum(), rtol=1e-9)
+        assert not np.allclose(f.mean_h.sum(axis=1), target, rtol=1e-6)   # the layers' sums are free
+    rect = load_scene(write_scene("r.toml", packing={"kind": "rectangular", "mu": 0.5}, sampler={"chains": 2, "sweeps": 50}))
+    assert measure(rect, 2, 50, 3, np.random.default_rng(3)).mean_h is None

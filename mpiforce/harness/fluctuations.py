@@ -49,16 +49,28 @@ ANALYSIS_STREAM = 2
 DELTA_READINGS = {"std": 1.0, "range": 2.0 * np.sqrt(3.0)}
 
 
+def horizontal_forces(P):
+    """``(D_h, d0_h)``: the horizontal contact force ``h`` of every grain (hexagonal), flat over ``(i, j)``;
+    shapes (L*M, d) and (L*M,), NaN in ``d0_h`` where a slot holds no grain; ``None`` for packings without ``h``."""
+    if "h" not in P.force_names:
+        return None
+    rows = np.arange(P.layers * P.width) * len(P.force_names) + P.force_names.index("h")
+    return sp.csr_array(P.D[rows]), P.d0[rows]
+
+
 def scene_chains(plan, chains: int, sweeps: int, reference: bool = False):
-    """Per-chain ``(n, mean, m2)`` of ``[W, fluctuation]`` of every grain, and the polytope.
+    """Per-chain ``(n, mean, m2)`` of ``[W, fluctuation, h]`` of every grain, and the polytope.
 
     Burn-in is a tenth of ``sweeps``; the scene's sampler settings otherwise.
     ``reference``: the same scene at ``F = 0``, on its own streams.  Slots
-    without a grain (walls) are NaN.
+    without a grain (walls) are NaN; ``h`` (:func:`horizontal_forces`) only
+    where the packing has it.
     """
     P = plan.polytope(reference=reference)
-    D_fl, d0_fl = horizontal_fluctuation(P)
-    both = P.with_observables(sp.vstack([P.C, D_fl]), np.concatenate([P.w0, d0_fl]))
+    blocks = [(P.C, P.w0), horizontal_fluctuation(P)]
+    if horizontal_forces(P) is not None:
+        blocks.append(horizontal_forces(P))
+    both = P.with_observables(sp.vstack([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]))
     settings = dataclasses.replace(plan.sampler.chain_settings(), sweeps=sweeps, burn_in=max(1, sweeps // 10))
     rows = np.flatnonzero(np.isfinite(both.w0))
     done = run_chains(both, settings, range(chains), ANALYSIS_STREAM + int(reference), rows)
@@ -71,6 +83,12 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False):
     return P, stats
 
 
+def pooled(stats):
+    """The mean over the pooled chains and the mean within-chain variance of every recorded row; (n_rows,) each."""
+    _, mean, _ = merge_many(*(np.array([s[f] for s in stats]) for f in range(3)))
+    return mean, np.mean([s[2] / max(s[0] - 1, 1) for s in stats], axis=0)
+
+
 def profiles(P, stats, background):
     """Rows ``W line, delta line, W centre, delta centre, excess/delta line``, shape (5, L).
 
@@ -79,12 +97,10 @@ def profiles(P, stats, background):
     chains does not count as fluctuation).  ``background``: ``<W>_p`` per
     depth, shape (L,), or per grain, shape (L, M).
     """
-    n, mean, _ = merge_many(np.array([s[0] for s in stats]), np.array([s[1] for s in stats]),
-                            np.array([s[2] for s in stats]))
-    within = np.mean([s[2] / max(s[0] - 1, 1) for s in stats], axis=0)
+    mean, within = pooled(stats)
     k = P.layers * P.width
     W = mean[:k].reshape(P.layers, P.width)
-    delta = np.sqrt(within[k:]).reshape(P.layers, P.width)
+    delta = np.sqrt(within[k:2 * k]).reshape(P.layers, P.width)
     zs = range(1, P.layers + 1)
     background = np.asarray(background, dtype=float)
     if background.ndim == 2:
@@ -116,6 +132,10 @@ class Fluctuations:
         Fraction of resamples in which ``excess / delta`` never falls below 1.
     crossings : dict
         ``{reading: (depth, bootstrap error)}`` of :func:`excess_crossing` for each of :data:`DELTA_READINGS`.
+    mean_h : ndarray, shape (L, M), or None
+        ``<h>(x, z)``, the mean horizontal contact force of every grain (NaN where none; None without ``h``).
+    delta : ndarray, shape (L, M)
+        ``delta`` of every grain (see :func:`profiles`).
     """
 
     polytope: ForcePolytope
@@ -125,6 +145,8 @@ class Fluctuations:
     z_x_err: float
     never: float
     crossings: dict
+    mean_h: np.ndarray | None = None
+    delta: np.ndarray | None = None
 
 
 def _spread(samples):
@@ -148,5 +170,9 @@ def measure(plan, chains: int, sweeps: int, n_boot: int, rng) -> Fluctuations:
     crossings = {reading: (excess_crossing(value[4], reading),
                            _spread(np.array([excess_crossing(b[4], reading) for b in boot])))
                  for reading in DELTA_READINGS}
+    mean, within = pooled(stats)
+    k, shape = P.layers * P.width, (P.layers, P.width)
+    mean_h = mean[2 * k:3 * k].reshape(shape) if len(mean) >= 3 * k else None
     return Fluctuations(P, value, boot.std(axis=0), crossing(value[4]), _spread(zx_boot),
-                        float(np.mean(~np.isfinite(zx_boot))), crossings)
+                        float(np.mean(~np.isfinite(zx_boot))), crossings, mean_h,
+                        np.sqrt(within[k:2 * k]).reshape(shape))

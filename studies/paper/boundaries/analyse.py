@@ -19,10 +19,11 @@ It then compares the conventions: (a) depth L = 20, 30, 40, 60; (b) the
 global lateral sum against one per layer at L = 20, 30; (c) the width M =
 41, 81, 161 at L = 20 (G at the same x and z, in sigma); (d) walls at L =
 20, with delta(z) on the lattice line and G at z = 15.  Unless
-``--no-delta``, ``delta`` (the horizontal-force fluctuation) and ``z_x``
-come from ``--delta-sweeps`` in-process chains per scene
-(:mod:`mpiforce.harness.fluctuations`).  Writes ``results.md`` and
-``profiles.png`` beside this script.
+``--no-delta``, ``delta`` (the horizontal-force fluctuation), ``<h>(x, z)``
+and ``z_x`` come from ``--delta-sweeps`` in-process chains per scene
+(:mod:`mpiforce.harness.fluctuations`; ``--delta-only`` restricts them to
+some scenes).  Writes ``results.md``, ``profiles.png`` and ``h_delta.png``
+beside this script.
 """
 
 from __future__ import annotations
@@ -62,12 +63,34 @@ def compare(a, b, z):
     return float(np.max(np.abs(d))), float(np.max(np.abs(d) / s))
 
 
+def fig_h_delta(runs, fluctuations):
+    """``<h>(x)`` at three depths and ``delta(z)`` on the lattice line, for every run with fluctuations measured."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4))
+    for name, f in fluctuations.items():
+        P = f.polytope
+        for ax, i in zip(axes[:3], (0, P.layers // 2 - 1, P.layers - 1)):
+            if f.mean_h is not None:
+                ax.plot(P.x[i], f.mean_h[i], marker="o", ms=2, lw=0.8, label=name)
+                ax.set_title(f"<h>(x), z = {i + 1}")
+        axes[3].errorbar(np.arange(1, P.layers + 1), f.value[1], yerr=f.err[1], marker="o", ms=2, label=name)
+    axes[3].set_title("delta on the lattice line")
+    axes[3].set_xlabel("z")
+    for ax in axes[:3]:
+        ax.set_xlabel("x - x0")
+    for ax in axes:
+        ax.legend(fontsize=6)
+    fig.suptitle("Mean horizontal contact force and the horizontal-force fluctuation delta", fontsize=10)
+    save_figure(fig, HERE / "h_delta")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", default="runs/boundaries")
     ap.add_argument("--bootstrap", type=int, default=200)
     ap.add_argument("--delta-sweeps", type=int, default=20000)
     ap.add_argument("--no-delta", action="store_true")
+    ap.add_argument("--delta-only", nargs="*", default=None, help="measure delta only for these scenes")
     args = ap.parse_args()
     rng = np.random.default_rng(2006)
     runs = {p.stem: RunFile(p) for p in sorted(Path(args.runs).glob("*.h5"))}
@@ -82,7 +105,7 @@ def main():
         zl, el = r.bootstrap(lambda G: crossover_line_centre(G, r.x), args.bootstrap, rng)
         zc, ec = r.bootstrap(lambda G: crossover_curvature(G, r.x), args.bootstrap, rng)
         zx = ezx = np.nan
-        if not args.no_delta:
+        if not args.no_delta and (args.delta_only is None or name in args.delta_only):
             scene = HERE / f"{name}.toml"
             f = measure(load_scene(scene), 4, args.delta_sweeps, args.bootstrap, rng)
             zx, ezx = f.crossings["std"]
@@ -118,6 +141,21 @@ def main():
         ax.legend(fontsize=6)
     fig.suptitle("Hexagonal F = 10, k = 1: profiles under each convention", fontsize=10)
     save_figure(fig, HERE / "profiles")
+    if "delta" in table:
+        fig_h_delta(runs, table["delta"])
+        lines += ["", "## delta(z) and <h>", "",
+                  "delta: the standard deviation of the horizontal-force fluctuation variable (`delta.py`'s), "
+                  "on the lattice line and at the centre; <h>: the mean horizontal contact force, "
+                  "its range over the layer at z = 1, L/2 and L (`h_delta.png`).", "",
+                  "| run | delta line, z = 2 / L/2 / L | delta centre, z = 2 / L/2 / L | <h> range z = 1 | z = L/2 | z = L |",
+                  "|---|---|---|---|---|---|"]
+        for name, f in table["delta"].items():
+            L = f.polytope.layers
+            at = [1, L // 2 - 1, L - 1]
+            hr = ["-" if f.mean_h is None else
+                  f"{np.nanmin(f.mean_h[i]):.3f}-{np.nanmax(f.mean_h[i]):.3f}" for i in (0, L // 2 - 1, L - 1)]
+            lines.append(f"| {name} | {' / '.join(f'{f.value[1][i]:.3f}' for i in at)} | "
+                         f"{' / '.join(f'{f.value[3][i]:.3f}' for i in at)} | {' | '.join(hr)} |")
     write_table(HERE / "results", lines)
     print("\n".join(lines))
 
