@@ -47,9 +47,17 @@ class RunFile:
 
     @property
     def precision(self) -> str:
-        """``"chains x sweeps"`` of the run, from its scene."""
+        """``"chains x recorded sweeps"`` of the run (a target run's sweeps as it stopped, not its round)."""
         s = self.scene["sampler"]
-        return f"{s['chains']} x {s['sweeps']}"
+        return f"{s['chains']} x {self.recorded_sweeps}"
+
+    @property
+    def recorded_sweeps(self) -> int:
+        """Sweeps per chain after burn-in (the longest chain's, as the run stopped)."""
+        done = self.result.loaded.chains.sweeps_done if self.result.loaded.chains is not None else None
+        if done is None:
+            return int(self.scene["sampler"]["sweeps"])
+        return int(np.max(done)) - int(self.scene["sampler"]["burn_in"])
 
     @property
     def kind(self) -> str:

@@ -110,10 +110,9 @@ def main():
             f = measure(load_scene(scene), 4, args.delta_sweeps, args.bootstrap, rng)
             zx, ezx = f.crossings["std"]
             table.setdefault("delta", {})[name] = f
-        sweeps = int(np.max(r.result.loaded.chains.sweeps_done)) - r.scene["sampler"]["burn_in"]
         table[name] = dict(z3=(z3, e3), zl=(zl, el), zc=(zc, ec), zx=(zx, ezx))
         lines.append(f"| {name} | {r.L} | {r.M} | {boundary} | {r.result.stop_reason} | "
-                     f"{r.scene['sampler']['chains']} x {sweeps} | {converged(r)} | {np.nanmax(r.G_err[1:]):.4f} "
+                     f"{r.precision} | {converged(r)} | {np.nanmax(r.G_err[1:]):.4f} "
                      f"| {fmt(z3, e3)} | {fmt(zl, el)} | {fmt(zc, ec)} | {fmt(zx, ezx)} |")
         print(lines[-1], flush=True)
     lines += ["", "## (b) one global lateral sum against one per layer, and (c) the width", "",

@@ -91,8 +91,7 @@ def main():
         in_sigma = float(np.sqrt(np.mean(collapse_residuals(r.G, r.G_err, r.x, depths, spacing=h) ** 2)))
         z_range, _ = fit_range(r)
         alpha, alpha_err = r.jackknife(lambda G: profile_width_exponent(G, r.x, z_range))
-        sweeps = int(np.max(r.result.loaded.chains.sweeps_done)) - r.scene["sampler"]["burn_in"]
-        lines.append(f"| {name} | {describe(r)} | {r.scene['sampler']['chains']} x {sweeps} | {converged(r)} | "
+        lines.append(f"| {name} | {describe(r)} | {r.precision} | {converged(r)} | "
                      f"{np.nanmax(r.G_err[1:]):.4f} | {', '.join(map(str, depths))} | {rel:.3f} | {in_sigma:.1f} | "
                      f"{z_range[0]}-{z_range[1]} | {alpha:.3f} +- {alpha_err:.3f} |")
         print(lines[-1], flush=True)
