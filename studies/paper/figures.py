@@ -53,13 +53,17 @@ def fig1(runs, out, precision):
     from mpiforce import hexagonal_packing, rectangular_packing
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, kind in zip(axes, ("hexagonal", "rectangular")):
-        run = next((r for r in runs if r.kind == kind and r.L == 10), None) or next(r for r in runs if r.kind == kind)
+        run = next((r for r in runs if r.kind == kind and r.L == 10), None) or next((r for r in runs if r.kind == kind), None)
+        if run is None:
+            ax.set_title(f"{kind}: no run")
+            ax.axis("off")
+            continue
         pk = dict(run.scene["packing"])
         P = (hexagonal_packing(run.L, pk.get("width"), lateral=pk.get("lateral", 1.0), overload=run.F)
              if kind == "hexagonal" else
              rectangular_packing(run.L, pk.get("width"), mu=pk["mu"], angle=pk.get("angle", 45.0), overload=run.F))
         f = P.forces(run.final_t[0])
-        dz = np.sqrt(3) / 2 if kind == "hexagonal" else np.tan(np.radians(pk.get("angle", 45.0))) / 2
+        dz = P.packing.layer_spacing
         X, Y = P.x, -np.arange(P.layers)[:, None] * dz * np.ones((1, P.width))
         scale = 3.0 / np.nanmax(np.abs(f))
         for i in range(P.layers):
