@@ -115,14 +115,15 @@ def main():
                      f"{r.precision} | {converged(r)} | {np.nanmax(r.G_err[1:]):.4f} "
                      f"| {fmt(z3, e3)} | {fmt(zl, el)} | {fmt(zc, ec)} | {fmt(zx, ezx)} |")
         print(lines[-1], flush=True)
-    lines += ["", "## (b) one global lateral sum against one per layer, and (c) the width", "",
+    lines += ["", "## Pairs: (a) depth, (b) one global lateral sum against one per layer, (c) the width, (d) walls", "",
               "| pair | depth | max abs(G_a - G_b) | max abs(diff) / sigma |", "|---|---|---|---|"]
-    pairs = [("b-hex-L20-F10-global", "b-hex-L20-F10-layer"), ("b-hex-L30-F10-global", "b-hex-L30-F10-layer"),
+    pairs = [("b-hex-L30-F10-layer", "b-hex-L20-F10-layer"), ("a-hex-L40-F10", "b-hex-L30-F10-layer"),
+             ("a-hex-L60-F10", "a-hex-L40-F10"), ("b-hex-L20-F10-global", "b-hex-L20-F10-layer"), ("b-hex-L30-F10-global", "b-hex-L30-F10-layer"),
              ("c-hex-L20-M81-F10", "b-hex-L20-F10-layer"), ("c-hex-L20-M161-F10", "b-hex-L20-F10-layer"),
              ("d-hex-L20-F10-walls", "b-hex-L20-F10-layer")]
     for a, b in pairs:
         if a in runs and b in runs:
-            for z in (5, 10, 15, 20):
+            for z in (5, 10, 15, 20, 30, 40):
                 if z <= min(runs[a].L, runs[b].L):
                     d, s = compare(runs[a], runs[b], z)
                     lines.append(f"| {a} vs {b} | {z} | {d:.4f} | {s:.1f} |")
