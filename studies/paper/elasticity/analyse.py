@@ -80,9 +80,13 @@ def main():
              "| run | what | chains x sweeps | worst R-hat / min bulk ESS | max G_err (z >= 2) | depths | "
              "rms(sG - Flamant) / (2/pi) | rms in sigma | fit z | alpha |", "|" + "---|" * 10]
     plt = pyplot()
-    n = len(runs)
-    fig, axes = plt.subplots(1, max(n, 1), figsize=(3.6 * max(n, 1), 3.4), squeeze=False)
-    for ax, (name, r) in zip(axes[0], runs.items()):
+    n = max(len(runs), 1)
+    cols = min(n, 4)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
+    for ax in axes.ravel()[len(runs):]:
+        ax.axis("off")
+    for ax, (name, r) in zip(axes.ravel(), runs.items()):
         depths = collapse_depths(r.L)
         h = r.packing.layer_spacing
         coll = collapse(r.G, r.x, depths, r.G_err, spacing=h)
@@ -102,10 +106,12 @@ def main():
             u_max = max(u_max, float(np.nanmax(np.abs(u))))
         uu = np.linspace(-u_max, u_max, 300)
         ax.plot(uu, flamant_scaled(uu), "k--", lw=1, label="Flamant")
+        ax.set_xlim(-4, 4)
         ax.set_title(describe(r), fontsize=8)
         ax.set_xlabel("u = x / s,  s = (z - 1) h")
         ax.legend(fontsize=6)
-    axes[0][0].set_ylabel("s G")
+    for row in axes:
+        row[0].set_ylabel("s G")
     fig.suptitle("Collapse against Flamant's half-plane solution (bands: G_err)", fontsize=9)
     fig.tight_layout()
     save_figure(fig, HERE / "collapse")
