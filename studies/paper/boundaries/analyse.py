@@ -71,7 +71,8 @@ def fig_h_delta(runs, fluctuations):
         P = f.polytope
         for ax, i in zip(axes[:3], (0, P.layers // 2 - 1, P.layers - 1)):
             if f.mean_h is not None:
-                ax.plot(P.x[i], f.mean_h[i], marker="o", ms=2, lw=0.8, label=name)
+                order = np.argsort(P.x[i])
+                ax.plot(P.x[i][order], f.mean_h[i][order], marker="o", ms=2, lw=0.8, label=name)
                 ax.set_title(f"<h>(x), z = {i + 1}")
         axes[3].errorbar(np.arange(1, P.layers + 1), f.value[1], yerr=f.err[1], marker="o", ms=2, label=name)
     axes[3].set_title("delta on the lattice line")
