@@ -191,3 +191,29 @@ def test_linearity_in_sigma():
     c = b.copy()
     c[:, np.abs(x[0]) < 2] *= 1.05
     assert linearity(a, err, c, err)[1] > 5
+
+
+def two_gaussians(L, M, s, origin=1.0):
+    """Two peaks of standard deviation ``s`` (grain units) on the lattice lines ``x = +-(z - 1)/2``."""
+    x = grain_positions(L, M)
+    G = np.zeros((L, M))
+    G[0] = np.isclose(x[0], 0.0)
+    for i in range(1, L):
+        g = np.exp(-0.5 * ((np.abs(x[i]) - i / 2) / s) ** 2)
+        G[i] = g / g.sum()
+    return G, x
+
+
+def test_clipped_half_width_measures_one_peak_not_their_separation():
+    from mpiforce.analysis.response import clipped_half_width
+    G, x = two_gaussians(30, 121, 1.5)
+    half = clipped_half_width(G, x)
+    assert np.isnan(half[0])
+    # A Gaussian of s = 1.5 sampled on a unit grid, truncated at 3 widths: 0.9866 s.
+    assert np.allclose(half[12:], 0.9866 * 1.5, rtol=0.01), half[12:]
+    full = clipped_width(G, x)
+    assert np.all(full[12:] > 2 * half[12:])                  # negative control: the full width is the peaks' separation
+    noisy = G + np.random.default_rng(8).normal(0.0, 2e-3, G.shape)   # far-field noise does not drag it
+    assert np.allclose(clipped_half_width(noisy, x)[12:], half[12:], rtol=0.1)
+    from mpiforce.analysis.response import broadening
+    assert not np.allclose(broadening(noisy, x, half_line=True)[12:], half[12:], rtol=0.1)   # the old dx+ is dragged

@@ -136,6 +136,57 @@ def clipped_width(G, x, clip: float = CLIP, max_iter: int = 100):
             out[i] = np.mean(widths[-2:])
     return out
 
+def clipped_half_width(G, x, clip: float = CLIP, max_iter: int = 100):
+    """Width of every layer's response on the half-line ``x > 0`` alone, clipped about its own centre; shape (L,).
+
+    The paper's Fig. 5 measures ``mu = 0.3`` on ``x > x0`` only, the width
+    of one lattice-line peak rather than the peaks' separation.  Here: the
+    standard deviation of ``G`` over the grains with ``x > 0`` and ``|x -
+    m| <= clip * dx``, ``m`` the centre of ``G`` over that window, iterated
+    from ``0 < x <= z`` (twice the lattice-line cone) as in :func:`clipped_width`
+    (no clamping; NaN where the window holds no positive load, and where it
+    cycles the mean width over the cycle).
+
+    Parameters
+    ----------
+    G, x : ndarray, shape (L, M)
+    clip : float
+    max_iter : int
+
+    Returns
+    -------
+    ndarray, shape (L,)
+        NaN for the loaded layer (no grain with ``x > 0`` carries its load).
+    """
+    G = np.asarray(G, dtype=float)
+    out = np.full(G.shape[0], np.nan)
+    for i in range(G.shape[0]):
+        g, xx = _with_seam(*_grains(G[i], x[i]), G.shape[1])
+        right = xx > 0
+        g, xx = g[right], xx[right]
+        window = xx <= i + 1 + 1e-9          # twice the cone: the whole of a peak on the line, whatever its width
+        seen, widths = [], []
+        for _ in range(max_iter):
+            key = window.tobytes()
+            if key in seen:
+                out[i] = np.mean(widths[seen.index(key):])
+                break
+            w, v = g[window], xx[window]
+            total = w.sum()
+            if not total > 0:
+                break
+            mean = np.sum(v * w) / total
+            var = np.sum((v - mean) ** 2 * w) / total
+            if not var > 0:
+                break
+            seen.append(key)
+            widths.append(np.sqrt(var))
+            window = np.abs(xx - mean) <= clip * np.sqrt(var) + 1e-9
+        else:
+            out[i] = np.mean(widths[-2:])
+    return out
+
+
 def lattice_line_response(x):
     """The response when the overload runs only down the two lattice lines, shape (L, M).
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from mpiforce.analysis.profile import crossover, crossover_curvature, crossover_line_centre, dx_slope, peaks
-from mpiforce.analysis.response import broadening, clipped_width
+from mpiforce.analysis.response import broadening, clipped_half_width, clipped_width
 from mpiforce.harness import RunFile as Run
 from mpiforce.harness import pyplot, save_figure
 
@@ -164,9 +164,12 @@ def main():
         half = mu == 0.3
         zs = np.arange(1, r.L + 1)
         if r.path.stem in ("fig3-rect-L20-F3-mu0.3", "fig3-rect-L20-F3-mu0.7"):
-            # The clipped width (no clamping; batch-jackknife band) and, thin, MODEL.md's dx as the paper took it.
-            dx, dx_err = r.jackknife(lambda G: clipped_width(G, r.x))
-            line, = ax.plot(zs, dx, marker="o", ms=3, label=f"mu = {mu}: clipped width")
+            # The clipped width (no clamping; batch-jackknife band; for mu = 0.3 on x > 0 only, one peak's width,
+            # as the paper took it) and, thin, MODEL.md's dx.
+            width = (lambda G: clipped_half_width(G, r.x)) if half else (lambda G: clipped_width(G, r.x))
+            dx, dx_err = r.jackknife(width)
+            line, = ax.plot(zs, dx, marker="o", ms=3,
+                            label=f"mu = {mu}: clipped width" + (" (x > 0 only)" if half else ""))
             ax.fill_between(zs, dx - dx_err, dx + dx_err, color=line.get_color(), alpha=0.3)
             ax.plot(zs, broadening(np.nan_to_num(r.G), r.x, half_line=half), ls="--", lw=0.8, color=line.get_color(),
                     label=f"mu = {mu}: dx" + (" (x > 0 only)" if half else "") + ", clamped at 0")
