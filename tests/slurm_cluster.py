@@ -107,15 +107,21 @@ class SlurmCluster:
         """Wait until the job reaches one of ``states``; returns its fields.
 
         A requeued job is held by Slurm until a begin time about two minutes
-        later; with ``release`` the test moves that begin time to now (an
-        administrator's ``scontrol update``), so it does not sit idle.
+        later; with ``release`` the test moves that begin time to 3 s from now
+        (an administrator's ``scontrol update``), once per restart, so it does
+        not sit idle.
         """
         deadline = time.monotonic() + timeout
+        released = set()
         while time.monotonic() < deadline:
             f = self.job_state(job)
             if f.get("JobState") in states:
                 return f
-            if release and f.get("JobState") == "PENDING" and f.get("Reason") == "BeginTime":
-                self.run("scontrol", "update", f"JobId={job}", "StartTime=now", check=False)
+            restart = f.get("Restarts")
+            if release and f.get("JobState") == "PENDING" and f.get("Reason") == "BeginTime" and restart not in released:
+                # Not "now": slurmd refuses a launch whose credential dates from the same second as the
+                # revocation of the requeued run's ("Job credential revoked", the job then FAILS).
+                self.run("scontrol", "update", f"JobId={job}", "StartTime=now+3", check=False)
+                released.add(restart)
             time.sleep(0.5)
         raise TimeoutError(f"job {job} did not reach {states}: {self.job_state(job)}")
