@@ -67,9 +67,8 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False):
     where the packing has it.
     """
     P = plan.polytope(reference=reference)
-    blocks = [(P.C, P.w0), horizontal_fluctuation(P)]
-    if horizontal_forces(P) is not None:
-        blocks.append(horizontal_forces(P))
+    h = horizontal_forces(P)
+    blocks = [(P.C, P.w0), horizontal_fluctuation(P)] + ([h] if h is not None else [])
     both = P.with_observables(sp.vstack([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]))
     settings = dataclasses.replace(plan.sampler.chain_settings(), sweeps=sweeps, burn_in=max(1, sweeps // 10))
     rows = np.flatnonzero(np.isfinite(both.w0))
