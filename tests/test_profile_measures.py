@@ -217,3 +217,25 @@ def test_clipped_half_width_measures_one_peak_not_their_separation():
     assert np.allclose(clipped_half_width(noisy, x)[12:], half[12:], rtol=0.1)
     from mpiforce.analysis.response import broadening
     assert not np.allclose(broadening(noisy, x, half_line=True)[12:], half[12:], rtol=0.1)   # the old dx+ is dragged
+
+
+def test_dx_slope_reads_the_clipped_width_through_far_field_noise():
+    from mpiforce.analysis.profile import dx_slope
+    x = grain_positions(30, 121)
+    G = np.zeros((30, 121))
+    G[0] = np.isclose(x[0], 0.0)
+    for i in range(1, 30):
+        g = np.exp(-0.5 * (x[i] / (0.5 + 0.25 * i)) ** 2)   # s(z) = 0.25 z + 0.25
+        G[i] = g / g.sum()
+    assert dx_slope(G, x) == pytest.approx(0.9866 * 0.25, rel=0.02)
+    noisy = G + np.random.default_rng(9).normal(0.0, 2e-3, G.shape)
+    assert dx_slope(noisy, x) == pytest.approx(0.9866 * 0.25, rel=0.1)
+    # Negative control: MODEL.md's dx over the whole layer is dragged by the same noise.
+    from mpiforce.analysis.response import broadening
+    z = np.arange(1, 31)
+    old = np.polyfit(z[15:], broadening(noisy, x)[15:], 1)[0]
+    assert old != pytest.approx(0.9866 * 0.25, rel=0.1)
+    # One peak of two: the half-line width's slope, not the separation's (0.5 a layer).
+    G2, x2 = two_gaussians(30, 121, 1.5)
+    assert abs(dx_slope(G2, x2, half_line=True)) < 0.01
+    assert dx_slope(G2, x2) > 0.4

@@ -11,8 +11,10 @@ Definitions (also in the paper analysis' README):
   flat deep profile does not count as two peaks;
 - crossover depth ``z*``: the first depth below which every depth is
   single-peaked (NaN if the deepest depth is still double-peaked);
-- ``dx(z)`` slope: least-squares slope of ``dx`` over the lower half of the
-  packing (``z > L/2``).
+- width slope: least-squares slope of the clipped width
+  (:func:`~mpiforce.analysis.response.clipped_width`, or one peak's
+  :func:`~mpiforce.analysis.response.clipped_half_width`) over the lower
+  half of the packing (``z > L/2``).
 
 That ``z*`` depends on precision: the margin is a multiple of the errors, so
 an off-centre peak of a fixed height counts as one more depth the smaller the
@@ -45,7 +47,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .response import broadening
+from .response import clipped_half_width, clipped_width
 
 SIGNIFICANCE = 3.0  # 3, not 2: a depth offers ~L/2 places for a chance maximum
 
@@ -98,11 +100,23 @@ def crossover(G, x, G_err=None) -> float:
 
 
 def dx_slope(G, x, half_line=False) -> float:
-    """Least-squares slope of ``dx(z)`` over ``z > L/2``."""
-    dx = broadening(np.nan_to_num(G), x, half_line=half_line)
+    """Least-squares slope of the width over ``z > L/2``, per layer.
+
+    The width is :func:`~mpiforce.analysis.response.clipped_width`, or with
+    ``half_line`` :func:`~mpiforce.analysis.response.clipped_half_width` (one
+    lattice-line peak, ``x > 0``): robust to far-field noise, never clamped.
+    Depths where it is NaN are left out; NaN with fewer than two left.
+
+    Parameters
+    ----------
+    G, x : ndarray, shape (L, M)
+    half_line : bool
+    """
+    width = clipped_half_width if half_line else clipped_width
+    dx = width(np.nan_to_num(G), x)
     z = np.arange(1, len(dx) + 1)
-    deep = z > len(dx) / 2
-    return float(np.polyfit(z[deep], dx[deep], 1)[0])
+    use = (z > len(dx) / 2) & np.isfinite(dx)
+    return float(np.polyfit(z[use], dx[use], 1)[0]) if use.sum() >= 2 else float("nan")
 
 
 def crossing(ratio) -> float:

@@ -197,7 +197,7 @@ def main():
         w.writerows(rows)
     lines = [f"Results. Errors: chain-level bootstrap ({args.bootstrap} resamples).", "",
              "z*: 3 sigma (depends on precision); z*_line, z*_curv: mpiforce.analysis.profile (do not).", "",
-             "| scene | chains x sweeps | z* | z*_line | z*_curv | dx slope (z > L/2) | worst R-hat | min ESS |",
+             "| scene | chains x sweeps | z* | z*_line | z*_curv | width slope (clipped, z > L/2) | worst R-hat | min ESS |",
              "|---|---|---|---|---|---|---|---|"]
 
     def depth(key, digits):
