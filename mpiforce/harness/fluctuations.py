@@ -58,13 +58,14 @@ def horizontal_forces(P):
     return sp.csr_array(P.D[rows]), P.d0[rows]
 
 
-def scene_chains(plan, chains: int, sweeps: int, reference: bool = False):
+def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progress=None):
     """Per-chain ``(n, mean, m2)`` of ``[W, fluctuation, h]`` of every grain, and the polytope.
 
     Burn-in is a tenth of ``sweeps``; the scene's sampler settings otherwise.
     ``reference``: the same scene at ``F = 0``, on its own streams.  Slots
     without a grain (walls) are NaN; ``h`` (:func:`horizontal_forces`) only
-    where the packing has it.
+    where the packing has it.  ``progress``, if given, is called after every
+    block of sweeps with ``(chain id, sweeps done, sweeps in all)`` of the chain.
     """
     P = plan.polytope(reference=reference)
     h = horizontal_forces(P)
@@ -72,7 +73,9 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False):
     both = P.with_observables(sp.vstack([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]))
     settings = dataclasses.replace(plan.sampler.chain_settings(), sweeps=sweeps, burn_in=max(1, sweeps // 10))
     rows = np.flatnonzero(np.isfinite(both.w0))
-    done = run_chains(both, settings, range(chains), ANALYSIS_STREAM + int(reference), rows)
+    total = settings.sweeps + settings.burn_in
+    report = None if progress is None else (lambda chain: progress(chain.index, chain.done, total))
+    done = run_chains(both, settings, range(chains), ANALYSIS_STREAM + int(reference), rows, progress=report)
     stats = []
     for chain in done:
         n, mean, m2 = merge_many(*chain.batches.used())
@@ -153,12 +156,14 @@ def _spread(samples):
     return float(np.std(samples[finite])) if finite.sum() > 1 else float("nan")
 
 
-def measure(plan, chains: int, sweeps: int, n_boot: int, rng) -> Fluctuations:
-    """Run the chains of a scene (and, without an exact baseline, of its reference) and bootstrap its profiles."""
-    P, stats = scene_chains(plan, chains, sweeps)
+def measure(plan, chains: int, sweeps: int, n_boot: int, rng, progress=None) -> Fluctuations:
+    """Run the chains of a scene (and, without an exact baseline, of its reference) and bootstrap its profiles.
+
+    ``progress``: as for :func:`scene_chains`."""
+    P, stats = scene_chains(plan, chains, sweeps, progress=progress)
     background = P.exact_baseline()
     if background is None:
-        R, ref_stats = scene_chains(plan, chains, sweeps, reference=True)
+        R, ref_stats = scene_chains(plan, chains, sweeps, reference=True, progress=progress)
         _, ref_mean, _ = merge_many(np.array([s[0] for s in ref_stats]), np.array([s[1] for s in ref_stats]),
                                     np.array([s[2] for s in ref_stats]))
         background = ref_mean[:P.layers * P.width].reshape(P.layers, P.width)

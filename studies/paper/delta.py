@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import sys
 import time
 from pathlib import Path
 
@@ -24,6 +25,20 @@ import numpy as np
 from mpiforce import load_scene
 from mpiforce.harness import pyplot, save_figure, write_table
 from mpiforce.harness.fluctuations import DELTA_READINGS, measure
+
+
+class Progress:
+    """A line on stderr at most once a minute: the scene, the chain, its sweeps done (burn-in included)."""
+
+    def __init__(self, name: str, chains: int, every: float = 60.0):
+        self.name, self.chains, self.every, self.last = name, chains, every, time.monotonic()
+
+    def __call__(self, chain: int, done: int, total: int):
+        now = time.monotonic()
+        if now - self.last >= self.every or done == total:
+            self.last = now
+            print(f"delta.py: {self.name}: chain {chain % self.chains + 1} of {self.chains}, "
+                  f"{done}/{total} sweeps", file=sys.stderr, flush=True)
 
 
 def main():
@@ -49,7 +64,8 @@ def main():
     cpu = 0.0
     for path in args.scenes:
         t0 = time.process_time()
-        m = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng)
+        m = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng,
+                    progress=Progress(Path(path).stem, args.chains))
         P, value, err, zx, zx_err = m.polytope, m.value, m.err, m.z_x, m.z_x_err
         cpu += time.process_time() - t0
         name = Path(path).stem
