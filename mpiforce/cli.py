@@ -109,13 +109,13 @@ def refuse_conflicting_flags(args) -> None:
 
 
 class StopFlag:
-    """Set by SIGTERM, SIGINT or SIGUSR1; polled by the chains between blocks of sweeps.
+    """Set by SIGTERM, SIGINT, SIGUSR1 or SIGUSR2; polled by the chains between blocks of sweeps.
 
     Installed by :func:`main` before anything heavy is imported, so a signal
     during start-up also ends in a checkpoint and exit status 3.
     """
 
-    SIGNALS = ("SIGTERM", "SIGINT", "SIGUSR1")
+    SIGNALS = ("SIGTERM", "SIGINT", "SIGUSR1", "SIGUSR2")
 
     def __init__(self):
         self.signum = None

@@ -160,7 +160,8 @@ def test_kill_9_at_random_moments_then_resume_on_other_rank_counts(tmp_path):
 
 
 @needs_mpirun
-def test_sigusr1_checkpoints_exits_3_and_resume_finishes_identically(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGUSR1, signal.SIGUSR2])
+def test_sigusr_checkpoints_exits_3_and_resume_finishes_identically(tmp_path, signum):
     scene = tmp_path / "s.toml"
     scene.write_text(LONG_SCENE)
     ref = tmp_path / "ref.h5"
@@ -170,7 +171,7 @@ def test_sigusr1_checkpoints_exits_3_and_resume_finishes_identically(tmp_path):
     job = subprocess.Popen(mpi_cmd(2, scene, out), env=mpi_env(), stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)
     wait_for_first_checkpoint(out, job)
-    job.send_signal(signal.SIGUSR1)  # mpirun forwards SIGUSR1 to every rank
+    job.send_signal(signum)  # mpirun forwards SIGUSR1 and SIGUSR2 to every rank
     _, err = job.communicate(timeout=120)
     assert job.returncode == 3, err
     assert read_result(out).stop_reason == "signal"
