@@ -26,7 +26,7 @@ def _parser():
     r = sub.add_parser("run", help="sample a scene and write its HDF5 output")
     r.add_argument("scene")
     r.add_argument("-o", "--output", help="output file (default: the scene's output.path)")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scene key")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     r.add_argument("--force", action="store_true",
                    help="replace an existing output file; discard a checkpoint (also one of another scene)")
     r.add_argument("--resume", action="store_true",

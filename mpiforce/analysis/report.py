@@ -42,7 +42,7 @@ def widths(run):
 
 
 WIDTH_NOTE = (f"dx: standard deviation of G within {CLIP:g} dx of the loaded grain (clipped_width; no clamping, "
-              "n/a where not positive), error: batch jackknife.")
+              "0 for the loaded layer, n/a where the window's variance is negative), error: batch jackknife.")
 
 
 def _width(row) -> str:

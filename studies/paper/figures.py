@@ -5,8 +5,8 @@ Usage: .venv/bin/python studies/paper/figures.py --runs runs/paper --out studies
 
 Derived observables get their errors from a chain-level bootstrap
 (:mod:`mpiforce.analysis.bootstrap`); the definitions of peaks, ``z*`` and the
-``dx`` slope are :mod:`mpiforce.analysis.profile`'s (also in
-studies/paper/README.md); ``dx+`` (the half line ``x > 0``) for ``mu = 0.3``.
+width slope are :mod:`mpiforce.analysis.profile`'s (also in
+studies/paper/README.md); for ``mu = 0.3`` the width is one peak's, on the half line ``x > 0``.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def precision_note(runs, base=""):
     if base:
         return f"({base})"
     found = sorted({r.precision for r in runs if r is not None})
-    return f"({'; '.join(found)} sweeps; scene files: 8 x 200000)" if found else ""
+    return f"(chains x sweeps: {'; '.join(found)})" if found else ""
 
 
 def save(fig, out, name):
