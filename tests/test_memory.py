@@ -24,6 +24,18 @@ def test_size_estimate_matches_the_built_polytope(cls):
         assert P.C.nnz <= size.nnz_C and P.D.nnz <= size.nnz_D, (L, M)
 
 
+@pytest.mark.parametrize("boundary", [dict(lateral_sum="global"), dict(sides="walls")])
+def test_size_of_the_other_boundaries_matches_the_built_polytope(boundary):
+    """Global lateral sum and walls: dimensions and counts exact; nonzeros of A, C, D bounds."""
+    for L, M in [(2, 5), (3, 7), (4, 9), (5, 11), (7, 5), (8, 17), (9, 7), (10, 21)]:
+        packing = HexagonalPacking(L, M, **boundary)
+        size = packing.size()
+        P = packing.polytope(__import__("mpiforce").Load(overload=0.5))
+        assert (size.dim, size.n_constraints, size.n_grains, size.n_forces) == (P.dim, P.n_constraints,
+                                                                                 P.C.shape[0], P.D.shape[0]), (L, M)
+        assert P.A.nnz <= size.nnz_A and P.C.nnz <= size.nnz_C and P.D.nnz <= size.nnz_D, (L, M)
+
+
 HUGE = {  # scenes that pass the schema and the physics, then would exhaust the memory of any machine here
     "batches": {"sampler": {"batches": 1000000001}},
     "trace_draws": {"sampler": {"trace_draws": 1000000000000}},

@@ -131,11 +131,27 @@ class HexagonalPacking:
         return translation_invariant_baseline(load, self.layers, self.width)
 
     def size(self) -> PolytopeSize:
-        """``d = L (M - 1)``, ``m = 3 L M``; a change of ``h`` runs down a few lattice lines, so
-        ``A`` has about ``4 L^2 M + 6 L M`` nonzeros (measured: ``(4.0 .. 5.2) L^2 M``), and ``C``, ``D`` no more."""
+        """The polytope's size, before it is built.
+
+        Periodic, one lateral sum per layer: ``d = L (M - 1)``, ``m = 3 L M``; one global
+        sum: ``d = L M - 1``.  Between walls (``docs/boundaries.md``): ``d = ceil(L/2) (M - 1)
+        + floor(L/2) (M - 2) - 2``, and ``m = 3 L M - 5 floor(L/2) - (L mod 2)``: an even layer
+        has no seam contact and its edge grains' outer contacts below are the walls' two
+        (one fewer), an odd layer has no seam contact and no empty slot's three (four fewer),
+        a bottom even layer rests on the floor inside the walls (one fewer).  ``D`` has a row
+        per force of every slot (``3 L M``, or ``4 L M`` with ``wall``).  A change of ``h`` runs
+        down a few lattice lines, so ``A`` has about ``4 L^2 M + 6 L M`` nonzeros (measured
+        with periodic sides: ``(4.0 .. 5.2) L^2 M``; fewer between walls), and ``C``, ``D`` no more.
+        """
         L, M = self.layers, self.width
         nnz = 4 * L * L * M + 6 * L * M
-        return PolytopeSize(dim=L * (M - 1), n_constraints=3 * L * M, n_grains=L * M, n_forces=3 * L * M,
+        if self.walls:
+            dim = (L + 1) // 2 * (M - 1) + L // 2 * (M - 2) - 2
+            m = 3 * L * M - 5 * (L // 2) - L % 2
+        else:
+            dim = L * M - 1 if self.lateral_sum == "global" else L * (M - 1)
+            m = 3 * L * M
+        return PolytopeSize(dim=dim, n_constraints=m, n_grains=L * M, n_forces=len(self.force_names) * L * M,
                             nnz_A=nnz, nnz_C=nnz, nnz_D=nnz)
 
     def polytope(self, load: Load) -> ForcePolytope:
