@@ -44,10 +44,10 @@ def load_scene(path, overrides=(), allow_reference=False):
     return _load(path, overrides, allow_reference)
 
 
-def run_scene(plan, comm, out_path=None, **options):
-    """Run a scene on ``comm`` and write its file; see :func:`mpiforce.run.run_scene`."""
+def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None, should_stop=None):
+    """Run a scene on ``comm`` and write its file; the parameters are :func:`mpiforce.run.run_scene`'s."""
     from .run import run_scene as _run
-    return _run(plan, comm, out_path=out_path, **options)
+    return _run(plan, comm, out_path=out_path, force=force, resume=resume, stream=stream, should_stop=should_stop)
 
 
 def read_result(path):

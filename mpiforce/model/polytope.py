@@ -27,26 +27,30 @@ class ForcePolytope:
     Attributes
     ----------
     A : scipy.sparse.csc_array, shape (m, d)
-        Constraint matrix, column-major so a coordinate move reads one column.
+        Constraint matrix, column-major so a coordinate move reads one column;
+        one row per contact that exists (between walls, fewer than ``3 L M``).
     b : ndarray, shape (m,)
     C : scipy.sparse.csr_array, shape (L*M, d)
-        ``W`` of every grain, flat over ``(i, j)`` in row-major order.
+        ``W`` of every grain slot, flat over ``(i, j)`` in row-major order.
     w0 : ndarray, shape (L*M,)
+        NaN in a slot that holds no grain (the last slot of an odd layer between walls).
     D : scipy.sparse.csr_array, shape (n_forces, d)
-        Every contact force ``f = D t + d0``, grain by grain in row-major
-        order (``h, a, b`` or ``Na, Ta, Nb, Tb`` per grain).
+        Every contact force ``f = D t + d0``, slot by slot in row-major
+        order (``h, a, b`` or ``Na, Ta, Nb, Tb`` per grain; ``h, a, b, wall``
+        between walls).
     d0 : ndarray, shape (n_forces,)
+        NaN for a contact that does not exist (between walls).
     t0 : ndarray, shape (d,)
         A strictly interior point.
     x : ndarray, shape (L, M)
-        Horizontal position of each grain relative to the loaded one.
+        Horizontal position of each grain relative to the loaded one; NaN in an empty slot.
     packing : HexagonalPacking or RectangularPacking
     load : Load
     W_from_slack : tuple or None
         ``(E, e0)`` with ``W = E (A t + b) + e0``, ``E`` a sparse CSR of
         shape (L*M, m) with a few nonzeros per row (the forces just above a
         grain), where the packing can say it without amplifying rounding;
-        else None.  Recording ``W`` from the slacks costs a few operations per
+        else None (between walls, for one).  Recording ``W`` from the slacks costs a few operations per
         grain instead of a light cone of ``t``.
     """
 
