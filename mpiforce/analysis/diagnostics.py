@@ -160,7 +160,7 @@ def with_trace_floor(summary: EnsembleSummary, ess_bulk, trace_draws: int) -> tu
     ess_bulk : ndarray, shape (n_obs,)
         Bulk ESS of every observable over the pooled traces (NaN where none).
     trace_draws : int
-        Trace draws per chain behind ``ess_bulk``, all chains together.
+        Trace draws behind ``ess_bulk``, summed over the chains.
 
     Returns
     -------
