@@ -139,3 +139,16 @@ def test_parse_override_types():
     assert parse_override("a.b=3.5") == ("a.b", 3.5)
     assert parse_override("a.b=[1, 2]") == ("a.b", [1, 2])
     assert parse_override("a.b=hello") == ("a.b", "hello")
+
+
+def test_every_committed_scene_file_loads():
+    """The scene files a user runs or submits (scenes/, studies/) pass the schema and the physics."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    files = sorted(root.glob("scenes/*.toml")) + sorted(root.glob("studies/**/*.toml"))
+    assert len(files) > 40
+    for f in files:
+        plan = load_scene(f)
+        if f.parent.name == "paper" and plan.packing.__class__.__name__ == "RectangularPacking":
+            # The README's promise: the frictional paper scenes are target runs that can reach convergence.
+            assert plan.sampler.target_run and plan.sampler.max_sweeps >= 10 ** 6, f.name
