@@ -1,7 +1,10 @@
 """Draw the paper's panels from the runs of studies/paper/reproduce, with error bands.
 
 Usage: .venv/bin/python studies/paper/figures.py --runs runs/paper --out studies/paper/figures
-       [--precision TEXT] [--bootstrap 200]
+       [--precision TEXT] [--bootstrap 200] [--converged]
+
+Partial runs (stopped by a signal) are left out; with ``--converged`` also
+the runs that miss ``analysis.criteria``'s R-hat and ESS limits.
 
 Derived observables get their errors from a chain-level bootstrap
 (:mod:`mpiforce.analysis.bootstrap`); the definitions of peaks, ``z*`` and the
@@ -13,10 +16,12 @@ from __future__ import annotations
 
 import argparse
 import csv
+import sys
 from pathlib import Path
 
 import numpy as np
 
+from mpiforce.analysis.criteria import RHAT_LIMIT, TARGET_MIN_ESS
 from mpiforce.analysis.profile import crossover, crossover_curvature, crossover_line_centre, dx_slope, peaks
 from mpiforce.analysis.response import broadening, clipped_half_width, clipped_width
 from mpiforce.harness import RunFile as Run
@@ -96,10 +101,21 @@ def main():
     ap.add_argument("--out", default="studies/paper/figures")
     ap.add_argument("--precision", default="")
     ap.add_argument("--bootstrap", type=int, default=200)
+    ap.add_argument("--converged", action="store_true",
+                    help=f"draw only runs with worst R-hat <= {RHAT_LIMIT} and min ESS >= {TARGET_MIN_ESS}")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    runs = [Run(p) for p in sorted(Path(args.runs).glob("*.h5"))]
+    runs = []
+    for p in sorted(Path(args.runs).glob("*.h5")):
+        r = Run(p)
+        if r.result.stop_reason == "signal":
+            print(f"figures.py: leaving out {p.name}: a partial run (stopped by a signal; resume it)", file=sys.stderr)
+        elif args.converged and not (r.rhat <= RHAT_LIMIT and r.min_ess >= TARGET_MIN_ESS):
+            print(f"figures.py: leaving out {p.name}: not converged (R-hat {r.rhat:.3f}, min ESS {r.min_ess:.0f})",
+                  file=sys.stderr)
+        else:
+            runs.append(r)
     by_name = {r.path.stem: r for r in runs}
     rng = np.random.default_rng(2006)
     plt = pyplot()
