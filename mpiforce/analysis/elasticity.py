@@ -101,8 +101,9 @@ def fig_collapse(G, x, depths, G_err=None, origin: float = ORIGIN, spacing: floa
         u_max = max(u_max, float(np.nanmax(np.abs(u))))
     uu = np.linspace(-u_max, u_max, 400)
     ax.plot(uu, flamant_scaled(uu), "k--", lw=1.2, label="Flamant: 2 / (pi (1 + u^2)^2)")
-    ax.set_xlabel(f"u = x / (z - {origin:g})")
-    ax.set_ylabel(f"(z - {origin:g}) G")
+    s = f"(z - {origin:g})" if spacing == 1.0 else f"{spacing:.3g} (z - {origin:g})"
+    ax.set_xlabel(f"u = x / s, s = {s}")
+    ax.set_ylabel("s G")
     ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
