@@ -27,8 +27,8 @@ def test_size_estimate_matches_the_built_polytope(cls):
 @pytest.mark.parametrize("boundary", [dict(lateral_sum="global"), dict(sides="walls")])
 def test_size_of_the_other_boundaries_matches_the_built_polytope(boundary):
     """Global lateral sum and walls: dimensions and counts exact; nonzeros of A, C, D bounds."""
-    for L, M in [(2, 5), (3, 7), (4, 9), (5, 11), (7, 5), (8, 17), (9, 7), (10, 21)]:
-        packing = HexagonalPacking(L, M, **boundary)
+    for L, M in [(1, 5), (2, 5), (3, 7), (4, 9), (5, 11), (7, 5), (8, 17), (9, 7), (10, 21)]:
+        packing = HexagonalPacking(L, M, lateral=2.0 if L == 1 else 1.0, **boundary)
         size = packing.size()
         P = packing.polytope(__import__("mpiforce").Load(overload=0.5))
         assert (size.dim, size.n_constraints, size.n_grains, size.n_forces) == (P.dim, P.n_constraints,

@@ -239,3 +239,9 @@ def test_dx_slope_reads_the_clipped_width_through_far_field_noise():
     G2, x2 = two_gaussians(30, 121, 1.5)
     assert abs(dx_slope(G2, x2, half_line=True)) < 0.01
     assert dx_slope(G2, x2) > 0.4
+    # Depths without a width are left out; fewer than two left give NaN.
+    holes = G.copy()
+    holes[20:25] = 0.0
+    assert dx_slope(holes, x) == pytest.approx(0.9866 * 0.25, rel=0.02)
+    holes[15:29] = 0.0
+    assert np.isnan(dx_slope(holes, x))

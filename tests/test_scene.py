@@ -142,7 +142,8 @@ def test_parse_override_types():
 
 
 def test_every_committed_scene_file_loads():
-    """The scene files a user runs or submits (scenes/, studies/) pass the schema and the physics."""
+    """The scene files a user runs or submits (scenes/, studies/) pass the schema and the packings' parameter checks
+    (the polytope is not built: a walled scene whose walls cannot hold its edges would pass here)."""
     from pathlib import Path
     root = Path(__file__).resolve().parent.parent
     files = sorted(root.glob("scenes/*.toml")) + sorted(root.glob("studies/**/*.toml"))

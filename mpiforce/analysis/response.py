@@ -90,7 +90,8 @@ def clipped_width(G, x, clip: float = CLIP, max_iter: int = 100):
     The window follows the profile, not the errors, so the measure does not
     move as errors shrink, and the far field, where ``G`` is mostly noise and
     ``x^2`` weights it most, is left out: no clamping is needed.
-    Where the window's variance is not positive the value is NaN, never 0.
+    Where the window's variance is negative (or its load not positive) the
+    value is NaN, never clamped to 0; a single grain's window gives 0.
 
     For a Gaussian profile of standard deviation ``s``, ``dx_c = 0.9866 s``
     at ``clip = 3`` (the truncated second moment); a self-similar profile

@@ -136,12 +136,13 @@ class HexagonalPacking:
         Periodic, one lateral sum per layer: ``d = L (M - 1)``, ``m = 3 L M``; one global
         sum: ``d = L M - 1``.  Between walls (``docs/boundaries.md``): ``d = ceil(L/2) (M - 1)
         + floor(L/2) (M - 2) - 2``, and ``m = 3 L M - 5 floor(L/2) - (L mod 2)``: an even layer
-        has no seam contact and its edge grains' outer contacts below are the walls' two
-        (one fewer), an odd layer has no seam contact and no empty slot's three (four fewer),
-        a bottom even layer rests on the floor inside the walls (one fewer).  ``D`` has a row
+        has no seam contact and its edge grains' outer contacts below are replaced by the
+        two wall contacts (one fewer), an odd layer has no seam contact and no empty slot's
+        three (four fewer); ``L mod 2`` is the extra even layer of an odd ``L``.  ``D`` has a row
         per force of every slot (``3 L M``, or ``4 L M`` with ``wall``).  A change of ``h`` runs
         down a few lattice lines, so ``A`` has about ``4 L^2 M + 6 L M`` nonzeros (measured
-        with periodic sides: ``(4.0 .. 5.2) L^2 M``; fewer between walls), and ``C``, ``D`` no more.
+        with layer sums: ``(4.0 .. 5.2) L^2 M``); with a global sum or walls that is an upper
+        bound (measured 1.5-1.8x and 2.1-2.8x the true count), and ``C``, ``D`` no more.
         """
         L, M = self.layers, self.width
         nnz = 4 * L * L * M + 6 * L * M

@@ -140,8 +140,9 @@ class PolytopeSize:
     The dimensions are exact; the nonzeros of ``A`` are estimates from
     formulas in ``L`` and ``M`` that each packing fits to its built
     matrices (``L = 3..60``, ``M = 7..301``), at or above the true counts
-    (within 1.3x from ``L = 3``, within 5% from ``L = 20``); those of ``C``
-    and ``D`` are upper bounds.
+    (periodic sides with layer sums: within 1.3x from ``L = 3``, within 5%
+    from ``L = 20``; a global sum or walls: upper bounds, up to 2.8x); those
+    of ``C`` and ``D`` are upper bounds.
 
     Attributes
     ----------

@@ -5,9 +5,13 @@ Usage: .venv/bin/python studies/paper/delta_agreement.py DELTA.csv RUN.h5 [--out
 ``delta.py`` records ``W`` on chains of its own (other random streams); its
 ``G = (W - background) / F`` should agree with the run's ``G`` within their
 errors.  The background is the packing's exact one (periodic sides).  The
-run's error of a mirror average is taken as the mean of the two grains'
-``G_err`` (an upper bound: the average of two grains is no less precise than
-either).  A z-score is ``(G_delta - G_run) / hypot(err_delta, err_run)``.
+run's error of a mirror average (line, centre) is its batch jackknife
+(:meth:`~mpiforce.harness.RunFile.jackknife`); ``delta.py``'s is its
+4-chain bootstrap, itself noisy.  A z-score is ``(G_delta - G_run) /
+hypot(err_delta, err_run)``.  The depths share their chains, so their
+z-scores are correlated: a slow mode displaced in one set of chains shifts
+every depth the same way.  The table gives the mean signed z-score at the
+centre and on the line beside the rms, so that such a coherent offset shows.
 """
 
 from __future__ import annotations
@@ -22,23 +26,26 @@ from mpiforce import Load
 from mpiforce.analysis.profile import centre, lattice_line
 from mpiforce.harness import RunFile
 
+WHERE = (("centre", centre, "W_centre"), ("line", lattice_line, "W_line"))
+
 
 def compare(rows, run):
     """Rows ``(z, where, G_run, err_run, G_delta, err_delta, z-score)`` for every depth ``z >= 3``."""
     background = run.packing.exact_baseline(Load(**run.scene["load"]))
     if background is None:
         raise SystemExit("delta_agreement: the run's packing has no exact baseline (walls); not supported")
+    depths = [int(r["z"]) for r in rows if int(r["z"]) >= 3]   # G is exact above (one path, or two symmetric)
+    values, errors = run.jackknife(lambda G: np.array([[pick(G, run.x, z) for z in depths] for _, pick, _ in WHERE]))
+    by_z = {int(r["z"]): r for r in rows}
     out = []
-    for row in rows:
-        z = int(row["z"])
-        if z < 3:
-            continue   # G is exact above (one path, or two symmetric ones)
-        for where, pick, key in (("centre", centre, "W_centre"), ("line", lattice_line, "W_line")):
-            bg = pick(background, run.x, z)
-            g, e = pick(run.G, run.x, z), pick(run.G_err, run.x, z)
-            gd, ed = (float(row[key]) - bg) / run.F, float(row[key + "_err"]) / run.F
+    for k, (where, pick, key) in enumerate(WHERE):
+        for n, z in enumerate(depths):
+            row = by_z[z]
+            gd = (float(row[key]) - pick(background, run.x, z)) / run.F
+            ed = float(row[key + "_err"]) / run.F
+            g, e = values[k, n], errors[k, n]
             out.append((z, where, g, e, gd, ed, (gd - g) / np.hypot(e, ed)))
-    return out
+    return sorted(out, key=lambda t: (t[0], t[1]))
 
 
 def main():
@@ -53,16 +60,21 @@ def main():
         raise SystemExit(f"delta_agreement: no rows of {Path(args.run).stem} in {args.delta_csv}")
     table = compare(rows, run)
     zs = np.array([t[-1] for t in table])
-    lines = [f"# delta.py's chains against the run {Path(args.run).name} ({run.precision}, worst R-hat "
+    signed = "; ".join(f"{w}: mean {np.mean([t[-1] for t in table if t[1] == w]):+.2f}, "
+                       f"{sum(t[-1] > 0 for t in table if t[1] == w)} of {sum(t[1] == w for t in table)} positive"
+                       for w, _, _ in WHERE)
+    lines = [f"# delta.py's chains against the run {Path(args.run).name} ({run.precision}, worst split R-hat "
              f"{run.rhat:.3f}, min ESS {run.min_ess:.0f})", "",
              f"{len(zs)} comparisons (z >= 3, line and centre): rms z-score {np.sqrt(np.mean(zs ** 2)):.2f}, "
-             f"largest |z| {np.abs(zs).max():.2f}.", "",
+             f"largest |z| {np.abs(zs).max():.2f}; signed z-scores, {signed}.", "",
+             "Errors: the run's batch jackknife of each mirror average; delta.py's chain bootstrap.", "",
              "| z | where | G (run) | G (delta.py) | z-score |", "|---|---|---|---|---|"]
     lines += [f"| {z} | {w} | {g:.4f} +- {e:.4f} | {gd:.4f} +- {ed:.4f} | {s:+.2f} |" for z, w, g, e, gd, ed, s in table]
+    lines += ["", f"Made by: `.venv/bin/python studies/paper/delta_agreement.py {args.delta_csv} RUN.h5`"]
     text = "\n".join(lines) + "\n"
-    print(text)
     if args.out:
         Path(args.out).write_text(text)
+    print(text)
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ def precision_note(runs, base=""):
     """Title note: the precisions of the runs drawn in a panel, or ``base`` if given."""
     if base:
         return f"({base})"
-    found = sorted({r.precision for r in runs if r is not None})
+    found = sorted({r.precision for r in runs if r is not None}, key=lambda p: [int(n) for n in p.split(" x ")])
     return f"(chains x sweeps: {'; '.join(found)})" if found else ""
 
 
@@ -102,7 +102,9 @@ def main():
     ap.add_argument("--precision", default="")
     ap.add_argument("--bootstrap", type=int, default=200)
     ap.add_argument("--converged", action="store_true",
-                    help=f"draw only runs with worst R-hat <= {RHAT_LIMIT} and min ESS >= {TARGET_MIN_ESS}")
+                    help=f"draw only runs whose worst split R-hat of W <= {RHAT_LIMIT} and smallest batch-means ESS "
+                         f">= {TARGET_MIN_ESS} (RunFile.rhat, .min_ess; not the run's own stopping rule, which "
+                         "also takes rank-normalised R-hat and bulk ESS)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -112,7 +112,7 @@ def main():
         print(f"k = {k:g}, F = {F:g}: z* = {zstar:.3g}, z_x = {zx:.3g}, R-hat {r.rhat:.3f}", flush=True)
     lines = [f"# z* against the lateral stress k and the overload F (hexagonal L = 20; {args.chains} chains x "
              f"{args.sweeps} sweeps per run, lower precision; delta from {args.chains} x {args.delta_sweeps})",
-             "", "| k | F | z* | G(0, 15) | G(7, 15), lattice line | dx slope | delta(15) on the line | z_x "
+             "", "| k | F | z* | G(0, 15) | G(7, 15), lattice line | width slope (clipped, z > L/2) | delta(15) on the line | z_x "
              "| worst R-hat | min ESS |", "|---|---|---|---|---|---|---|---|---|---|"]
 
     def fmt(v, e, digits=3):
