@@ -223,7 +223,9 @@ def main():
         return "not reached" if not np.isfinite(v) else f"{v:.{digits}f} +- {e:.{max(1, digits)}f}"
     for row in rows:
         zs = f"{depth('z_star', 0)} | {depth('z_star_line', 1)} | {depth('z_star_curv', 1)}"
-        lines.append(f"| {row['scene']} | {row['precision']} | {zs} | {row['dx_slope']:.3f} +- {row['dx_slope_err']:.3f}"
+        slope = (f"{row['dx_slope']:.3f} +- {row['dx_slope_err']:.3f}" if np.isfinite(row["dx_slope"])
+                 else "n/a (no width at z > L/2)")
+        lines.append(f"| {row['scene']} | {row['precision']} | {zs} | {slope}"
                      f"{' (x>0)' if row['half_line'] else ''} | {row['worst_rhat']:.3f} | {row['min_ess']:.0f} |")
     (out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
