@@ -118,24 +118,38 @@ def clipped_width(G, x, clip: float = CLIP, max_iter: int = 100):
         g, xx = _with_seam(*_grains(G[i], x[i]), G.shape[1])
         order = np.argsort(np.abs(xx), kind="stable")
         g, xx = g[order], xx[order]
-        seen, widths = [], []
-        n = int(np.searchsorted(np.abs(xx), i / 2 + 1 + 1e-9, side="right"))
-        for _ in range(max_iter):
-            if n in seen:
-                out[i] = np.mean(widths[seen.index(n):])
-                break
-            w, v = g[:n], xx[:n]
-            total = w.sum()
-            mean = np.sum(v * w) / total if total > 0 else np.nan
-            var = np.sum((v - mean) ** 2 * w) / total if total > 0 else np.nan
-            if not var >= 0:
-                break
-            seen.append(n)
-            widths.append(np.sqrt(var))
-            n = max(1, int(np.searchsorted(np.abs(xx), clip * np.sqrt(var) + 1e-9, side="right")))
-        else:
-            out[i] = np.mean(widths[-2:])
+        ax, rank = np.abs(xx), np.arange(len(xx))
+
+        def nearest(width, ax=ax, rank=rank):   # the grains within ``width`` of the loaded one, at least one
+            return rank < max(1, int(np.searchsorted(ax, width + 1e-9, side="right")))
+
+        out[i] = _iterated_width(g, xx, nearest(i / 2 + 1), lambda mean, sd, f=nearest: f(clip * sd),
+                                 zero_allowed=True, max_iter=max_iter)
     return out
+
+
+def _iterated_width(g, xx, window, next_window, zero_allowed: bool, max_iter: int) -> float:
+    """The standard deviation of ``g`` over ``xx`` in ``window`` (a boolean mask), with the window
+    moved to ``next_window(mean, sd)`` until it stays put; the mean over a cycle if it cycles,
+    over the last two at ``max_iter``.  NaN where the window holds no positive load or its
+    variance is negative (or zero, unless ``zero_allowed``)."""
+    seen, widths = [], []
+    for _ in range(max_iter):
+        key = window.tobytes()
+        if key in seen:
+            return float(np.mean(widths[seen.index(key):]))
+        w, v = g[window], xx[window]
+        total = w.sum()
+        if not total > 0:
+            return np.nan
+        mean = np.sum(v * w) / total
+        var = np.sum((v - mean) ** 2 * w) / total
+        if not (var >= 0 if zero_allowed else var > 0):
+            return np.nan
+        seen.append(key)
+        widths.append(np.sqrt(var))
+        window = next_window(mean, np.sqrt(var))
+    return float(np.mean(widths[-2:]))
 
 def clipped_half_width(G, x, clip: float = CLIP, max_iter: int = 100):
     """Width of every layer's response on the half-line ``x > 0`` alone, clipped about its own centre; shape (L,).
@@ -165,26 +179,10 @@ def clipped_half_width(G, x, clip: float = CLIP, max_iter: int = 100):
         g, xx = _with_seam(*_grains(G[i], x[i]), G.shape[1])
         right = xx > 0
         g, xx = g[right], xx[right]
-        window = xx <= i + 1 + 1e-9          # twice the cone: the whole of a peak on the line, whatever its width
-        seen, widths = [], []
-        for _ in range(max_iter):
-            key = window.tobytes()
-            if key in seen:
-                out[i] = np.mean(widths[seen.index(key):])
-                break
-            w, v = g[window], xx[window]
-            total = w.sum()
-            if not total > 0:
-                break
-            mean = np.sum(v * w) / total
-            var = np.sum((v - mean) ** 2 * w) / total
-            if not var > 0:
-                break
-            seen.append(key)
-            widths.append(np.sqrt(var))
-            window = np.abs(xx - mean) <= clip * np.sqrt(var) + 1e-9
-        else:
-            out[i] = np.mean(widths[-2:])
+        # From twice the cone: the whole of a peak on the line, whatever its width.
+        out[i] = _iterated_width(g, xx, xx <= i + 1 + 1e-9,
+                                 lambda mean, sd, xx=xx: np.abs(xx - mean) <= clip * sd + 1e-9,
+                                 zero_allowed=False, max_iter=max_iter)
     return out
 
 
