@@ -78,5 +78,7 @@ def test_the_layer_check_catches_a_back_import():
 
 def test_version_has_one_owner():
     pyproject = tomllib.loads((ROOT.parent / "pyproject.toml").read_text())
-    assert pyproject["project"]["version"] == mpiforce.__version__
+    assert "version" not in pyproject["project"] and "version" in pyproject["project"]["dynamic"]
+    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "mpiforce.version.__version__"}
+    assert mpiforce.__version__.count(".") == 2
     assert not [p for p in ROOT.rglob("*.py") if "__version__ = " in p.read_text() and p.name != "version.py"]
