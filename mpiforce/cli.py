@@ -42,6 +42,11 @@ def _parser():
     sl.add_argument("--ntasks", type=int, default=1)
     sl.add_argument("--time", default="01:00:00")
     sl.add_argument("--partition")
+    sl.add_argument("--account")
+    sl.add_argument("--mem")
+    sl.add_argument("--nodes")
+    sl.add_argument("--launcher", choices=("mpirun", "srun"), default="mpirun")
+    sl.add_argument("--preamble", action="append", default=[], metavar="LINE")
     sl.add_argument("-o", "--output", help="output file (one scene only)")
     ea = sub.add_parser("export-arviz", help="write the stored traces as an arviz InferenceData (netCDF)")
     ea.add_argument("run")
@@ -65,8 +70,15 @@ ARGUMENT_HELP = {
     "output": "output file",
     "set": "override one scene key, the value in TOML (repeatable), e.g. sampler.sweeps=500",
     "ntasks": "MPI ranks of the job (default: 1)",
-    "time": "wall time HH:MM:SS (default: 01:00:00); the job checkpoints 120 s before it and is requeued",
+    "time": "wall time HH:MM:SS or D-HH:MM:SS (default: 01:00:00, at least 00:05:00); the job checkpoints "
+            "120 s before it and is requeued",
     "partition": "Slurm partition (default: the cluster's)",
+    "account": "Slurm account to charge (default: the cluster's)",
+    "mem": "memory per node, as 4G (default: the cluster's)",
+    "nodes": "nodes of the job, a count or MIN-MAX (default: Slurm's choice)",
+    "launcher": "what starts the ranks, found on the job's PATH: mpirun -n NTASKS (default) or srun",
+    "preamble": "a shell line run before the launcher, e.g. 'module load openmpi' (repeatable; a failing line "
+                "ends the job with a log line)",
 }
 EXAMPLES = {
     "run": ["mpiforce run scenes/small.toml",
@@ -78,7 +90,9 @@ EXAMPLES = {
     "export-arviz": ["mpiforce export-arviz runs/hex-L6-F10.h5 -o traces.nc"],
     "report": ["mpiforce report runs/hex-L6-F10.h5", "mpiforce report runs/hex-L6-F10.h5 -o report/ --qmodel"],
     "slurm": ["mpiforce slurm scenes/small.toml --ntasks 4 --time 02:00:00 > job.sh && sbatch job.sh",
-              "mpiforce slurm scenes/*.toml --ntasks 2 > array.sh"],
+              "mpiforce slurm scenes/*.toml --ntasks 2 > array.sh",
+              "mpiforce slurm scenes/small.toml --launcher srun --account proj --mem 4G "
+              "--preamble 'module load openmpi' > job.sh"],
 }
 
 
@@ -221,7 +235,6 @@ def export_summary(path, plan, polytope, sparse: bool) -> str:
 
 def cmd_slurm(args, stream=None):
     import os
-    import shutil
     from pathlib import Path
 
     from .run import load_scene
@@ -235,9 +248,9 @@ def cmd_slurm(args, stream=None):
     outputs = [str(Path(args.output).resolve())] if args.output else None
     text = render_sbatch(
         [str(Path(p).resolve()) for p in args.scenes], outputs, ntasks=args.ntasks, time=args.time,
-        partition=args.partition, job_name=names[0] if len(names) == 1 else "mpiforce-array",
-        workdir=str(Path.cwd()), python=sys.executable, mpirun=shutil.which("mpirun") or "mpirun",
-        version=__version__, run_as_root=(os.geteuid() == 0))
+        partition=args.partition, account=args.account, mem=args.mem, nodes=args.nodes, preamble=args.preamble,
+        launcher=args.launcher, job_name=names[0] if len(names) == 1 else "mpiforce-array",
+        workdir=str(Path.cwd()), python=sys.executable, version=__version__, run_as_root=(os.geteuid() == 0))
     (stream or sys.stdout).write(text)
     return 0
 

@@ -3,6 +3,7 @@
 import os
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -18,13 +19,16 @@ from mpiforce.slurm import render_sbatch
 
 GOLDEN = Path(__file__).parent.parent / "slurm" / "examples"
 FIXED = dict(ntasks=2, time="02:00:00", workdir="/home/user/project", python="/opt/venv/bin/python",
-             mpirun="/usr/bin/mpirun", version="0.1.0")
+             version="0.1.0")
 
 
 @pytest.mark.parametrize("name,scenes,kw", [
     ("single.sbatch", ["/home/user/project/scenes/hex-L20-F10.toml"], dict(job_name="hex-L20-F10")),
     ("array.sbatch", ["/home/user/project/scenes/a.toml", "/home/user/project/scenes/b c.toml"],
      dict(job_name="mpiforce-array", partition="long")),
+    ("srun.sbatch", ["/home/user/project/scenes/hex-L20-F10.toml"],
+     dict(job_name="hex-L20-F10", launcher="srun", account="proj42", mem="8G", nodes=2, partition="long",
+          preamble=["module purge", "module load openmpi/4.1 hdf5-mpi"])),
 ])
 def test_rendering_matches_golden_files(name, scenes, kw):
     text = render_sbatch(scenes, **FIXED, **kw)
@@ -42,11 +46,61 @@ def test_rendered_script_is_valid_bash_and_asks_for_the_signal():
     assert proc.returncode == 0, proc.stderr
 
 
-@pytest.mark.parametrize("kw,match", [(dict(time="2 hours"), "--time"), (dict(ntasks=0), "--ntasks")])
+@pytest.mark.parametrize("kw,match", [
+    (dict(time="2 hours"), "--time must look like"), (dict(time="00:61:00"), "--time must look like"),
+    (dict(ntasks=0), "--ntasks"), (dict(launcher="aprun"), "--launcher"), (dict(mem="4 GB"), "--mem"),
+    (dict(nodes=0), "--nodes"), (dict(nodes="two"), "--nodes"), (dict(account="a b"), "--account"),
+    (dict(partition="x\ny"), "--partition"), (dict(preamble=["module load a\nrm -rf /"]), "--preamble"),
+    (dict(preamble=[""]), "--preamble"),
+])
 def test_bad_options_are_refused(kw, match):
     from mpiforce import SceneError
     with pytest.raises(SceneError, match=match):
         render_sbatch(["/x/s.toml"], **{**FIXED, **kw})
+
+
+@pytest.mark.parametrize("time,ok", [("00:01:00", False), ("00:04:59", False), ("00:05:00", True),
+                                     ("1-00:00:00", True)])
+def test_a_wall_time_inside_the_signal_margin_is_refused(time, ok):
+    """--time must leave MIN_RUN_SECONDS of sampling before the checkpoint signal (120 s before the end)."""
+    from mpiforce import SceneError
+    from mpiforce.slurm import MIN_RUN_SECONDS
+    assert MIN_RUN_SECONDS + 120 == 300
+    if ok:
+        assert f"#SBATCH --time={time}" in render_sbatch(["/x/s.toml"], **{**FIXED, "time": time})
+    else:
+        with pytest.raises(SceneError, match=r"too short.*give --time 00:05:00 or more"):
+            render_sbatch(["/x/s.toml"], **{**FIXED, "time": time})
+    with pytest.raises(SceneError, match="give --time 00:12:00"):
+        render_sbatch(["/x/s.toml"], **{**FIXED, "time": "00:10:00", "signal_seconds": 540})
+
+
+def test_the_launcher_comes_from_the_jobs_path_and_open_mpi_is_quiet():
+    for launcher, line in (("mpirun", 'mpirun -n "${SLURM_NTASKS:-2}" /opt/venv/bin/python -m mpi4py'),
+                           ("srun", "srun /opt/venv/bin/python -m mpi4py")):
+        text = render_sbatch(["/x/s.toml"], **FIXED, launcher=launcher)
+        assert line in text and f"command -v {launcher}" in text
+        assert "/usr/bin/mpirun" not in text and "export OMPI_MCA_orte_execute_quiet=1" in text
+    text = render_sbatch(["/x/s.toml"], **FIXED, preamble=["module load openmpi"])
+    # The preamble runs before the launcher is looked up, so a module can provide it.
+    assert text.index("module load openmpi ||") < text.index("command -v mpirun")
+
+
+def _run_script_by_hand(text, tmp_path, env):
+    script = tmp_path / "job.sh"
+    script.write_text(text)
+    return subprocess.run([shutil.which("bash"), str(script)], capture_output=True, text=True, env=env, timeout=60)
+
+
+def test_a_failing_preamble_line_or_a_missing_launcher_ends_the_job_with_a_log_line(tmp_path):
+    text = render_sbatch(["/x/s.toml"], **{**FIXED, "workdir": str(tmp_path)}, preamble=["true", "false"])
+    proc = _run_script_by_hand(text, tmp_path, dict(os.environ))
+    assert proc.returncode == 2
+    assert "mpiforce: error: this preamble line failed: false\n" in proc.stderr
+    text = render_sbatch(["/x/s.toml"], **{**FIXED, "workdir": str(tmp_path)}, launcher="srun")
+    proc = _run_script_by_hand(text, tmp_path, dict(os.environ, PATH=str(tmp_path / "empty")))
+    assert proc.returncode == 2
+    assert "mpiforce: error: srun is not on PATH" in proc.stderr
 
 
 def test_cli_renders_with_this_environment(tmp_path, capsys):
@@ -56,7 +110,18 @@ def test_cli_renders_with_this_environment(tmp_path, capsys):
     assert main(["slurm", str(scene), "--ntasks", "3", "--time", "00:05:00"]) == 0
     text = capsys.readouterr().out
     assert shlex.quote(sys.executable) in text and "--ntasks=3" in text and str(scene) in text
+    assert "/usr/bin/mpirun" not in text and 'mpirun -n "${SLURM_NTASKS:-3}"' in text
     assert main(["slurm", str(scene), str(scene), "-o", "x.h5"]) == 2
+    assert main(["slurm", str(scene), "--launcher", "srun", "--account", "p1", "--mem", "2G", "--nodes", "1",
+                 "--preamble", "module load openmpi", "--preamble", "export X=1"]) == 0
+    text = capsys.readouterr().out
+    for line in ("#SBATCH --account=p1", "#SBATCH --mem=2G", "#SBATCH --nodes=1", "srun " + shlex.quote(sys.executable),
+                 "module load openmpi ||", "export X=1 ||"):
+        assert line in text, line
+    capsys.readouterr()
+    assert main(["slurm", str(scene), "--time", "00:01:00"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "too short" in err and "Traceback" not in err
 
 
 # ---------------------------------------------------------------- real cluster
@@ -92,7 +157,7 @@ def mpirun_reference(scene, out):
     return compared(out)[0]
 
 
-def submit(cluster, tmp_path, sweeps):
+def submit(cluster, tmp_path, sweeps, launcher="mpirun", sbatch_options=()):
     scene = tmp_path / "scene.toml"
     out = tmp_path / "slurm.h5"
     scene.write_text(scene_for(sweeps, out))
@@ -103,13 +168,16 @@ def submit(cluster, tmp_path, sweeps):
     cwd = os.getcwd()
     os.chdir(tmp_path)
     try:
-        cmd_slurm(argparse.Namespace(scenes=[str(scene)], ntasks=2, time="00:20:00", partition=None, output=None),
+        # srun needs the cluster's MPI plugin for Open MPI (this one's MpiDefault is none): set by the preamble.
+        preamble = ["export SLURM_MPI_TYPE=pmix"] if launcher == "srun" else []
+        cmd_slurm(argparse.Namespace(scenes=[str(scene)], ntasks=2, time="00:20:00", partition=None, account=None,
+                                     mem=None, nodes=None, preamble=preamble, launcher=launcher, output=None),
                   stream=buf)
     finally:
         os.chdir(cwd)
     script = tmp_path / "job.sh"
     script.write_text(buf.getvalue())
-    job = cluster.run("sbatch", "--parsable", str(script)).stdout.strip().split(";")[0]
+    job = cluster.run("sbatch", "--parsable", *sbatch_options, str(script)).stdout.strip().split(";")[0]
     return scene, out, job
 
 
@@ -125,8 +193,7 @@ def test_slurm_job_gives_the_mpirun_result(cluster, tmp_path):
         np.testing.assert_array_equal(got[k], want[k], err_msg=k)
 
 
-def test_slurm_signal_checkpoints_requeues_and_finishes_identically(cluster, tmp_path):
-    scene, out, job = submit(cluster, tmp_path, sweeps=80000)
+def signal_after_first_checkpoint(cluster, job, out):
     cluster.wait_for(job, ("RUNNING",))
     ckpt = out.with_name(out.name + ".ckpt")
     deadline = time.monotonic() + 120
@@ -134,13 +201,60 @@ def test_slurm_signal_checkpoints_requeues_and_finishes_identically(cluster, tmp
         assert time.monotonic() < deadline, "no checkpoint appeared"
         time.sleep(0.1)
     cluster.run("scancel", "--signal=USR1", "--batch", job)
+
+
+@pytest.mark.parametrize("launcher", ["mpirun", "srun"])
+def test_slurm_signal_checkpoints_requeues_and_finishes_identically(cluster, tmp_path, launcher):
+    scene, out, job = submit(cluster, tmp_path, sweeps=80000, launcher=launcher)
+    signal_after_first_checkpoint(cluster, job, out)
     f = cluster.wait_for(job, ("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT"), timeout=600)
     log = "".join(p.read_text() for p in tmp_path.glob("mpiforce-*.log"))
     assert f["JobState"] == "COMPLETED", log
     assert int(f["Restarts"]) >= 1, log
     assert "requeueing" in log and "restart 1" in log
+    # Open MPI's notice of a non-zero exit status ("Primary job terminated normally, but ...") is quieted.
+    assert "Primary job" not in log and "-----" not in log, log
     want = mpirun_reference(scene, tmp_path / "ref.h5")
     got, r = compared(out)
     assert r.stop_reason == "sweeps"
     for k in want:
         np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+
+
+def test_a_failed_requeue_fails_the_job_with_a_log_line(cluster, tmp_path):
+    """Submitted with --no-requeue, the script's `scontrol requeue` fails: the job must not end COMPLETED."""
+    scene, out, job = submit(cluster, tmp_path, sweeps=80000, sbatch_options=["--no-requeue"])
+    signal_after_first_checkpoint(cluster, job, out)
+    f = cluster.wait_for(job, ("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT"), timeout=300, release=False)
+    log = "".join(p.read_text() for p in tmp_path.glob("mpiforce-*.log"))
+    assert f["JobState"] == "FAILED" and f["ExitCode"] == "3:0", (f, log)
+    assert f"mpiforce: error: 'scontrol requeue {job}' failed" in log, log
+    assert read_result(out).stop_reason == "signal"  # the partial output, and its checkpoint, are kept
+    assert list(out.with_name(out.name + ".ckpt").glob("0-*.npz"))
+
+
+@pytest.mark.e2e
+def test_a_script_run_by_hand_exits_3_when_it_cannot_requeue(tmp_path):
+    """Outside Slurm (no SLURM_JOB_ID) a checkpointed run cannot be requeued: exit 3 and a line, not exit 0."""
+    out = tmp_path / "hand.h5"
+    scene = tmp_path / "scene.toml"
+    scene.write_text(scene_for(80000, out))
+    text = render_sbatch([str(scene)], ntasks=1, workdir=str(tmp_path), python=sys.executable,
+                         run_as_root=(os.geteuid() == 0))
+    (tmp_path / "job.sh").write_text(text)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SLURM_")}
+    proc = subprocess.Popen(["bash", str(tmp_path / "job.sh")], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list(out.with_name(out.name + ".ckpt").glob("0-*.npz")):
+            assert time.monotonic() < deadline and proc.poll() is None, "no checkpoint appeared"
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGUSR1)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 3, err
+    assert "cannot be requeued; the scene is not finished" in err, err
+    assert "Primary job" not in err, err

@@ -10,11 +10,19 @@
 #SBATCH --chdir=/home/user/project
 #SBATCH --output=mpiforce-%j.log
 
+# Open MPI: no 10-line notice in the log each time the run exits with status 3 (checkpointed).
+export OMPI_MCA_orte_execute_quiet=1
+
 SCENES=(/home/user/project/scenes/hex-L20-F10.toml)
 OUTPUTS=("")
 TASK=${SLURM_ARRAY_TASK_ID:-0}
 SCENE=${SCENES[$TASK]}
 OUT=${OUTPUTS[$TASK]}
+
+if ! command -v mpirun >/dev/null; then
+    echo "mpiforce: error: mpirun is not on PATH (load its module with 'mpiforce slurm --preamble')" >&2
+    exit 2
+fi
 
 # Slurm signals this batch shell; pass the signal on to mpirun, which
 # forwards it to every rank.  mpiforce then checkpoints and exits with 3.
@@ -23,7 +31,7 @@ forward() { [ -n "$child" ] && kill -USR1 "$child" 2>/dev/null; }
 trap forward USR1 TERM
 
 echo "mpiforce: job ${SLURM_JOB_ID:-?} task $TASK (restart ${SLURM_RESTART_COUNT:-0}): $SCENE" >&2
-/usr/bin/mpirun -n "${SLURM_NTASKS:-2}" /opt/venv/bin/python -m mpi4py -m mpiforce run "$SCENE" ${OUT:+-o "$OUT"} --resume &
+mpirun -n "${SLURM_NTASKS:-2}" /opt/venv/bin/python -m mpi4py -m mpiforce run "$SCENE" ${OUT:+-o "$OUT"} --resume &
 child=$!
 rc=0
 wait "$child" || rc=$?
@@ -33,8 +41,21 @@ while kill -0 "$child" 2>/dev/null; do
     wait "$child" || rc=$?
 done
 if [ "$rc" -eq 3 ]; then
+    # Checkpointed, not finished: requeue, or fail loudly (a partial result must not show as COMPLETED).
+    if [ -z "${SLURM_JOB_ID:-}" ]; then
+        echo "mpiforce: error: checkpointed, but this is not a Slurm job (no SLURM_JOB_ID) and cannot be requeued; the scene is not finished: run the script again (it resumes)" >&2
+        exit 3
+    fi
     echo "mpiforce: checkpointed; requeueing job ${SLURM_JOB_ID}" >&2
-    scontrol requeue "${SLURM_JOB_ID}"
+    requeue=0
+    scontrol requeue "${SLURM_JOB_ID}" || requeue=$?
+    if [ "$requeue" -ne 0 ]; then
+        echo "mpiforce: error: 'scontrol requeue ${SLURM_JOB_ID}' failed (status $requeue); the scene is not finished (its checkpoint is kept): submit this script again (it resumes)" >&2
+        exit 3
+    fi
     exit 0
+fi
+if [ "$rc" -ne 0 ]; then
+    echo "mpiforce: error: the run exited with status $rc" >&2
 fi
 exit "$rc"
