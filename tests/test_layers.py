@@ -14,7 +14,7 @@ BASE = {"errors", "version"}
 ALLOWED = {
     "errors": set(), "version": set(),
     "model": BASE,
-    "kernels": set(),
+    "kernels": {"version"},  # the numba cache's key (kernels/cache.py)
     "chains": BASE | {"model", "kernels"},
     "store": BASE,
     "analysis": BASE | {"model", "kernels", "chains", "store"},
