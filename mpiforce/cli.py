@@ -1,4 +1,4 @@
-"""The command line (INTERFACE.md, "Command line").
+"""The command line (docs/reference.md, "Commands").
 
 ``mpiforce run | export | export-arviz | report | slurm``.  The only place that takes
 ``MPI.COMM_WORLD``; every layer below gets the communicator passed in.  A
@@ -64,7 +64,7 @@ def _parser():
 ARGUMENT_HELP = {
     ("export", "output"): "the .npz file to write",
     ("export-arviz", "output"): "the netCDF file to write (arviz.from_netcdf reads it)",
-    "scene": "the scene file (TOML; keys: INTERFACE.md and the README)",
+    "scene": "the scene file (TOML; every key and its default: docs/reference.md)",
     "scenes": "one or more scene files; several give a job array, one scene per task",
     "run": "a run file written by 'mpiforce run' (HDF5)",
     "output": "output file",

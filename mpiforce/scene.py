@@ -1,4 +1,4 @@
-"""Scene files (TOML): the schema, its defaults, and the canonical text (INTERFACE.md).
+"""Scene files (TOML): the schema, its defaults, and the canonical text (docs/reference.md).
 
 A scene is one packing under one load with one sampler set-up.  This module
 checks the schema: unknown keys, keys of the other packing, wrong types,

@@ -1,4 +1,4 @@
-"""The hard-case matrix of MODEL.md at larger sizes than the tests (a measurement).
+"""The hard-case matrix of docs/model.md at larger sizes than the tests (a measurement).
 
 Usage: .venv/bin/python studies/hard_cases.py [--steps 1e8]
 

@@ -7,7 +7,7 @@ systematic coordinate hit-and-run (CHRR) of mpiforce at any fixed rate:
 
 - **slow directions**: after each CHRR sweep, one hit-and-run chord along
   each of the ``K`` leading eigenvectors of the covariance of ``t``, learned
-  from a pilot run and then frozen (PERFORMANCE-NOTES, "What follows").  The
+  from a pilot run and then frozen (docs/performance.md, "Before the package").  The
   image ``A v`` of a direction is dense, so a chord costs ``O(m)``.
 - **focus**: after each sweep, ``E`` extra coordinate passes over the
   parameters near the overload (depth ``z <= Z``, inside the lattice-line

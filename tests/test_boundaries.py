@@ -1,4 +1,4 @@
-"""The hexagonal boundaries of MODEL.md, "Boundaries": walls and the global lateral sum.
+"""The hexagonal boundaries of docs/model.md, "Boundaries": walls and the global lateral sum.
 
 The walled box is checked by geometry alone: the contacts are found from the
 grains' positions (centres one diameter apart, a wall half a diameter away,

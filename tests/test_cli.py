@@ -1,4 +1,4 @@
-"""The command line, in process (INTERFACE.md, "Command line" and "Output file")."""
+"""The command line, in process (docs/reference.md, "Commands" and "The run file")."""
 
 import h5py
 import numpy as np
@@ -28,7 +28,7 @@ def run(argv, comm):
 @pytest.mark.parametrize("kind,extra", [("hexagonal", {"lateral": 1.0}), ("rectangular", {"mu": 0.5})])
 @pytest.mark.parametrize("method", ["coordinate-hit-and-run", "hit-and-run", "ball-walk"])
 def test_run_writes_the_interface_layout(comm, scene_file, kind, extra, method):
-    """The names of INTERFACE.md, "Output file", read with h5py as an outside tool would."""
+    """The names of docs/reference.md, "The run file", read with h5py as an outside tool would."""
     scene, out = scene_file(kind, extra, method)
     assert run(["run", str(scene)], comm) == 0
     with h5py.File(out) as f:
@@ -40,7 +40,7 @@ def test_run_writes_the_interface_layout(comm, scene_file, kind, extra, method):
         assert f["/geometry/z"][()].tolist() == [1, 2, 3, 4]
         G = f["/response/G"][()]
         np.testing.assert_allclose(G.sum(axis=1), 1.0, atol=1e-10)
-        # z = 2 of the rectangular packing is exactly constant (MODEL.md balance, F split evenly).
+        # z = 2 of the rectangular packing is exactly constant (docs/model.md balance, F split evenly).
         first_random = 1 if kind == "hexagonal" else 2
         assert np.all(f["/response/G_err"][first_random:] > 0)
         assert np.all(f["/response/G_err"][:first_random] == 0)
@@ -196,7 +196,7 @@ def test_export_dense_and_sparse_agree(tmp_path, comm, scene_file, kind, extra):
 
 
 def test_export_reference_ensemble_with_set(tmp_path, comm, scene_file):
-    """INTERFACE.md: --set load.overload=0 exports the reference ensemble."""
+    """docs/reference.md: --set load.overload=0 exports the reference ensemble."""
     scene, _ = scene_file()
     assert run(["export", str(scene), "-o", str(tmp_path / "r.npz"), "--set", "load.overload=0"], comm) == 0
     r = np.load(tmp_path / "r.npz")

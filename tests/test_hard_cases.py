@@ -1,4 +1,4 @@
-"""The hard cases of MODEL.md at CI size (larger versions: studies/hard_cases.py).
+"""The hard cases of docs/model.md at CI size (larger versions: studies/hard_cases.py).
 
 For each case: no point outside the polytope beyond 1e-12 of its rows'
 scale, slack drift below 1e-12, the sum rule and mirror symmetry in the

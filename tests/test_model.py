@@ -1,4 +1,4 @@
-"""The model layer against MODEL.md: balance, sum rule, symmetry, bounds, limits."""
+"""The model layer against docs/model.md: balance, sum rule, symmetry, bounds, limits."""
 
 import math
 

@@ -230,7 +230,7 @@ def test_dx_slope_reads_the_clipped_width_through_far_field_noise():
     assert dx_slope(G, x) == pytest.approx(0.9866 * 0.25, rel=0.02)
     noisy = G + np.random.default_rng(9).normal(0.0, 2e-3, G.shape)
     assert dx_slope(noisy, x) == pytest.approx(0.9866 * 0.25, rel=0.1)
-    # Negative control: MODEL.md's dx over the whole layer is dragged by the same noise.
+    # Negative control: docs/model.md's dx over the whole layer is dragged by the same noise.
     from mpiforce.analysis.response import broadening
     z = np.arange(1, 31)
     old = np.polyfit(z[15:], broadening(noisy, x)[15:], 1)[0]

@@ -1,4 +1,4 @@
-"""Scene parsing and validation (INTERFACE.md, "Scene file")."""
+"""Scene parsing and validation (docs/reference.md, "Scene file")."""
 
 import pytest
 

@@ -1,7 +1,7 @@
 """Walled and globally summed hexagonal scenes end to end: scene keys, run, report, export, analysis.
 
 Statistical checks are within ``K_SIGMA`` of the run's own errors, each beside a
-negative control that must fail (MODEL.md, "Boundaries").
+negative control that must fail (docs/model.md, "Boundaries").
 """
 
 

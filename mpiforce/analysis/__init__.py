@@ -7,7 +7,7 @@ only through ``store``.  Never runs a sampler.
 - :mod:`~mpiforce.analysis.diagnostics`: batch-means MCSE and ESS, split R-hat, exact summaries;
 - :mod:`~mpiforce.analysis.convergence`: arviz's rank R-hat and bulk/tail ESS, Sokal's tau;
 - :mod:`~mpiforce.analysis.criteria`: the thresholds of the stopping rule, the warnings and the report;
-- :mod:`~mpiforce.analysis.response`: ``G``, its error, its width (MODEL.md's, and one robust to noise);
+- :mod:`~mpiforce.analysis.response`: ``G``, its error, its width (docs/model.md's, and one robust to noise);
 - :mod:`~mpiforce.analysis.profile`: peaks, the crossover depths, the width's slope;
 - :mod:`~mpiforce.analysis.bootstrap`: chain bootstrap and batch jackknife errors of derived observables;
 - :mod:`~mpiforce.analysis.elasticity`: Flamant's collapse, the width's exponent, linearity;

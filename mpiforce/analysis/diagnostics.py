@@ -1,6 +1,6 @@
 """Means, MCSE, ESS and R-hat of ``W`` from per-batch Welford summaries.
 
-One estimator gives ``mcse_W``, ``ess_W`` and hence ``G_err`` (INTERFACE.md):
+One estimator gives ``mcse_W``, ``ess_W`` and hence ``G_err`` (docs/reference.md):
 batch means over each chain, pooled over chains, with a floor from the
 traces (:func:`with_trace_floor`) where a run is too short for its batches.  With ``B`` batches of
 sizes ``n_b`` and means ``m_b`` in a chain of mean ``m``, the chain's

@@ -36,7 +36,7 @@ def qmodel_response(layers: int, width: int):
     ----------
     layers, width : int
         ``L`` and ``M`` of the packing; the load sits on grain
-        ``(0, (M - 1) / 2)``, as the overload does in MODEL.md.
+        ``(0, (M - 1) / 2)``, as the overload does in docs/model.md.
 
     Returns
     -------

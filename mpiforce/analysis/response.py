@@ -1,6 +1,6 @@
-"""The mean response ``G(x, z)``, its broadening (MODEL.md, "W, response") and a width robust to noise.
+"""The mean response ``G(x, z)``, its broadening (docs/model.md, "What is measured") and a width robust to noise.
 
-:func:`broadening` is MODEL.md's ``dx``, over the whole layer; its variance is
+:func:`broadening` is docs/model.md's ``dx``, over the whole layer; its variance is
 clamped at 0 where far-field noise, weighted by ``x^2``, makes it negative.
 :func:`clipped_width` is the width of the central part only, never clamped
 (docs: its docstring); the report shows it with a batch-jackknife error.
@@ -191,7 +191,7 @@ def lattice_line_response(x):
 
     ``G = 1`` on the loaded grain, then ``1/2`` at ``x = +-(z - 1)/2``: the exact
     answer at ``mu = 0`` (rectangular) and at the hexagonal interior point
-    (MODEL.md).  ``x`` is the grains' positions, shape (L, M).
+    (docs/model.md).  ``x`` is the grains' positions, shape (L, M).
     """
     x = np.asarray(x)
     G = np.zeros(x.shape)

@@ -2,7 +2,7 @@
 
 A *replica* is one chain with its own seed, run from the interior point.
 Its efficiency, ``1 / (var x CPU s)`` where ``var`` is the spread of an
-estimate over replicas, is what benchmarks compare (PERFORMANCE-NOTES.md).
+estimate over replicas, is what benchmarks compare (docs/performance.md).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Hexagonal packing of frictionless grains (MODEL.md, "Hexagonal packing" and "Boundaries").
+"""Hexagonal packing of frictionless grains (docs/model.md, "Hexagonal packing" and "Boundaries").
 
 Three boundaries (``sides``, ``lateral_sum``):
 

@@ -1,4 +1,4 @@
-"""The lattice both packings share (MODEL.md, "Lattice, indices, positions")."""
+"""The lattice both packings share (docs/model.md, "Lattice, indices and positions")."""
 
 from __future__ import annotations
 
@@ -44,6 +44,6 @@ def translation_invariant_baseline(load, layers: int, width: int) -> np.ndarray:
     """``<W[i, j]>_p = p + i w`` on every grain, shape (L, M): exact where the packing is periodic.
 
     Without the overload the ensemble is invariant under ``j -> j + 1``, and
-    the sum rule ``sum_j W[i, j] = M p + i M w`` then fixes each mean (MODEL.md).
+    the sum rule ``sum_j W[i, j] = M p + i M w`` then fixes each mean (docs/model.md).
     """
     return np.repeat(load.background(layers)[:, None], width, axis=1)

@@ -1,4 +1,4 @@
-"""The loads on a packing (MODEL.md, "Top loads" and "Gravity")."""
+"""The loads on a packing (docs/model.md, "Loads and units" and "Gravity")."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ class Load:
     Attributes
     ----------
     overload, pressure, gravity : float
-        ``F``, ``p`` and ``w`` of MODEL.md.
+        ``F``, ``p`` and ``w`` of docs/model.md.
     """
 
     overload: float

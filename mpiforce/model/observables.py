@@ -11,7 +11,7 @@ def horizontal_fluctuation(polytope):
 
     Ostojic and Panja parametrise the fluctuations of the horizontal forces
     on a grain by ``N4 - N3`` (frictionless) and ``T4`` (frictional); in
-    MODEL.md's names, per grain ``(i, j)``:
+    docs/model.md's names, per grain ``(i, j)``:
 
     - hexagonal: ``h[i, j] - h[i, j-1]``, the net horizontal force of its two side contacts;
       between walls a wall's force stands in for the missing neighbour of an

@@ -1,7 +1,7 @@
 """The force network ensemble as a sparse H-polytope.
 
 Every contact force of a packing is an affine function of the free
-parameters ``t`` (MODEL.md, "Why it is a polytope").  This module holds the
+parameters ``t`` (docs/model.md, "Why it is a polytope").  This module holds the
 result of that construction; the packings that build it live in
 ``hexagonal.py`` and ``rectangular.py``.
 """

@@ -1,4 +1,4 @@
-"""Rectangular packing of frictional grains (MODEL.md, "Rectangular packing").
+"""Rectangular packing of frictional grains (docs/model.md, "Rectangular packing").
 
 Free parameter: the tangential force ``Ta`` of every grain's lower-left
 contact (the paper's ``T_4``).  Dimension ``L M``; two Coulomb rows per
@@ -148,7 +148,7 @@ class RectangularPacking:
 
         ``N = (s0 + s1) / (2 mu)`` and ``T = (s1 - s0) / 2`` for a contact's
         rows ``s0 = mu N - T``, ``s1 = mu N + T``; then ``W = s Nb_UL - c Tb_UL
-        + s Na_UR + c Ta_UR`` (MODEL.md).
+        + s Na_UR + c Ta_UR`` (docs/model.md).
         """
         if self.mu < self.SLACK_W_MIN_MU:
             return None

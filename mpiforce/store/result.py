@@ -1,4 +1,4 @@
-"""The run file (INTERFACE.md, "Output file"): the only code that spells its dataset and attribute names.
+"""The run file (docs/reference.md, "The run file"): the only code that spells its dataset and attribute names.
 
 A run's result is a :class:`RunResult`: geometry, the response, one
 :class:`EnsembleResult` per ensemble (estimates, diagnostics and, where the
@@ -230,7 +230,7 @@ _DATASET_META = {
     "/j": ("1", "index j of a grain in its layer (lattice order, periodic mod M); dimension scale of every "
                 "(L, M) dataset; grain (i, j) sits at /geometry/x[i, j]", ("j",)),
     "/geometry/x": ("grain spacing", "horizontal position of grain (i, j) relative to the loaded grain, in lattice "
-                                     "order (with periodic sides wrapped into [-M/2, M/2) at the seam, MODEL.md); "
+                                     "order (with periodic sides wrapped into [-M/2, M/2) at the seam, docs/model.md); "
                                      "sort a layer with /geometry/x_order to plot it", _GRID),
     "/geometry/x_order": ("1", "per layer, the indices j in order of increasing x: x[i, x_order[i]] is sorted",
                           _GRID),

@@ -183,7 +183,7 @@ def main():
         zs = np.arange(1, r.L + 1)
         if r.path.stem in ("fig3-rect-L20-F3-mu0.3", "fig3-rect-L20-F3-mu0.7"):
             # The clipped width (no clamping; batch-jackknife band; for mu = 0.3 on x > 0 only, one peak's width,
-            # as the paper took it) and, thin, MODEL.md's dx.
+            # as the paper took it) and, thin, docs/model.md's dx.
             width = (lambda G: clipped_half_width(G, r.x)) if half else (lambda G: clipped_width(G, r.x))
             dx, dx_err = r.jackknife(width)
             line, = ax.plot(zs, dx, marker="o", ms=3,

@@ -5,7 +5,7 @@ Usage: .venv/bin/python studies/paper/beyond/lateral.py [--sweeps 100000] [--cha
 
 The question.  The paper says the overload leaves the lattice lines where
 ``W ~ delta``, the size of the horizontal-force fluctuations, and that
-``delta`` is set by the positivity of the forces.  In MODEL.md's hexagonal
+``delta`` is set by the positivity of the forces.  In docs/model.md's hexagonal
 packing the mean horizontal force of every layer is fixed by the lateral
 stress ratio ``k`` (``sum_j h = M k p / sqrt(3)``), a parameter the paper
 does not vary (its packing had side walls).  Since ``h >= 0``, ``k`` bounds how
