@@ -47,6 +47,7 @@ SCHEMA = {
         "lateral_sum": ((str,), None),  # the packing's default for its sides ("layer" if periodic), filled in by the plan
         "mu": (_NUM, _model_default(RectangularPacking, "mu")),
         "angle": (_NUM, _model_default(RectangularPacking, "angle")),
+        "floor": ((str,), _model_default(HexagonalPacking, "floor")),
     },
     "load": {
         "pressure": (_NUM, _model_default(Load, "pressure")),
@@ -75,14 +76,17 @@ SCHEMA = {
     "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
 KINDS = tuple(PACKINGS)
-# A packing key that only one kind has (the others are refused on the other kind).
-ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width")
+# A packing key that only one kind has (the others are refused on the other kind); ``floor`` both have.
+ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width", "floor")
             for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
 BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
-LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer"}
+LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs"}
+# Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
+# in tests/golden) stays what it was before them; reading the text back gives the same value.
+QUIET_KEYS = {"packing.floor": "pegs"}
 # The model's parameter names, and the scene keys that set them.
 PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
 
@@ -114,8 +118,11 @@ class Scene:
         return Scene({**self.values, **changes})
 
     def to_toml(self) -> str:
-        """The scene as TOML text, with every default filled in."""
-        return toml_text({section: {k: self.values.get(f"{section}.{k}" if section else k) for k in keys}
+        """The scene as TOML text, with every default filled in (but :data:`QUIET_KEYS` at their values)."""
+        def value(key):
+            v = self.values.get(key)
+            return None if key in QUIET_KEYS and v == QUIET_KEYS[key] else v
+        return toml_text({section: {k: value(f"{section}.{k}" if section else k) for k in keys}
                           for section, keys in SCHEMA.items()})
 
 

@@ -24,10 +24,13 @@ def test_size_estimate_matches_the_built_polytope(cls):
         assert P.C.nnz <= size.nnz_C and P.D.nnz <= size.nnz_D, (L, M)
 
 
-@pytest.mark.parametrize("boundary", [dict(lateral_sum="global"), dict(sides="walls")])
+@pytest.mark.parametrize("boundary", [dict(lateral_sum="global"), dict(sides="walls"), dict(floor="flat"),
+                                      dict(floor="flat", lateral_sum="global"), dict(floor="flat", sides="walls")])
 def test_size_of_the_other_boundaries_matches_the_built_polytope(boundary):
-    """Global lateral sum and walls: dimensions and counts exact; nonzeros of A, C, D bounds."""
+    """Global lateral sum, walls, flat floor: dimensions and counts exact; nonzeros of A, C, D bounds."""
     for L, M in [(1, 5), (2, 5), (3, 7), (4, 9), (5, 11), (7, 5), (8, 17), (9, 7), (10, 21)]:
+        if L == 1 and boundary.get("floor") == "flat":
+            continue  # one layer on a flat floor has no free force (refused)
         packing = HexagonalPacking(L, M, lateral=2.0 if L == 1 else 1.0, **boundary)
         size = packing.size()
         P = packing.polytope(__import__("mpiforce").Load(overload=0.5))

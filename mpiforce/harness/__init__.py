@@ -11,7 +11,7 @@ chains, store, analysis, run); nothing imports it but scripts and tests.
 - :mod:`~mpiforce.harness.runs`: a finished run file as the science scripts use it.
 """
 
-from .exact import exact_centroid, exact_mean_W
+from .exact import exact_centroid, exact_mean_W, vertex_centroid
 from .runs import RunFile
 from .replicas import Replica, geometric_checkpoints, mixing_summary, run_chains_timed, run_replica, running_mean
 from .tables import command_line, markdown_table, pyplot, save_figure, write_table
@@ -19,4 +19,4 @@ from .timing import chain_seconds_per_sweep, cpu_seconds, seconds_per_sweep, swe
 
 __all__ = ["Replica", "RunFile", "chain_seconds_per_sweep", "command_line", "cpu_seconds", "exact_centroid", "exact_mean_W",
            "geometric_checkpoints", "markdown_table", "mixing_summary", "pyplot", "run_chains_timed", "run_replica",
-           "running_mean", "save_figure", "seconds_per_sweep", "sweeps_for", "write_table"]
+           "running_mean", "save_figure", "seconds_per_sweep", "sweeps_for", "vertex_centroid", "write_table"]

@@ -33,6 +33,7 @@ from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, deepes
 SQRT3 = math.sqrt(3.0)
 SIDES = ("periodic", "walls")
 LATERAL_SUMS = ("layer", "global")
+FLOORS = ("pegs", "flat")
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,10 @@ class HexagonalPacking:
     lateral_sum : str or None
         ``"layer"`` or ``"global"``, periodic sides only; ``None`` gives
         ``"layer"`` with periodic sides and stays ``None`` between walls.
+    floor : str
+        ``"pegs"`` (supports at lattice sites, which take any force ``>= 0``)
+        or ``"flat"`` (a flat frictionless floor: one vertical reaction per
+        bottom grain, no horizontal force; ``L >= 2``; docs/boundaries.md).
     """
 
     layers: int
@@ -64,6 +69,7 @@ class HexagonalPacking:
     lateral: float = 1.0
     sides: str = "periodic"
     lateral_sum: str | None = None
+    floor: str = "pegs"
 
     kind: ClassVar[str] = "hexagonal"
 
@@ -72,6 +78,11 @@ class HexagonalPacking:
         object.__setattr__(self, "lateral", check_positive(
             "lateral", self.lateral, "at k = 0 the ensemble is a single point"))
         check_choice("sides", self.sides, SIDES)
+        check_choice("floor", self.floor, FLOORS)
+        if self.floor == "flat" and (self.layers == 1 or (self.sides == "walls" and self.layers == 2
+                                                          and self.width == 3)):
+            raise ParameterError("layers", "{layers} = %d on a flat {floor} leaves no free force: the bottom "
+                                 "layer's side contacts follow from its balance" % self.layers)
         if self.sides == "walls":
             if self.lateral_sum is not None:
                 raise ParameterError("lateral_sum", "{lateral_sum} applies to periodic sides only: between walls "
@@ -93,17 +104,20 @@ class HexagonalPacking:
         return self.sides == "walls"
 
     @property
+    def flat(self) -> bool:
+        """True on a flat frictionless floor."""
+        return self.floor == "flat"
+
+    @property
     def force_names(self) -> tuple:
-        """Forces owned by one grain: ``h, a, b``, and between walls ``wall`` (the wall's push on an edge grain)."""
-        return ("h", "a", "b", "wall") if self.walls else ("h", "a", "b")
+        """Forces owned by one grain: ``h, a, b``; between walls ``wall`` (the wall's push on an edge grain);
+        on a flat floor ``floor`` (its vertical reaction on a bottom grain)."""
+        return ("h", "a", "b") + (("wall",) if self.walls else ()) + (("floor",) if self.flat else ())
 
     @property
     def dim(self) -> int:
         """Number of free parameters ``d``."""
-        L, M = self.layers, self.width
-        if self.walls:
-            return (L + 1) // 2 * (M - 1) + L // 2 * (M - 2) - 2
-        return L * (M - 1) if self.lateral_sum == "layer" else L * M - 1
+        return self.size().dim
 
     def grains(self) -> np.ndarray:
         """Which slots of the ``(L, M)`` grid hold a grain, shape (L, M): all but ``j = M-1`` of odd walled layers."""
@@ -143,15 +157,32 @@ class HexagonalPacking:
         down a few lattice lines, so ``A`` has about ``4 L^2 M + 6 L M`` nonzeros (measured
         with layer sums: ``(4.0 .. 5.2) L^2 M``); with a global sum or walls that is an upper
         bound (measured 1.5-1.8x and 2.1-2.8x the true count), and ``C``, ``D`` no more.
+
+        On a flat floor (docs/boundaries.md, "Flat floor") the bottom layer has no free
+        force: periodic, ``d = (L - 1) (M - 1)`` with layer sums and ``(L - 1) M`` with a
+        global sum, ``m = (3 L - 1) M`` (the bottom layer's ``M`` side contacts and ``M``
+        floor contacts); between walls, ``d`` counts the neighbour contacts of the upper
+        ``L - 1`` layers, less two for an even ``L`` (the deepest even layer is then above
+        the bottom, as with pegs), and ``m`` is the pegs' count less ``M - 2`` (odd ``L``)
+        or ``M - 1`` (even ``L``).  The bottom layer's ``M`` side contacts each depend on
+        every force crossing a vertical cut, about ``L^2`` parameters, so the same
+        ``4 L^2 M + 6 L M`` stays a bound.
         """
         L, M = self.layers, self.width
         nnz = 4 * L * L * M + 6 * L * M
         if self.walls:
-            dim = (L + 1) // 2 * (M - 1) + L // 2 * (M - 2) - 2
+            upper = L - 1 if self.flat else L
+            dim = (upper + 1) // 2 * (M - 1) + upper // 2 * (M - 2) - (2 if not self.flat or L % 2 == 0 else 0)
             m = 3 * L * M - 5 * (L // 2) - L % 2
+            if self.flat:
+                m -= M - 2 if L % 2 else M - 1
         else:
-            dim = L * M - 1 if self.lateral_sum == "global" else L * (M - 1)
-            m = 3 * L * M
+            upper = L - 1 if self.flat else L
+            if self.lateral_sum == "global":
+                dim = upper * M - (0 if self.flat else 1)
+            else:
+                dim = upper * (M - 1)
+            m = 3 * L * M - (M if self.flat else 0)
         return PolytopeSize(dim=dim, n_constraints=m, n_grains=L * M, n_forces=len(self.force_names) * L * M,
                             nnz_A=nnz, nnz_C=nnz, nnz_D=nnz)
 
@@ -185,13 +216,37 @@ class HexagonalPacking:
         L, M, k = self.layers, self.width, self.lateral
         p, w = load.pressure, load.gravity
         one_sum = self.lateral_sum == "global"
+        flat = self.flat
         nfree = M if one_sum else M - 1
         d = self.dim
-        total = sum(M * k * (p + (i + 0.5) * w) / SQRT3 for i in range(L))
+        sums = [M * k * (p + (i + 0.5) * w) / SQRT3 for i in range(L)]
+        total = sum(sums)
         per_grain, w_rows = [], []
         a_up = b_up = None
+        zero = AffineLayer.constant(np.zeros(M), d)
+        cut = zero  # flat floor: sum over the layers above of h[i, j] + a[i, j+1] / 2, the forces crossing cut j
         for i in range(L):
-            if one_sum and i < L - 1:
+            bottom = flat and i == L - 1
+            if i == 0:
+                W = AffineLayer.constant(load.top(M), d)
+                aUR = bUL = zero
+            else:
+                aUR = a_up.shift(1)
+                bUL = b_up
+                W = (SQRT3 / 2) * (bUL + aUR)
+            w_rows.append(W.mat)
+            passed = W + AffineLayer.constant(np.full(M, w), d) if w else W
+            if bottom:
+                # No force reaches the floor sideways, so each bottom grain's x-balance fixes
+                # h[j] - h[j-1] = -(aUR - bUL) / 2; summed over the grains left of a cut (and by the balance
+                # of everything above), h[L-1, j] = c - cut[j], with c from the lateral sum (a constant:
+                # every layer passes sum_j a = (sum_j W + M w) / sqrt(3) down, whatever t is).
+                a_sums = sum((float(np.sum(load.top(M))) + i2 * M * w + M * w) / SQRT3 for i2 in range(L - 1))
+                c = (total + 0.5 * a_sums) / M  # the same with layer sums: their total
+                h = AffineLayer.constant(np.full(M, c), d) - cut
+                per_grain.append([h, zero, zero, passed])
+                break
+            if one_sum and (flat or i < L - 1):
                 # Every h of the layer is a parameter.
                 h = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
             elif one_sum:
@@ -201,44 +256,66 @@ class HexagonalPacking:
                 vals = np.concatenate([np.ones(M - 1), -np.ones(d), [total]])
                 h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, d + 1)))
             else:
-                lateral_sum = M * k * (p + (i + 0.5) * w) / SQRT3
+                lateral_sum = sums[i]
                 # h[i, j] for j < M-1 is parameter i*(M-1)+j; h[i, M-1] = sum - others.
                 rows = np.concatenate([np.arange(nfree), np.full(nfree, M - 1), [M - 1]])
                 cols = np.concatenate([i * nfree + np.arange(nfree), i * nfree + np.arange(nfree), [d]])
                 vals = np.concatenate([np.ones(nfree), -np.ones(nfree), [lateral_sum]])
                 h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, d + 1)))
-            if i == 0:
-                W = AffineLayer.constant(load.top(M), d)
-                aUR = bUL = AffineLayer.constant(np.zeros(M), d)
-            else:
-                aUR = a_up.shift(1)
-                bUL = b_up
-                W = (SQRT3 / 2) * (bUL + aUR)
-            w_rows.append(W.mat)
-            passed = W + AffineLayer.constant(np.full(M, w), d) if w else W
             dh = h - h.shift(-1)
             skew = 0.5 * (aUR - bUL) + dh
             a = passed * (1 / SQRT3) + skew
             b = passed * (1 / SQRT3) - skew
-            per_grain.append([h, a, b])
+            per_grain.append([h, a, b, zero] if flat else [h, a, b])
+            if flat:
+                cut = cut + h + 0.5 * a.shift(1)
             a_up, b_up = a, b
 
         D, d0 = assemble(per_grain, d)
         C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
-        t0 = np.concatenate([np.full(nfree, k * (p + (i + 0.5) * w) / SQRT3) for i in range(L)])[:d]
-        return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
-                             x=self.positions(), packing=self, load=load,
-                             W_from_slack=slack_map(*self._W_from_forces(load), C, w0))
+        if not flat:
+            t0 = np.concatenate([np.full(nfree, k * (p + (i + 0.5) * w) / SQRT3) for i in range(L)])[:d]
+            return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
+                                 x=self.positions(), packing=self, load=load,
+                                 W_from_slack=slack_map(*self._W_from_forces(load), C, w0))
+        exists = self.contacts().ravel()
+        d0 = np.where(exists, d0, np.nan)
+        A, b = sp.csc_array(D[exists]), d0[exists]
+        t0 = self._flat_interior_point(A, b, load)
+        E, e0 = self._W_from_forces(load)
+        row_of = np.cumsum(exists) - 1  # slack row of each existing force
+        E = sp.csr_array(E)
+        E = sp.csr_array((E.data, row_of[E.indices], E.indptr), shape=(L * M, int(exists.sum())))
+        return ForcePolytope(A=A, b=b, C=C, w0=w0, D=D, d0=d0, t0=t0, x=self.positions(), packing=self,
+                             load=load, W_from_slack=slack_map(E, e0, C, w0))
+
+    def _flat_interior_point(self, A, b, load: Load) -> np.ndarray:
+        """The deepest point of a flat-floor ensemble (one LP), or a one-line error where there is none.
+
+        On a flat floor the uniform ``h`` is not inside for a large overload: the two lattice lines
+        push their feet apart, and the bottom layer's side contacts between them would have to pull.
+        """
+        t0, margin = deepest_interior_point(A, b)
+        if not margin > 1e-9 * (load.pressure + abs(load.overload) + load.gravity * self.layers):
+            raise self._no_flat_network(load)
+        return t0
+
+    def _no_flat_network(self, load: Load) -> ParameterError:
+        """The error for a flat-floor scene with no force network strictly inside."""
+        return ParameterError("overload", "on a flat {floor} no force network lies strictly inside under "
+                              "{overload} = %r at {lateral} = %r: the bottom layer's side contacts%s cannot "
+                              "take the load's thrust (docs/boundaries.md, 'Flat floor')"
+                              % (load.overload, self.lateral, " and the walls" if self.walls else ""))
 
     def _W_from_forces(self, load: Load):
         """``W[i, j] = (sqrt(3)/2) (b[i-1, j] + a[i-1, j+1])``; the slacks are the forces ``(h, a, b)``."""
-        L, M = self.layers, self.width
+        L, M, per = self.layers, self.width, len(self.force_names)
         i, j = np.meshgrid(np.arange(1, L), np.arange(M), indexing="ij")
         row = (i * M + j).ravel()
-        b_ul = (((i - 1) * M + j) * 3 + 2).ravel()
-        a_ur = (((i - 1) * M + (j + 1) % M) * 3 + 1).ravel()
+        b_ul = (((i - 1) * M + j) * per + 2).ravel()
+        a_ur = (((i - 1) * M + (j + 1) % M) * per + 1).ravel()
         E = sp.csr_array((np.full(2 * row.size, SQRT3 / 2), (np.concatenate([row, row]), np.concatenate([b_ul, a_ur]))),
-                         shape=(L * M, 3 * L * M))
+                         shape=(L * M, per * L * M))
         e0 = np.zeros(L * M)
         e0[:M] = load.top(M)
         return E, e0
@@ -248,9 +325,14 @@ class HexagonalPacking:
         p, w = load.pressure, load.gravity
         d = self.dim
         wall_total = AffineLayer.constant(np.full(M, sum(k * (p + (i + 0.5) * w) / SQRT3 for i in range(L))), d)
+        flat = self.flat
         deepest_even = (L - 1) // 2 * 2
+        # On a flat floor with an even last layer, that layer's walls take up the totals (below).
+        eliminate = None if flat and deepest_even == L - 1 else deepest_even
         zero = AffineLayer.constant(np.zeros(M), d)
         rows = np.arange(M)
+        cut = zero  # flat floor: the forces crossing cut j (between bottom grains j and j+1) in the layers above
+        bottom_parity = (L - 1) % 2
 
         def at(layer, src, dst):
             """Row ``src`` of ``layer`` in row ``dst``, zero elsewhere."""
@@ -263,7 +345,8 @@ class HexagonalPacking:
         for i in range(L):
             even = i % 2 == 0
             inner = M - 1 if even else M - 2  # contacts between neighbours: h[i, 0..inner-1]
-            free = [j for j in range(inner) if not (i == deepest_even and j in (0, inner - 1))]
+            bottom = flat and i == L - 1
+            free = [] if bottom else [j for j in range(inner) if not (i == eliminate and j in (0, inner - 1))]
             h = AffineLayer(sp.csr_array((np.ones(len(free)), (free, n + np.arange(len(free)))), shape=(M, d + 1)))
             n += len(free)
             if i == 0:
@@ -279,6 +362,9 @@ class HexagonalPacking:
                 W = (SQRT3 / 2) * (bUL + aUR)
             w_rows.append(W.mat)
             passed = W + AffineLayer.constant(np.full(M, w), d) if w else W
+            if bottom:
+                per_grain.append(self._walled_bottom(passed, cut, wall_total, walls_above, zero, even, M, d))
+                break
             wall = zero
             if even:
                 # An edge grain rests on one lower contact, which carries its whole load 2 (W + w) / sqrt(3);
@@ -286,7 +372,7 @@ class HexagonalPacking:
                 # wall = h[i, M-2] + (that + bUL) / 2 on grain M-1.
                 edge = passed * (2 / SQRT3)
                 lean = [at(0.5 * (aUR + edge), 0, 0), at(0.5 * (edge + bUL), M - 1, M - 1)]
-                if i == deepest_even:  # each wall's total fixes the h next to it
+                if i == eliminate:  # each wall's total fixes the h next to it
                     h = h + at(wall_total - walls_above[0] - lean[0], 0, 0)
                     h = h + at(wall_total - walls_above[1] - lean[1], M - 1, M - 2)
                 pushes = [at(h, 0, 0) + lean[0], at(h, M - 2, M - 1) + lean[1]]
@@ -301,7 +387,9 @@ class HexagonalPacking:
             if even:  # an edge grain's missing lower contact is zero exactly, not by cancellation
                 a = a.take(np.where(rows == 0, -1, rows))
                 b = b.take(np.where(rows == M - 1, -1, rows))
-            per_grain.append([h, a, b, wall])
+            per_grain.append([h, a, b, wall] + ([zero] if flat else []))
+            if flat:
+                cut = cut + self._walled_crossings(i, h, a, b, bottom_parity)
             a_up, b_up = a, b
         assert n == d
         D, d0 = assemble(per_grain, d)
@@ -313,6 +401,8 @@ class HexagonalPacking:
         w0 = np.where(self.grains().ravel(), w0, np.nan)
         A, b = sp.csc_array(D[exists]), d0[exists]
         t0, margin = deepest_interior_point(A, b)
+        if flat and not margin > 1e-9 * (p + abs(load.overload) + w * L):
+            raise self._no_flat_network(load)
         if not margin > 1e-9 * (p + abs(load.overload) + w * L):
             raise ParameterError("lateral", f"{{lateral}} = {k!r} is too small for the walls to hold the edge grains "
                                  "of this box under this load: no force network lies strictly inside (each wall's "
@@ -320,34 +410,92 @@ class HexagonalPacking:
                                  "need k > 1/2, narrow ones also a smaller overload; docs/boundaries.md)")
         return ForcePolytope(A=A, b=b, C=C, w0=w0, D=D, d0=d0, t0=t0, x=self.positions(), packing=self, load=load)
 
+    @staticmethod
+    def _walled_bottom(passed, cut, wall_total, walls_above, zero, even, M, d):
+        """The last layer of a walled box on a flat floor: ``[h, a, b, wall, floor]``.
+
+        The floor's reaction carries each grain's load.  Each wall's total fixes
+        its push on an even last layer; the x-balance of everything left of the
+        cut between grains ``j`` and ``j + 1`` then gives ``h[j] = wall_total -
+        cut[j]`` (the left wall's total is all the force that crosses the cut).
+        """
+        rows = np.arange(M)
+        inner = M - 1 if even else M - 2
+        h = (wall_total - cut).take(np.where(rows < inner, rows, -1))
+        wall = zero
+        if even:
+            wall = ((wall_total - walls_above[0]).take(np.where(rows == 0, 0, -1))
+                    + (wall_total - walls_above[1]).take(np.where(rows == M - 1, M - 1, -1)))
+        return [h, zero, zero, wall, passed.take(np.where(rows < (M if even else M - 1), rows, -1))]
+
+    def _walled_crossings(self, i, h, a, b, bottom_parity):
+        """What layer ``i`` adds to the horizontal force across each cut of a walled box, by row ``j`` of the cut.
+
+        Cut ``j`` runs up from between grains ``j`` and ``j + 1`` of the last layer; a grain
+        it meets at its centre counts as left of it.  Layer ``i`` adds its side contact
+        across the cut and half of each contact to layer ``i + 1`` with one end on either side.
+        """
+        M = self.width
+        even = i % 2 == 0
+        n_here = M if even else M - 1
+        last = lambda layer: np.arange(M) + (1 if bottom_parity == 1 and layer % 2 == 0 else 0)  # noqa: E731
+        cuts = np.arange(M - 1 if bottom_parity == 0 else M - 2)  # cuts between grains of the last layer
+        J, J_below = last(i)[cuts], last(i + 1)[cuts]
+        x = self.positions()
+        inner = M - 1 if even else M - 2
+        rows, cols, vals = [], [], []
+        for q, lower in ((1, lambda u: u - 1 if even else u), (2, lambda u: u if even else u + 1)):
+            for u in range(n_here):
+                l = lower(u)
+                if not 0 <= l < (M if (i + 1) % 2 == 0 else M - 1):
+                    continue
+                crossing = (u <= J) != (l <= J_below)
+                for j in cuts[crossing]:
+                    assert (x[i + 1, l] > x[i, u]) == (u <= J[j]), "a cut crossed the wrong way"
+                    rows.append(j)
+                    cols.append(u + q * M)
+                    vals.append(0.5)
+        side = J <= inner - 1
+        rows += list(cuts[side])
+        cols += list(J[side])
+        vals += [1.0] * int(side.sum())
+        S = sp.csr_array((vals, (rows, cols)), shape=(M, 3 * M))
+        return AffineLayer(S @ sp.vstack([h.mat, a.mat, b.mat], format="csr"))
+
     def contacts(self) -> np.ndarray:
         """Which of each grain's forces exist, shape (L, M, len(force_names)).
 
-        Periodic: all.  Walls (``docs/boundaries.md``): ``h`` but at a layer's
+        Periodic on pegs: all.  Walls (``docs/boundaries.md``): ``h`` but at a layer's
         right end; ``a`` but on the left end of an even layer; ``b`` but on
         its right end; ``wall`` on both ends of an even layer only; nothing in
-        the empty slot of an odd layer.
+        the empty slot of an odd layer.  Flat floor: no ``a`` or ``b`` in the
+        bottom layer, whose grains have ``floor`` instead (and nothing else has it).
         """
         L, M = self.layers, self.width
         out = np.ones((L, M, len(self.force_names)), bool)
-        if not self.walls:
-            return out
-        out &= self.grains()[..., None]
-        out[0::2, -1, 0] = False
-        out[1::2, -2, 0] = False
-        out[0::2, 0, 1] = False
-        out[0::2, -1, 2] = False
-        out[..., 3] = False
-        out[0::2, 0, 3] = out[0::2, -1, 3] = True
+        if self.walls:
+            out &= self.grains()[..., None]
+            out[0::2, -1, 0] = False
+            out[1::2, -2, 0] = False
+            out[0::2, 0, 1] = False
+            out[0::2, -1, 2] = False
+            out[..., 3] = False
+            out[0::2, 0, 3] = out[0::2, -1, 3] = True
+        if self.flat:
+            floor = self.force_names.index("floor")
+            out[:-1, :, floor] = False
+            out[-1, :, 1:3] = False
+            out[-1, :, floor] &= self.grains()[-1]
         return out
 
 
 def hexagonal_packing(layers: int, width: int | None = None, *, lateral: float = 1.0, pressure: float = 1.0,
                       overload: float = 10.0, gravity: float = 0.0, sides: str = "periodic",
-                      lateral_sum: str | None = None) -> ForcePolytope:
+                      lateral_sum: str | None = None, floor: str = "pegs") -> ForcePolytope:
     """Force network ensemble of a hexagonal frictionless packing.
 
-    Shorthand for ``HexagonalPacking(layers, width, lateral, sides, lateral_sum).polytope(Load(overload,
+    Shorthand for ``HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(Load(overload,
     pressure, gravity))``; ``overload = 0`` gives the reference ensemble.
     """
-    return HexagonalPacking(layers, width, lateral, sides, lateral_sum).polytope(Load(overload, pressure, gravity))
+    return HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(
+        Load(overload, pressure, gravity))

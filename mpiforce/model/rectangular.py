@@ -35,12 +35,16 @@ class RectangularPacking:
         ``tan(angle)``).  At ``mu = 0`` the ensemble is the single point ``t = 0``.
     angle : float
         Contact angle from the horizontal, in degrees, strictly in (0, 90).
+    floor : str
+        ``"pegs"`` only: a flat frictionless floor is refused, because it is
+        not well-posed for this packing (docs/boundaries.md, "Flat floor").
     """
 
     layers: int
     width: int | None = None
     mu: float = 0.5
     angle: float = 45.0
+    floor: str = "pegs"
 
     kind: ClassVar[str] = "rectangular"
     force_names: ClassVar[tuple] = ("Na", "Ta", "Nb", "Tb")
@@ -52,6 +56,10 @@ class RectangularPacking:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(value):
                 raise ParameterError(name, f"{{{name}}} must be a finite number, got {value!r}")
             object.__setattr__(self, name, float(value))
+        if self.floor != "pegs":
+            raise ParameterError("floor", "{floor} = %r: a flat floor is not well-posed for the rectangular packing "
+                                 "(a bottom grain has 3 balance equations and one vertical reaction, and no side "
+                                 "contacts; docs/boundaries.md, 'Flat floor'); only 'pegs'" % (self.floor,))
         if not 0 < self.angle < 90:
             raise ParameterError("angle", f"{{angle}} must lie strictly between 0 and 90 degrees, got {self.angle!r}")
         if self.mu < 0:
@@ -169,9 +177,10 @@ class RectangularPacking:
 
 
 def rectangular_packing(layers: int, width: int | None = None, *, mu: float = 0.5, angle: float = 45.0,
-                        pressure: float = 1.0, overload: float = 3.0, gravity: float = 0.0) -> ForcePolytope:
+                        pressure: float = 1.0, overload: float = 3.0, gravity: float = 0.0,
+                        floor: str = "pegs") -> ForcePolytope:
     """Force network ensemble of a periodic rectangular frictional packing.
 
     Shorthand for ``RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))``.
     """
-    return RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))
+    return RectangularPacking(layers, width, mu, angle, floor).polytope(Load(overload, pressure, gravity))
