@@ -245,3 +245,69 @@ def test_dx_slope_reads_the_clipped_width_through_far_field_noise():
     assert dx_slope(holes, x) == pytest.approx(0.9866 * 0.25, rel=0.02)
     holes[15:29] = 0.0
     assert np.isnan(dx_slope(holes, x))
+
+
+def humps_off_the_line(L=30, M=61, frac=0.5, w=1.2):
+    """Two humps at |x| = ``frac`` (z - 1)/2, inside the lattice lines, narrow enough to leave a dip at the centre."""
+    x = grain_positions(L, M)
+    G = np.zeros((L, M))
+    for i in range(L):
+        sep = frac * i / 2
+        g = np.exp(-(x[i] - sep) ** 2 / (2 * w * w)) + np.exp(-(x[i] + sep) ** 2 / (2 * w * w))
+        G[i] = g / g.sum()
+    G[0] = np.isclose(x[0], 0.0)
+    return G, x
+
+
+def test_single_peak_criterion_on_constructed_profiles():
+    from mpiforce.analysis.profile import crossover_single_peak, hump_centre_gap, hump_position, single_peaked
+    G, x = gaussian(20, 41, 3.0)
+    assert single_peaked(G, x).all() and crossover_single_peak(G, x) == 1.0
+    assert (hump_centre_gap(G, x) < 0).all()
+    # Two Gaussians at +-4 of width w = 0.2 + 0.22 i merge into one peak where w reaches 4 (i = 17.3):
+    # on the lattice the first single-peaked depth is z = 19 or 20, and every deeper one is too.
+    G, x = two_peaks()
+    z_peak = crossover_single_peak(G, x)
+    assert z_peak in (19.0, 20.0) and single_peaked(G, x)[int(z_peak) - 1:].all()
+    assert not single_peaked(G, x)[int(z_peak) - 2]
+    # Hump minus centre, by hand, at z = 13: the hump sits at |x| = 4, the centre at 0 (an odd z).
+    i = 12
+    want = G[i][np.isclose(x[i], 4.0)].mean() - G[i][np.isclose(x[i], 0.0)].mean()
+    assert hump_centre_gap(G, x)[i] == pytest.approx(want) and hump_position(G, x)[i] == 4.0
+
+
+def test_negative_control_humps_off_the_lattice_line_fool_z_line_not_z_peak():
+    from mpiforce.analysis.profile import crossover_single_peak, hump_centre_gap, line_centre_gap
+    G, x = humps_off_the_line()
+    z_line = crossover_line_centre(G, x)
+    assert np.isfinite(z_line) and z_line < 12  # the line carries less than the centre: "crossed"
+    assert np.isnan(crossover_single_peak(G, x))  # but two humps remain down to the floor
+    deep = slice(15, 30)
+    assert (hump_centre_gap(G, x)[deep] > 0.01).all() and (line_centre_gap(G, x)[deep] < 0).all()
+
+
+def test_single_peak_within_errors_and_naive_error_bars():
+    """Noise on a single Gaussian: called single-peaked at every depth within 3 sigma; with no tolerance, not."""
+    from mpiforce.analysis.profile import crossover_single_peak, single_peaked
+    G, x = gaussian(20, 41, 3.0)
+    rng = np.random.default_rng(5)
+    err = 0.002
+    noisy = noisy_chains(G, err, rng, chains=8).mean(axis=0)
+    G_err = np.full(G.shape, err)
+    assert single_peaked(noisy, x, G_err).mean() >= 0.95
+    assert not single_peaked(noisy, x).all()  # negative control: exact comparison sees noise as humps
+    assert crossover_single_peak(noisy, x, G_err) <= 3.0 or single_peaked(noisy, x, G_err)[-1]
+
+
+def test_hump_centre_bootstrap_over_eight_chains_covers_the_truth():
+    from mpiforce.analysis.profile import hump_centre_gap
+    G, x = two_peaks()
+    exact = hump_centre_gap(G, x)
+    rng = np.random.default_rng(6)
+    means = noisy_chains(G, 0.001, rng, chains=8)
+    boot = ChainBootstrap(means.mean(axis=0), means, np.zeros(G.shape), 1.0)
+    value, sigma = boot.estimate(lambda g: hump_centre_gap(g, x), 200, rng)
+    z = (value - exact)[2:] / sigma[2:]
+    assert np.isfinite(z).all() and np.mean(np.abs(z) < 3.0) >= 0.9
+    # Negative control: an error ten times too small (the error of one grain over sqrt(80)) does not cover it.
+    assert np.mean(np.abs((value - exact)[2:]) < 3.0 * sigma[2:] / 10) < 0.6

@@ -40,6 +40,27 @@ profile (where ``c2`` is tiny) cannot move them; and both are continuous in
 profile whose peaks leave the lattice lines before they merge, ``z*_line``
 comes first.
 
+The paper's own criterion ("the two peaks disappear completely ... only a
+broad central peak persists", Ostojic and Panja 2006) is stricter, and it is
+:func:`crossover_single_peak`, ``z*_peak``:
+
+- single-peaked at a depth: its mirror average ``Gm(|x|)`` has its maximum at
+  the smallest ``|x|`` and does not increase outward, within errors: no
+  ``Gm`` stands above the centre's by more than ``n_sigma`` standard errors of
+  the difference, and no step ``Gm(next |x|) - Gm(|x|)`` outward is larger
+  than ``n_sigma`` of its own standard error (default :data:`SIGNIFICANCE`);
+  without errors, exactly;
+- ``z*_peak``: the first depth below which every depth is single-peaked (NaN
+  if the deepest is not).  A plateau flat within the errors passes, so read
+  it beside the hump's contrast;
+- hump minus centre (:func:`hump_centre_gap`): the largest ``Gm`` off the
+  centre minus ``Gm`` at the centre, wherever the hump is; beside ``line
+  minus centre`` (:func:`line_centre_gap`), which looks on the lattice line
+  only and so misses humps that have left it.
+
+Like ``z*`` (3 sigma), ``z*_peak`` moves with precision (smaller errors see
+smaller humps); its chain-bootstrap error says how much.
+
 Dependency rule: numpy and :mod:`~mpiforce.analysis.response`; inputs are plain arrays.
 """
 
@@ -193,3 +214,55 @@ def line_centre_gap(G, x):
 def crossover_line_centre(G, x) -> float:
     """``z*_line``: the first depth from ``z = 3`` down where the centre carries as much as the lattice line, interpolated."""
     return first_sign_change(line_centre_gap(G, x), first=3)
+
+
+def single_peaked(G, x, G_err=None, n_sigma: float = SIGNIFICANCE):
+    """Whether each depth is single-peaked (maximum at the centre, non-increasing outward, within errors); (L,) bool.
+
+    Parameters
+    ----------
+    G, x : ndarray, shape (L, M)
+    G_err : ndarray, shape (L, M), optional
+        Standard errors of ``G`` (independent between grains); without them
+        the test is exact (no tolerance).
+    n_sigma : float
+        Tolerance in standard errors of each difference.
+    """
+    L = G.shape[0]
+    out = np.ones(L, bool)
+    for i in range(L):
+        keys, gm = mirror(G, x, i)
+        e = mirror_error(G_err, x, i) if G_err is not None else np.zeros_like(gm)
+        above_centre = gm[1:] - gm[0] > n_sigma * np.hypot(e[1:], e[0])
+        rises = np.diff(gm) > n_sigma * np.hypot(e[1:], e[:-1])
+        out[i] = not (above_centre.any() or rises.any())
+    return out
+
+
+def crossover_single_peak(G, x, G_err=None, n_sigma: float = SIGNIFICANCE) -> float:
+    """``z*_peak``: the first depth below which every depth is :func:`single_peaked` (NaN if the deepest is not)."""
+    ok = single_peaked(G, x, G_err, n_sigma)
+    if not ok[-1]:
+        return np.nan
+    bad = np.flatnonzero(~ok)
+    return float(bad[-1] + 2) if bad.size else 1.0
+
+
+def hump_centre_gap(G, x):
+    """The largest ``Gm`` off the centre minus ``Gm`` at the centre, at every depth; shape (L,), NaN with one ``|x|``."""
+    out = np.full(G.shape[0], np.nan)
+    for i in range(G.shape[0]):
+        _, gm = mirror(G, x, i)
+        if gm.size > 1:
+            out[i] = np.max(gm[1:]) - gm[0]
+    return out
+
+
+def hump_position(G, x):
+    """The ``|x|`` of the largest ``Gm`` off the centre at every depth; shape (L,), NaN with one ``|x|``."""
+    out = np.full(G.shape[0], np.nan)
+    for i in range(G.shape[0]):
+        keys, gm = mirror(G, x, i)
+        if gm.size > 1:
+            out[i] = keys[1 + int(np.argmax(gm[1:]))]
+    return out
