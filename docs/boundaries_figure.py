@@ -1,6 +1,6 @@
-"""Draw docs/boundaries.png: the walled box's contacts, read off the model itself.
+"""Draw docs/boundaries.png (the walled box's contacts) and docs/boundaries_flat.png (the flat floor), read off the model.
 
-    PYTHONPATH=. .venv/bin/python docs/boundaries_figure.py [-o docs/boundaries.png]
+    PYTHONPATH=. .venv/bin/python docs/boundaries_figure.py [-o docs/boundaries.png] [--flat docs/boundaries_flat.png]
 
 Grains are drawn where ``HexagonalPacking.positions`` puts them, and a line
 for every contact the polytope owns (``contacts()``), coloured by its name;
@@ -16,7 +16,7 @@ import numpy as np
 from mpiforce.harness import pyplot
 from mpiforce.model import HexagonalPacking, Load
 
-COLOURS = {"h": "tab:blue", "a": "tab:green", "b": "tab:orange", "wall": "tab:red"}
+COLOURS = {"h": "tab:blue", "a": "tab:green", "b": "tab:orange", "wall": "tab:red", "floor": "tab:purple"}
 DZ = math.sqrt(3.0) / 2
 
 
@@ -57,7 +57,7 @@ def draw(layers=4, width=9, path="docs/boundaries.png"):
     floor = {round(2 * v) for v in np.arange(M - L % 2) - (M - 1) / 2 + (L % 2) / 2}
     ax.plot([v / 2 for v in floor], [-L * DZ] * len(floor), "k^", ms=7)
     ax.annotate("p + F", (0, 0.5), (0, 1.3), ha="center", arrowprops=dict(arrowstyle="->"))
-    for name, colour in COLOURS.items():
+    for name, colour in list(COLOURS.items())[:4]:
         ax.plot([], [], color=colour, lw=2.2, label={"h": "h: right neighbour", "a": "a: lower-left",
                                                     "b": "b: lower-right", "wall": "wall"}[name])
     ax.set_aspect("equal")
@@ -72,7 +72,56 @@ def draw(layers=4, width=9, path="docs/boundaries.png"):
     return Path(path)
 
 
+def draw_flat(layers=3, width=7, path="docs/boundaries_flat.png"):
+    """Two panels, periodic sides and walls, on a flat floor: every contact the model owns, and ``d``."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    L, M = layers, width
+    for ax, sides in zip(axes, ("periodic", "walls")):
+        packing = HexagonalPacking(L, M, sides=sides, floor="flat", lateral_sum="global" if sides == "periodic" else None)
+        P = packing.polytope(Load(3.0))
+        x, has = packing.positions(), packing.contacts()
+        for i in range(L):
+            for j in range(M):
+                if not np.isfinite(x[i, j]):
+                    continue
+                X, Z = x[i, j], -i * DZ
+                ends = {"h": (X + 1, Z), "a": (X - 0.5, Z - DZ), "b": (X + 0.5, Z - DZ),
+                        "wall": (np.sign(X) * M / 2, Z), "floor": (X, Z - 0.5)}
+                for q, name in enumerate(P.force_names):
+                    if has[i, j, q]:
+                        ax.plot([X, ends[name][0]], [Z, ends[name][1]], color=COLOURS[name], lw=2.2, zorder=1)
+                bottom = i == L - 1
+                ax.add_patch(plt.Circle((X, Z), 0.3, fc="#ffd" if bottom else "#eee", ec="k", lw=0.8, zorder=2))
+        ax.axhline(-(L - 1) * DZ - 0.5, color="k", lw=3)
+        if sides == "walls":
+            for side in (-1, 1):
+                ax.plot([side * M / 2] * 2, [0.8, -(L - 1) * DZ - 0.5], color="k", lw=3)
+        else:
+            for side in (-1, 1):
+                ax.plot([side * M / 2] * 2, [0.8, -(L - 1) * DZ - 0.5], color="k", lw=1, ls=":")
+        ax.annotate("p + F", (0, 0.5), (0, 1.3), ha="center", arrowprops=dict(arrowstyle="->"))
+        what = "periodic sides (seam dotted), one global sum" if sides == "periodic" else "walls"
+        ax.set_title(f"flat floor, {what}: L = {L}, M = {M}, d = {P.dim}", fontsize=10)
+        ax.set_aspect("equal")
+        ax.set_xlim(-M / 2 - 1.2, M / 2 + 1.2)
+        ax.set_ylim(-(L - 1) * DZ - 0.9, 1.9)
+        ax.set_yticks([-i * DZ for i in range(L)], [f"z = {i + 1}" for i in range(L)])
+        ax.set_xlabel("x (grain diameters from the loaded grain)")
+    for name, colour in COLOURS.items():
+        axes[0].plot([], [], color=colour, lw=2.2, label={"h": "h: right neighbour", "a": "a: lower-left",
+                                                         "b": "b: lower-right", "wall": "wall",
+                                                         "floor": "floor: vertical reaction"}[name])
+    fig.legend(loc="lower center", ncol=5, fontsize=8)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(path, dpi=120)
+    return Path(path)
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--out", default=str(Path(__file__).with_name("boundaries.png")))
-    print(draw(path=parser.parse_args().out))
+    parser.add_argument("--flat", default=str(Path(__file__).with_name("boundaries_flat.png")))
+    args = parser.parse_args()
+    print(draw(path=args.out))
+    print(draw_flat(path=args.flat))

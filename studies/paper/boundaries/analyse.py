@@ -130,12 +130,16 @@ def main():
                     lines.append(f"| {a} vs {b} | {z} | {d:.4f} | {s:.1f} |")
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.2))
+    drawn = [{} for _ in axes]  # depth -> the L of the runs drawn at it, per panel
     for name, r in runs.items():
-        for ax, z in zip(axes, (5, 15, min(r.L, 30))):
+        for ax, seen, z in zip(axes, drawn, (5, 15, min(r.L, 30))):
             if z <= r.L:
                 keys, gm = mirror(r.G, r.x, z - 1)
-                ax.plot(keys, gm, marker="o", ms=2.5, label=name)
-                ax.set_title(f"z = {z}")
+                ax.plot(keys, gm, marker="o", ms=2.5, label=f"{name} (z = {z})")
+                seen.setdefault(z, set()).add(r.L)
+    for ax, seen in zip(axes, drawn):  # titled by the depths actually drawn (the last panel: z = min(L, 30))
+        ax.set_title("; ".join(f"z = {z} (L = {', '.join(str(L) for L in sorted(Ls))})"
+                               for z, Ls in sorted(seen.items())), fontsize=8)
     for ax in axes:
         ax.set_xlabel("|x| (grain spacings)")
         ax.set_ylabel("G, mirror average")
