@@ -153,6 +153,9 @@ def test_flat_floor_balance_and_no_horizontal_force_on_the_floor(boundary, kw):
         np.testing.assert_allclose(np.nansum(P.W(t), axis=1), M * p + F + above * w, rtol=1e-12)
         floor = P.forces(t)[..., P.force_names.index("floor")]
         assert np.nansum(floor) == pytest.approx(M * p + F + P.packing.grains().sum() * w, rel=1e-12)
+        if P.W_from_slack is not None:  # the chains record W from the slacks: the same W
+            E, e0 = P.W_from_slack
+            np.testing.assert_allclose(E @ P.slack(t) + e0, P.C @ t + P.w0, rtol=1e-12, atol=1e-12 * scale)
 
 
 def test_negative_control_pegs_are_not_a_flat_floor():
