@@ -16,7 +16,8 @@ writes ``results.md`` and profile figures beside it (or in ``--out``):
   - hump minus centre (largest mirror-averaged G off the centre, minus the centre's) and line minus
     centre (on the lattice line) at z = 10, 20, 30;
 - E2 (flat floor against pegs): G on the lattice line at z = 10 for L = 10, 20, 30 on both floors, and
-  the L = 10 minus L = 20 difference with its error (the issue's 0.08 on pegs);
+  the L = 10 minus L = 20 difference with its error (the issue's 0.08 on pegs), at z = 3, 5, 8, 10 too,
+  and for the width controls ``e2-hex-L10-M41-*`` (L = 10 at L = 20's width);
 - figures: ``profiles_e1`` and ``profiles_e2`` (mirror-averaged G at z = 10, 20, 30) and ``line_e2``
   (G on the lattice line and at the centre against z).
 
@@ -38,6 +39,7 @@ from mpiforce.harness import RunFile, pyplot, save_figure, write_table
 
 HERE = Path(__file__).resolve().parent
 DEPTHS = (10, 20, 30)
+LINE_DEPTHS = (3, 5, 8, 10)  # E2: where G on the lattice line is compared across L
 MIN_CHAINS = 8
 
 
@@ -67,10 +69,12 @@ def measures(r, G):
     for z in DEPTHS:
         out += [hc[z - 1], lc[z - 1]] if z <= r.L else [np.nan, np.nan]
     out += [lattice_line(G, r.x, 10), centre(G, r.x, 10)] if r.L >= 10 else [np.nan, np.nan]
+    out += [lattice_line(G, r.x, z) if z <= r.L else np.nan for z in LINE_DEPTHS]
     return np.array(out, dtype=float)
 
 
-NAMES = ["z_line", "z_peak"] + [f"{q}{z}" for z in DEPTHS for q in ("hc", "lc")] + ["line10", "centre10"]
+NAMES = (["z_line", "z_peak"] + [f"{q}{z}" for z in DEPTHS for q in ("hc", "lc")] + ["line10", "centre10"]
+         + [f"line_at{z}" for z in LINE_DEPTHS])
 
 
 def find_run(name, dirs):
@@ -183,6 +187,19 @@ def main(argv=None):
         else:
             cells.append("-")
         lines.append(f"| {floor} | " + " | ".join(cells) + " |")
+    lines += ["", "The same difference, G on the lattice line at L = 10 minus L = 20, at other depths (is it the "
+              "floor's, or the whole packing's?):", "",
+              "| floor | L = 10 run | " + " | ".join(f"z = {z}" for z in LINE_DEPTHS) + " |",
+              "|---|---|" + "---|" * len(LINE_DEPTHS)]
+    for floor, names in zip(("pegs", "flat"), e2):
+        # M = 2L + 1 = 21, and the width control at M = 41 (L = 20's width): the depth's effect, or the width's?
+        for small, label in ((names[0], "M = 21"), (names[0].replace("-L10-", "-L10-M41-"), "M = 41")):
+            if small in values and names[1] in values:
+                cells = []
+                for z in LINE_DEPTHS:
+                    (a, ea), (b, eb) = values[small][f"line_at{z}"], values[names[1]][f"line_at{z}"]
+                    cells.append(f"{a - b:+.4f} +- {np.hypot(ea, eb):.4f}")
+                lines.append(f"| {floor} | {label} | " + " | ".join(cells) + " |")
     lines += ["", "Figures: `profiles_e1.png` (E1), `profiles_e2.png` and `line_e2.png` (E2), beside this table."]
     e1_names = [n for n in scenes if n.startswith("e1-")]
     profile_figure(runs, e1_names, out / "profiles_e1", "E1, hexagonal L = 30: F, k and walls")
