@@ -14,6 +14,12 @@ Three boundaries (``sides``, ``lateral_sum``):
   neighbours in a layer, ``h[i, 0..M-2]`` (even) and ``h[i, 0..M-3]`` (odd),
   but for the two next to the walls in the deepest even layer, which follow
   from the walls' fixed totals; ``d = ceil(L/2) (M-1) + floor(L/2) (M-2) - 2``.
+
+Two floors (``floor``): pegs at lattice sites (the default; the last layer's
+``a``, ``b`` end on them), or a flat frictionless floor, on which every
+bottom grain rests by one vertical contact ``floor``; its side contacts then
+follow from the forces crossing a vertical cut, so the bottom layer has no
+free parameter (docs/boundaries.md, "Flat floor").
 """
 
 from __future__ import annotations
