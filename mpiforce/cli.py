@@ -35,7 +35,8 @@ def _parser():
     e.add_argument("scene")
     e.add_argument("-o", "--output", required=True)
     e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    e.add_argument("--sparse", action="store_true", help="A and D as CSR parts")
+    e.add_argument("--sparse", action="store_true", help="A, C and D as CSR parts (NAME_data, NAME_indices, "
+                   "NAME_indptr, NAME_shape); C also dense while L M d <= 5e7")
     e.add_argument("--force", action="store_true", help="replace an existing output file")
     sl = sub.add_parser("slurm", help="print an sbatch script that runs the scenes to the end")
     sl.add_argument("scenes", nargs="+")
@@ -108,26 +109,87 @@ def refuse_conflicting_flags(args) -> None:
                          "the output, --force discards both and starts over; give one of them")
 
 
-class StopFlag:
-    """Set by SIGTERM, SIGINT, SIGUSR1 or SIGUSR2; polled by the chains between blocks of sweeps.
+class Interrupted(BaseException):
+    """A second Ctrl-C during a run, or SIGINT, SIGTERM or SIGHUP during a command that only reads and writes files.
 
-    Installed by :func:`main` before anything heavy is imported, so a signal
-    during start-up also ends in a checkpoint and exit status 3.
+    A ``BaseException``, like ``KeyboardInterrupt``: every writer's clean-up
+    (its temporary files removed) runs on the way out, and :func:`main`
+    turns it into one line and exit status ``128 + signum``.
     """
 
-    SIGNALS = ("SIGTERM", "SIGINT", "SIGUSR1", "SIGUSR2")
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+class StopFlag:
+    """Set by SIGTERM, SIGINT, SIGHUP, SIGUSR1 or SIGUSR2; polled by the chains between blocks of sweeps.
+
+    Installed by :func:`main` before anything heavy is imported, so a signal
+    during start-up also ends in a checkpoint and exit status 3.  SIGHUP (a
+    closed terminal or ssh session) is a stop like SIGTERM.  A second SIGINT
+    (Ctrl-C pressed again, say while the chains are pooled or the output
+    written, when no checkpoint boundary comes) stops at once: it raises
+    :class:`Interrupted`, the temporary files are removed and the last
+    checkpoint is kept for ``--resume``.  With ``loud`` (rank 0), the first
+    SIGINT says so on stderr.
+    """
+
+    SIGNALS = ("SIGTERM", "SIGINT", "SIGHUP", "SIGUSR1", "SIGUSR2")
 
     def __init__(self):
         self.signum = None
         self.previous = {}
+        self.loud = True
 
     def __call__(self) -> bool:
         return self.signum is not None
 
     def _handle(self, signum, frame):
-        self.signum = signum
+        import signal
+        if signum == signal.SIGINT and self.signum is not None:
+            raise Interrupted(signum)
+        if signum == signal.SIGINT and self.loud:
+            os_write_stderr("\nmpiforce: SIGINT: stopping at the next checkpoint (Ctrl-C again stops at once, "
+                            "keeping the last checkpoint)\n")
+        if self.signum is None:
+            self.signum = signum
 
     def install(self) -> "StopFlag":
+        import signal
+        for name in self.SIGNALS:
+            sig = getattr(signal, name)
+            self.previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def restore(self) -> None:
+        import signal
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        self.previous = {}
+
+
+def os_write_stderr(text: str) -> None:
+    """Write to stderr from a signal handler (unbuffered, never raising)."""
+    import os
+    try:
+        os.write(2, text.encode())
+    except OSError:
+        pass
+
+
+class InterruptOnSignal:
+    """For the commands that only read and write files: SIGTERM and SIGHUP interrupt them as Ctrl-C does."""
+
+    SIGNALS = ("SIGTERM", "SIGHUP")
+
+    def __init__(self):
+        self.previous = {}
+
+    def _handle(self, signum, frame):
+        raise Interrupted(signum)
+
+    def install(self) -> "InterruptOnSignal":
         import signal
         for name in self.SIGNALS:
             sig = getattr(signal, name)
@@ -174,26 +236,34 @@ def cmd_run(args, comm, stream=None, should_stop=None):
 def cmd_export(args):
     import numpy as np
 
-    from .run import load_scene
-    from .store import check_writable, written_new
+    from .run import check_export_memory, load_scene
+    from .store import OutputLock, check_writable, written_new
     plan = load_scene(args.scene, args.set, allow_reference=True)
     out = check_writable(args.output, force=args.force, inputs=[args.scene])
+    size = plan.packing.size()
+    if not args.sparse:  # before anything is built: the dense matrices' sizes are known exactly
+        for name, rows in (("A", size.n_constraints), ("C", size.n_grains), ("D", size.n_forces)):
+            if rows * size.dim > DENSE_LIMIT:
+                raise SceneError(f"export: {name} would be dense {rows} x {size.dim} = {rows * size.dim:.3g} "
+                                 f"entries > {DENSE_LIMIT:.0e}; use --sparse")
+    check_export_memory(plan, dense=not args.sparse)
     P = plan.polytope()
-    arrays = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0, C=P.C.toarray())
-    m, d = P.A.shape
+    arrays = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0)
     if args.sparse:
-        for name, mat in (("A", P.A.tocsr()), ("D", P.D)):
+        for name, mat in (("A", P.A.tocsr()), ("C", P.C.tocsr()), ("D", P.D.tocsr())):
             arrays.update({f"{name}_data": mat.data, f"{name}_indices": mat.indices,
                            f"{name}_indptr": mat.indptr, f"{name}_shape": np.array(mat.shape)})
+        if size.n_grains * size.dim <= DENSE_LIMIT:
+            arrays["C"] = P.C.toarray()  # as before CSR parts of C existed, where it is small enough
     else:
-        if m * d > DENSE_LIMIT:
-            raise SceneError(f"export: m * d = {m * d:.3g} > {DENSE_LIMIT:.0e}; use --sparse")
-        arrays.update(A=P.A.toarray(), D=P.D.toarray())
+        arrays.update(A=P.A.toarray(), C=P.C.toarray(), D=P.D.toarray())
     arrays.update(npz_description(plan, P))
-    with written_new(out, args.force) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-    print(export_summary(out, plan, P, args.sparse), file=sys.stderr)
+    with OutputLock(out):  # one writer per output: a second export to it is refused, not interleaved
+        check_writable(out, force=args.force, inputs=[args.scene])  # again, under the lock
+        with written_new(out, args.force) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
+        print(export_summary(out, plan, P, args.sparse), file=sys.stderr)
     return 0
 
 
@@ -290,16 +360,12 @@ def main(argv=None, comm=None) -> int:
             if comm is None:
                 from mpi4py import MPI
                 comm = MPI.COMM_WORLD
+            flag.loud = comm.rank == 0
             return cmd_run(args, comm, should_stop=flag)
-        if args.command == "export":
-            return cmd_export(args)
         if args.command == "slurm":
             return cmd_slurm(args)
-        if args.command == "export-arviz":
-            from .analysis.interop import export_arviz
-            print(f"mpiforce: wrote {export_arviz(args.run, args.output, force=args.force)}", file=sys.stderr)
-            return 0
-        return cmd_report(args)
+        flag = InterruptOnSignal().install()
+        return _on_rank_zero(comm, lambda: _file_command(args))
     except SceneError as exc:
         if comm is not None and comm.size > 1:
             if not exc.collective:
@@ -312,9 +378,71 @@ def main(argv=None, comm=None) -> int:
             return 2  # MPI is not up yet (a bad command line): rank 0 of the launcher says it
         print(f"mpiforce: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
+    except (KeyboardInterrupt, Interrupted) as exc:
+        import signal
+        signum = getattr(exc, "signum", signal.SIGINT)
+        kept = "; the last checkpoint is kept: run again with --resume" if flag.__class__ is StopFlag else ""
+        print(f"\nmpiforce: interrupted by {signal.Signals(signum).name}; no output was written{kept}",
+              file=sys.stderr, flush=True)
+        if comm is not None and comm.size > 1 and flag.__class__ is StopFlag:
+            comm.Abort(128 + signum)  # the other ranks may wait in a collective call for this one
+        return 128 + signum
+    except RecursionError:
+        print("mpiforce: error: an input is nested too deeply to be read", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: one line all the same (MPIFORCE_TRACEBACK=1 shows where)
+        import os
+        if os.environ.get("MPIFORCE_TRACEBACK"):
+            raise
+        print(f"mpiforce: internal error: {exc.__class__.__name__}: {one_line(str(exc))[:300]} (please report it; "
+              "MPIFORCE_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        if comm is not None and comm.size > 1:
+            comm.Abort(1)
+        return 1
     finally:
         if flag is not None:
             flag.restore()
+
+
+def _file_command(args) -> int:
+    """``export``, ``export-arviz`` or ``report``: read files, write one output."""
+    if args.command == "export":
+        return cmd_export(args)
+    if args.command == "export-arviz":
+        from .analysis.interop import export_arviz
+        print(f"mpiforce: wrote {export_arviz(args.run, args.output, force=args.force)}", file=sys.stderr)
+        return 0
+    return cmd_report(args)
+
+
+def _on_rank_zero(comm, command) -> int:
+    """Run ``command`` on rank 0 only (under mpirun the ranks would race for one output); every rank gets its status.
+
+    Without MPI initialised (the console script under mpirun), the ranks
+    the launcher numbers 1, 2, ... do nothing and return 0; rank 0 does
+    the work and its status is the job's.
+    """
+    if comm is None or comm.size == 1:
+        if comm is None and _launcher_rank() not in (None, 0):
+            return 0
+        return command()
+    status = None
+    if comm.rank == 0:
+        try:
+            status = command()
+        except SceneError as exc:
+            print(f"mpiforce: error: {one_line(str(exc))}", file=sys.stderr)
+            status = 2
+        except (KeyboardInterrupt, Interrupted) as exc:
+            import signal
+            signum = getattr(exc, "signum", signal.SIGINT)
+            print(f"\nmpiforce: interrupted by {signal.Signals(signum).name}; no output was written",
+                  file=sys.stderr, flush=True)
+            status = 128 + signum
+        except Exception as exc:  # a bug: the other ranks must not wait for rank 0 forever
+            print(f"mpiforce: internal error: {exc.__class__.__name__}: {one_line(str(exc))[:300]}", file=sys.stderr)
+            status = 1
+    return comm.bcast(status, root=0)
 
 
 def one_line(text: str) -> str:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..store import ENSEMBLES, check_space, check_writable, describe_dataset, read_result, written_new
+from ..store import ENSEMBLES, OutputLock, check_space, check_writable, describe_dataset, read_result, written_new
 
 
 def to_inference_data(run):
@@ -106,12 +106,15 @@ def export_arviz(run_path, out_path, force: bool = False) -> Path:
     """Write the run's traces as an arviz netCDF file; returns its path.
 
     An existing ``out_path`` is replaced only with ``force``; the run file
-    itself never.  The file is written to ``OUT.partial`` and renamed.
+    itself never.  The file is written to a temporary name unique to the
+    process and renamed, under ``OUT.lock``.
     """
     out_path = check_writable(out_path, force=force, inputs=[run_path])
     idata = to_inference_data(read_result(run_path))
     # HDF5 under h5netcdf can crash on a full disk, so the room is checked first (uncompressed size).
     check_space(out_path, sum(idata[group].nbytes for group in idata.groups()) + 2 ** 18)
-    with written_new(out_path, force) as tmp:
-        idata.to_netcdf(str(tmp))
+    with OutputLock(out_path):
+        check_writable(out_path, force=force, inputs=[run_path])  # again, under the lock
+        with written_new(out_path, force) as tmp:
+            idata.to_netcdf(str(tmp))
     return out_path

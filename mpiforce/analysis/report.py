@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..store import OutputFileError, check_writable, read_result, written_new
+from ..store import OutputFileError, OutputLock, check_writable, read_result, written_together
 from .convergence import autocorrelation, integrated_time
 from .criteria import RHAT_LIMIT, WARN_MIN_ESS, ess_too_small, rhat_too_large
 from .bootstrap import BatchJackknife
@@ -393,37 +393,48 @@ def write_report(run_path, out_dir=None, qmodel=False, force=False) -> tuple[str
     """Summary text, PNGs, a self-contained ``report.html`` and ``report.pdf``.
 
     With ``qmodel`` the response profiles show the q-model's mean beside ``G``.
-    Files of an earlier report are replaced only with ``force``; each file
-    is written to ``NAME.partial`` and renamed.
+    Files of an earlier report are replaced only with ``force``; every file
+    is written to a temporary name and they are renamed into place together
+    once all are written (so an error or Ctrl-C on the way leaves no half
+    report), under the directory's ``report.lock``.
 
     Returns ``(summary text, [files written])``.
     """
-    from matplotlib.backends.backend_pdf import PdfPages
-    plt = _plt()
     run = read_result(run_path)
     out_dir = check_report_dir(run_path, out_dir, force)
+    with OutputLock(out_dir / "report"):  # report.lock: one report at a time into one directory
+        check_report_dir(run_path, out_dir, force)  # again, now that no other report can write there
+        with written_together(force) as new:
+            text, files = _write_files(run, out_dir, qmodel, new)
+    return text, files
+
+
+def _write_files(run, out_dir, qmodel, new) -> tuple[str, list[Path]]:
+    """Every file of the report, each to the temporary name ``new(path)`` gives (published together)."""
+    from matplotlib.backends.backend_pdf import PdfPages
+    plt = _plt()
     text = summary_text(run)
     files = []
 
     def write(name, data: bytes):
-        with written_new(out_dir / name, force) as tmp:
-            tmp.write_bytes(data)
+        tmp = new(out_dir / name)
+        tmp.write_bytes(data)
         files.append(out_dir / name)
 
     write("summary.txt", text.encode())
     figures, acf_notes = report_figures(run, qmodel)
     images = {}
-    with written_new(out_dir / "report.pdf", force) as tmp:
-        with PdfPages(tmp) as pdf:
-            pdf.infodict()["Title"] = f"mpiforce report: {scene_name(run)}"
-            for page in text_pages(run, text):
-                pdf.savefig(page)
-                plt.close(page)
-            for name, _, fig in figures:
-                images[name] = _png(fig)
-                write(f"{name}.png", images[name])
-                pdf.savefig(fig)
-                plt.close(fig)
+    pdf_tmp = new(out_dir / "report.pdf")
+    with PdfPages(pdf_tmp) as pdf:
+        pdf.infodict()["Title"] = f"mpiforce report: {scene_name(run)}"
+        for page in text_pages(run, text):
+            pdf.savefig(page)
+            plt.close(page)
+        for name, _, fig in figures:
+            images[name] = _png(fig)
+            write(f"{name}.png", images[name])
+            pdf.savefig(fig)
+            plt.close(fig)
     files.append(out_dir / "report.pdf")
     write("report.html", _html(run, text, figures, images, acf_notes).encode())
     return text, files

@@ -59,3 +59,28 @@ def check_memory(plan, comm, available=None) -> None:
                              "reduce sampler.chains, sampler.trace_draws, sampler.batches, sampler.layers or the "
                              "packing")
     on_every_rank(comm, check)
+
+
+def export_need(plan, dense: bool) -> int:
+    """Bytes ``export`` needs, from the scene alone: one polytope, the runtime, and the dense arrays it writes.
+
+    Dense: ``A`` (m x d), ``C`` (L M x d) and ``D`` (rows of D x d), 8 bytes
+    each, twice (the array and ``np.savez``'s copy); sparse: the CSR parts.
+    """
+    from .plan import MODEL_BYTES_PER_NONZERO, RUNTIME_BYTES
+    size = plan.packing.size()
+    model = MODEL_BYTES_PER_NONZERO * size.nnz_A + RUNTIME_BYTES
+    if dense:
+        cells = (size.n_constraints + size.n_grains + size.n_forces) * size.dim
+        return model + 2 * 8 * cells
+    return model + 2 * 12 * (size.nnz_A + size.nnz_C + size.nnz_D)
+
+
+def check_export_memory(plan, dense: bool, available=None) -> None:
+    """Refuse an ``export`` that would not fit in this machine's memory, before anything is built."""
+    free = available_memory() if available is None else available
+    need = export_need(plan, dense)
+    if free is not None and need > free:
+        hint = "; --sparse needs less" if dense else ""
+        raise SceneError(f"export of scene {plan.name!r} would need about {need / 2 ** 30:.3g} GB of memory, "
+                         f"{free / 2 ** 30:.3g} GB is available (MemAvailable){hint}")

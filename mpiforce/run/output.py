@@ -2,76 +2,13 @@
 
 from __future__ import annotations
 
-import fcntl
-import os
-import socket
 from pathlib import Path
 
 from ..errors import SceneError
-from ..store import Checkpoint, check_writable, checkpoint_dir, file_fingerprint, identity_text, parent_problem, read_status
+from ..store import Checkpoint, check_writable, checkpoint_dir, file_fingerprint, identity_text, read_status
+from ..store.files import OutputLock
 
-
-class OutputLock:
-    """An exclusive ``flock`` on ``OUT.h5.lock``, held by rank 0 for the whole run.
-
-    The kernel releases it when the process ends, however it ends, so a
-    killed run never leaves a stale lock; a second run aimed at the same
-    output is refused while the first is alive.  :meth:`release` removes
-    the file (a clean exit leaves none), while still holding the lock; so
-    :meth:`acquire` checks, once it has the lock, that the file it locked
-    is still the one at the path (else it locked a file just removed, and
-    tries again on the new one).  Only a run killed outright leaves the
-    file, unlocked and harmless.
-    """
-
-    def __init__(self, out_path):
-        self.path = Path(str(out_path) + ".lock")
-        self.fh = None
-
-    def acquire(self) -> "OutputLock":
-        while True:
-            fh = self._open()
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                fh.seek(0)
-                holder = fh.read().strip() or "another process"
-                fh.close()
-                raise SceneError(f"{self.path.with_suffix('')}: another mpiforce run ({holder}) is writing this output")
-            if self._still_at_path(fh):
-                break
-            fh.close()  # its holder removed it before we locked it: lock the new one
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"pid {os.getpid()} on {socket.gethostname()}")
-        fh.flush()
-        self.fh = fh
-        return self
-
-    def _open(self):
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            return open(self.path, "a+")
-        except OSError as exc:
-            cause = parent_problem(self.path) or exc.strerror or str(exc)
-            raise SceneError(f"{self.path.with_suffix('')}: cannot create the output's lock file {self.path.name} "
-                             f"({cause})") from None
-
-    def _still_at_path(self, fh) -> bool:
-        try:
-            here, held = os.stat(self.path), os.fstat(fh.fileno())
-            return (here.st_dev, here.st_ino) == (held.st_dev, held.st_ino)
-        except FileNotFoundError:
-            return False
-
-    def release(self) -> None:
-        if self.fh is not None:
-            try:
-                self.path.unlink()
-            except OSError:
-                pass  # the lock is released below all the same
-            self.fh.close()
-            self.fh = None
+__all__ = ["OutputLock", "create_checkpoint", "prepare_output"]
 
 
 def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
@@ -97,6 +34,7 @@ def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
     lock.acquire()
     ckpt = Checkpoint(checkpoint_dir(out_path), plan.identity())
     ckpt.check_place()
+    ckpt.clear_temporaries()
     exists = Path(out_path).exists()
     existing = read_status(out_path) if exists else None
     same = existing is not None and existing.get("identity") == identity_text(plan.identity())
@@ -121,6 +59,11 @@ def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
         if ours:
             check_writable(out_path, force=True)
             return "resume"
+        if ckpt.has_chains() and not force and not ckpt.exists():
+            # Chain files without their run's record: whose they are cannot be told, so they are not discarded.
+            raise SceneError(f"{ckpt.directory}: holds chain checkpoints but no readable meta.json (the record of "
+                             "the run they belong to); not resuming or discarding them (pass --force to discard "
+                             "them, or restore meta.json)")
     elif ckpt.has_chains() and not force:
         raise SceneError(f"{ckpt.directory}: a checkpoint of an unfinished run exists; "
                          "pass --resume to continue it or --force to start over")

@@ -24,12 +24,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import secrets
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SceneError
+from .files import OutputFileError, create_exclusive, not_regular, open_regular
 from .result import identity_text
 
 ENSEMBLE_NAMES = ("loaded", "reference")
@@ -57,19 +59,25 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
+    """Write ``path`` through a temporary name unique to this process, created exclusively, never through a link."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp")
     try:
-        with open(tmp, "wb") as fh:
+        with os.fdopen(create_exclusive(tmp), "wb") as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
+        kind = not_regular(path)
+        if kind is not None:
+            raise CheckpointError(f"{path}: is {kind}, not a checkpoint file; move it away")
         os.replace(tmp, path)
         _fsync_dir(path.parent)
-    except OSError as exc:
+    except BaseException as exc:
         try:
             tmp.unlink(missing_ok=True)
         except OSError:
             pass
+        if not isinstance(exc, OSError):
+            raise
         raise CheckpointError(f"{path}: checkpoint write failed ({exc.strerror or exc}); "
                               "the previous checkpoint is still valid") from None
 
@@ -135,6 +143,17 @@ class Checkpoint:
             if strangers:
                 raise CheckpointError(f"{d}: holds {strangers[0]!r}, which is not part of an mpiforce checkpoint; "
                                       "move it away")
+            for n in sorted(names):
+                kind = not_regular(d / n)  # a FIFO would block its reader forever, a link lead elsewhere
+                if kind is not None:
+                    raise CheckpointError(f"{d / n}: is {kind}, not a checkpoint file; move it away")
+
+    def clear_temporaries(self) -> None:
+        """Remove the temporary files that writers killed mid-write left (``*.tmp``; call under the run's lock)."""
+        if self.directory.is_dir() and not self.directory.is_symlink():
+            for tmp in self.directory.glob("*.tmp"):
+                if not_regular(tmp) is None:
+                    tmp.unlink(missing_ok=True)
 
     def exists(self) -> bool:
         return (self.directory / "meta.json").is_file()
@@ -165,8 +184,11 @@ class Checkpoint:
 
     def _meta(self) -> dict:
         try:
-            meta = json.loads((self.directory / "meta.json").read_text())
-        except (OSError, ValueError) as exc:
+            with open_regular(self.directory / "meta.json", "a checkpoint's meta.json") as fh:
+                meta = json.loads(fh.read().decode())
+        except OutputFileError as exc:
+            raise CheckpointError(str(exc)) from None
+        except (OSError, ValueError, RecursionError) as exc:
             raise CheckpointError(f"{self.directory}: checkpoint metadata unreadable "
                                   f"({exc.__class__.__name__})") from None
         if not isinstance(meta, dict):
@@ -199,9 +221,10 @@ class Checkpoint:
     def segments(self) -> list[float]:
         """Sampling seconds of the earlier segments of this run (each ended by a signal)."""
         try:
-            done = json.loads((self.directory / "segments.json").read_text())
+            with open_regular(self.directory / "segments.json", "a checkpoint's segments.json") as fh:
+                done = json.loads(fh.read().decode())
             return [float(s) for s in done]
-        except (OSError, ValueError, TypeError):
+        except (OSError, ValueError, TypeError, RecursionError, OutputFileError):
             return []
 
     def add_segment(self, seconds: float) -> None:
@@ -237,7 +260,7 @@ class Checkpoint:
             version, ensemble, chain or shape.
         """
         path = self.chain_path(ensemble, index)
-        if not path.exists():
+        if not os.path.lexists(path):
             return None
         arrays, record = self._read(path)
         what = f"chain {record.get('chain')} of the {_ensemble_name(record.get('ensemble'))} ensemble of scene " \
@@ -266,7 +289,11 @@ class Checkpoint:
             return CheckpointError(f"{path}: checkpoint file is damaged ({reason}); "
                                    "delete it to restart that chain from its seed")
         try:
-            with np.load(path, allow_pickle=False) as z:
+            fh = open_regular(path, "a chain checkpoint")  # never blocks on a FIFO, never reads a device
+        except OutputFileError as exc:
+            raise CheckpointError(f"{exc}; move it away to restart that chain from its seed") from None
+        try:
+            with fh, np.load(fh, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
             record = json.loads(bytes(arrays.pop("identity")).decode())
         except KeyError:

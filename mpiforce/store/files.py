@@ -1,18 +1,26 @@
 """Where results are written: checks before any work, and the write-then-rename rule.
 
-Every output of mpiforce goes to ``PATH.partial`` and is renamed onto
-``PATH`` only when complete, so a crash never leaves a half-written result
-where a good one was.  Nothing is replaced unless the caller said so
-(``--force``): without it the rename is a hard link that fails if ``PATH``
-appeared meanwhile.  No command writes onto one of its own inputs, even with
-``--force``.
+Every output of mpiforce goes to a temporary name unique to the process,
+``PATH.<pid>-<token>.partial``, created with ``O_CREAT | O_EXCL |
+O_NOFOLLOW`` (so never through a link planted there, never onto a file of
+another process), and is renamed onto ``PATH`` only when complete, so a
+crash never leaves a half-written result where a good one was.  Nothing is
+replaced unless the caller said so (``--force``): without it the rename is a
+hard link that fails if ``PATH`` appeared meanwhile.  Nothing is replaced
+that is not a regular file: a symbolic link, a device, a FIFO or a socket at
+``PATH`` is refused, with ``--force`` too.  No command writes onto one of
+its own inputs, even with ``--force``.  Every command that writes holds
+:class:`OutputLock` on ``PATH.lock`` while it does.
 """
 
 from __future__ import annotations
 
 import errno
+import fcntl
 import os
+import secrets
 import shutil
+import socket
 import stat
 from contextlib import contextmanager
 from pathlib import Path
@@ -25,9 +33,62 @@ class OutputFileError(SceneError):
 
 
 def partial_path(path) -> Path:
-    """``PATH.partial``: where ``PATH`` is written before it is renamed into place."""
+    """``PATH.<pid>-<token>.partial``: a temporary name for ``PATH`` unique to this process and call.
+
+    Create it with :func:`create_exclusive` (as :func:`reserve_partial` does)
+    before anything writes to it.
+    """
     path = Path(path)
-    return path.with_name(path.name + ".partial")
+    return path.with_name(f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}.partial")
+
+
+def create_exclusive(path, mode: int = 0o644) -> int:
+    """A new regular file at ``path``, opened for writing: never an existing file, never through a link.
+
+    Returns the file descriptor.  ``FileExistsError`` if anything (a
+    symbolic link included) is at ``path``.
+    """
+    return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, mode)
+
+
+def reserve_partial(path) -> Path:
+    """Create the empty temporary file of ``path`` (:func:`partial_path`) exclusively; returns its name."""
+    for _ in range(8):
+        tmp = partial_path(path)
+        try:
+            os.close(create_exclusive(tmp))
+            return tmp
+        except FileExistsError:
+            continue  # a planted name, or a clash of tokens: another name
+        except OSError as exc:
+            raise OutputFileError(f"{path}: cannot create the output ({parent_problem(path) or exc.strerror or exc})"
+                                  ) from None
+    raise OutputFileError(f"{path}: cannot create a temporary file beside it (every name tried exists)")
+
+
+def not_regular(path) -> str | None:
+    """What ``path`` is if something other than a regular file is there (not following a link), else None."""
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    return _KINDS.get(stat.S_IFMT(mode), "not a regular file")
+
+
+_KINDS = {stat.S_IFLNK: "a symbolic link", stat.S_IFDIR: "a directory", stat.S_IFCHR: "a character device",
+          stat.S_IFBLK: "a block device", stat.S_IFIFO: "a FIFO", stat.S_IFSOCK: "a socket"}
+
+
+def check_replaceable(path) -> None:
+    """Refuse an output path that holds something that is not a regular file (mpiforce replaces only those)."""
+    kind = not_regular(path)
+    if kind == "a directory":
+        raise OutputFileError(f"{path}: output path is a directory")
+    if kind is not None:
+        raise OutputFileError(f"{path}: is {kind}, not a regular file; mpiforce writes only regular files and "
+                              "never through a link (give the real path, or move it away)")
 
 
 def parent_problem(path) -> str | None:
@@ -63,8 +124,7 @@ def check_writable(path, force: bool, inputs=()) -> Path:
     """Refuse an existing output (unless ``force``), an input, or an unwritable place, before any work."""
     path = Path(path)
     check_not_input(path, inputs)
-    if path.is_dir():
-        raise OutputFileError(f"{path}: output path is a directory")
+    check_replaceable(path)
     if path.exists() and not force:
         raise OutputFileError(f"{path}: output file exists; pass --force to replace it")
     parent = path.parent if str(path.parent) else Path(".")
@@ -95,6 +155,23 @@ def check_space(path, nbytes: int) -> None:
                               f"{free / 2 ** 20:.3g} MB free; nothing was written")
 
 
+def open_regular(path, what: str):
+    """``path`` opened for reading in binary mode, only if it is a regular file (a FIFO would block forever).
+
+    The check is on the opened file itself (``O_NONBLOCK``, then ``fstat``),
+    so nothing swapped in after a check is read.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise OutputFileError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise OutputFileError(f"{path}: not a regular file, not {what}")
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "rb")
+
+
 def check_regular_input(path, what: str) -> Path:
     """Refuse an input that is missing or not a regular file (a FIFO would block forever)."""
     path = Path(path)
@@ -112,11 +189,12 @@ def check_regular_input(path, what: str) -> Path:
 def publish(tmp, path, replace: bool) -> None:
     """Move the finished ``tmp`` onto ``path``: fsynced; without ``replace``, never over an existing file."""
     tmp, path = Path(tmp), Path(path)
-    fd = os.open(tmp, os.O_RDONLY)
+    fd = os.open(tmp, os.O_RDONLY | os.O_NOFOLLOW)
     try:
         os.fsync(fd)
     finally:
         os.close(fd)
+    check_replaceable(path)  # again: something may have been put there while it was written
     if replace:
         os.replace(tmp, path)
         return
@@ -146,7 +224,7 @@ def written_new(path, force: bool):
     :class:`OutputFileError` names ``PATH`` and the reason.
     """
     path = Path(path)
-    tmp = partial_path(path)
+    tmp = reserve_partial(path)
     try:
         yield tmp
         publish(tmp, path, replace=force)
@@ -155,6 +233,38 @@ def written_new(path, force: bool):
         raise OutputFileError(f"{path}: writing failed ({write_error_reason(exc)})") from None
     except BaseException:
         _discard(tmp)
+        raise
+
+
+@contextmanager
+def written_together(force: bool):
+    """``with written_together(force) as new:`` ``tmp = new(PATH)`` for each file, write them; all published at the end.
+
+    Nothing is published unless every file was written: an error or an
+    interruption (Ctrl-C) on the way removes every temporary file and
+    leaves the earlier files as they were.  A write error is one
+    :class:`OutputFileError` naming the file and the reason.
+    """
+    pairs = []
+
+    def new(path) -> Path:
+        tmp = reserve_partial(path)
+        pairs.append((tmp, Path(path)))
+        return tmp
+    current = None
+    try:
+        yield new
+        for tmp, path in pairs:
+            current = path
+            publish(tmp, path, replace=force)
+    except WRITE_ERRORS as exc:
+        for tmp, _ in pairs:
+            _discard(tmp)
+        where = current or (pairs[-1][1] if pairs else "output")
+        raise OutputFileError(f"{where}: writing failed ({write_error_reason(exc)})") from None
+    except BaseException:
+        for tmp, _ in pairs:
+            _discard(tmp)
         raise
 
 
@@ -169,3 +279,89 @@ def _discard(tmp: Path) -> None:
         tmp.unlink(missing_ok=True)
     except OSError:
         pass
+
+
+class OutputLock:
+    """An exclusive ``flock`` on ``OUT.lock``, held by the one process that writes ``OUT`` (rank 0 of a run).
+
+    Every command that writes takes it (``run``, ``export``,
+    ``export-arviz``; ``report`` on its directory's ``report.lock``), so two
+    commands aimed at the same output never write it at once: the second is
+    refused with one line naming the first.  The file is opened with
+    ``O_NOFOLLOW`` and must be a regular file, so a link planted at its name
+    is refused, never followed.  The kernel releases the lock when the
+    process ends, however it ends, so a killed run never leaves a stale
+    lock.  :meth:`release` removes the file (a clean exit leaves none),
+    while still holding the lock; so :meth:`acquire` checks, once it has the
+    lock, that the file it locked is still the one at the path (else it
+    locked a file just removed, and tries again on the new one).  Only a
+    process killed outright leaves the file, unlocked and harmless.
+    """
+
+    def __init__(self, out_path):
+        self.path = Path(str(out_path) + ".lock")
+        self.fh = None
+
+    def acquire(self) -> "OutputLock":
+        while True:
+            fh = self._open()
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.seek(0)
+                holder = fh.read(200).strip() or "another process"
+                fh.close()
+                raise SceneError(f"{self.path.with_suffix('')}: another mpiforce run or export ({holder}) is "
+                                 "writing this output")
+            if self._still_at_path(fh):
+                break
+            fh.close()  # its holder removed it before we locked it: lock the new one
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()} on {socket.gethostname()}")
+        fh.flush()
+        self.fh = fh
+        return self
+
+    def __enter__(self) -> "OutputLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def _open(self):
+        def refuse(cause):
+            return SceneError(f"{self.path.with_suffix('')}: cannot create the output's lock file {self.path.name} "
+                              f"({cause})")
+        kind = not_regular(self.path)
+        if kind is not None:
+            raise refuse(f"it is {kind}; move it away")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            cause = parent_problem(self.path) or ("it is a symbolic link; move it away" if exc.errno == errno.ELOOP
+                                                  else exc.strerror or str(exc))
+            raise refuse(cause) from None
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            raise refuse("it is not a regular file; move it away")
+        os.set_blocking(fd, True)
+        return os.fdopen(fd, "a+")
+
+    def _still_at_path(self, fh) -> bool:
+        try:
+            here, held = os.lstat(self.path), os.fstat(fh.fileno())
+            return (here.st_dev, here.st_ino) == (held.st_dev, held.st_ino)
+        except FileNotFoundError:
+            return False
+
+    def release(self) -> None:
+        if self.fh is not None:
+            try:
+                if self._still_at_path(self.fh):
+                    self.path.unlink()
+            except OSError:
+                pass  # the lock is released below all the same
+            self.fh.close()
+            self.fh = None

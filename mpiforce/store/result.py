@@ -26,7 +26,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .files import (WRITE_ERRORS, OutputFileError, check_regular_input, check_space, partial_path, publish,
+from .files import (WRITE_ERRORS, OutputFileError, check_regular_input, check_space, publish, reserve_partial,
                     write_error_reason, written_new)
 
 ENSEMBLES = ("loaded", "reference")
@@ -502,7 +502,9 @@ def _write_mpio(path, comm, datasets, per_chain, root, groups):
     removes the partial file and raises a rank-local error, on which the
     command line aborts the job.
     """
-    tmp = partial_path(path)
+    reserved = {}
+    _shared(comm, lambda: reserved.update(tmp=reserve_partial(path)) if comm.rank == 0 else None)
+    tmp = Path(comm.bcast(str(reserved.get("tmp")), root=0))  # one name, unique to rank 0's process
     state = {"file": None}
     handles, chain_sets = {}, {}
 
