@@ -133,10 +133,12 @@ class BatchJackknife:
         F, shape = float(overload), run.G.shape
         ref, loaded = run.reference.mean_W, run.loaded.mean_W
         deleted = []  # none where nothing was sampled (mu = 0): the error is zero
+        def means(chains):  # (B, L, M); no batch at all (stopped before a recorded sweep): (0, L, M)
+            return np.asarray(batch_deleted_means(chains, shape), dtype=float).reshape((-1,) + tuple(shape))
         if run.loaded.chains is not None:
-            deleted.append((batch_deleted_means(run.loaded.chains, shape) - ref) / F)
+            deleted.append((means(run.loaded.chains) - ref) / F)
         if run.reference.chains is not None:
-            deleted.append((loaded - batch_deleted_means(run.reference.chains, shape)) / F)
+            deleted.append((loaded - means(run.reference.chains)) / F)
         for d in deleted:
             d[:, 0] = run.G[0]
         return cls(run.G, deleted)
@@ -146,8 +148,11 @@ class BatchJackknife:
         value = np.asarray(fn(self.G), dtype=float)
         var = np.where(np.isfinite(value), 0.0, np.nan)
         for d in self.deleted:
+            B = len(d)
+            if B < 2:  # no spread to take from fewer than two batches: the error is unknown, not zero
+                var = var + np.nan
+                continue
             theta = np.array([fn(G) for G in d], dtype=float)
-            B = len(theta)
             with warnings.catch_warnings():  # an observable that is NaN in every resample (no grain there)
                 warnings.simplefilter("ignore", RuntimeWarning)
                 var = var + (B - 1) / B * np.nansum((theta - np.nanmean(theta, axis=0)) ** 2, axis=0)

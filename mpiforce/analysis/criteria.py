@@ -90,13 +90,62 @@ def ensemble_warnings(name: str, rhats: list, ess, ess_bulk=None, rhat_tail=None
     return out
 
 
+# A checked point outside the polytope by more than this (relative to its constraint's scale: -s / (|b| + |A| |t|))
+# is not rounding: slacks recomputed from scratch are good to a few eps of that scale.
+VIOLATION_LIMIT = 1e-9
+
+
+def unknown_error_warning(G, G_err, present) -> list[str]:
+    """A warning where ``G`` or ``G_err`` is not a finite number at a recorded grain (``present``: those grains).
+
+    A NaN ``G_err`` is a diagnostic that could not be computed (too few
+    batches, no recorded sweep, chains that never moved a varying ``W``,
+    squares that overflowed); it is never read as a small error.
+    """
+    present = np.asarray(present, bool)
+    bad = present & ~(np.isfinite(np.asarray(G, float)) & np.isfinite(np.asarray(G_err, float)))
+    if not bad.any():
+        return []
+    return [f"G or G_err is not a finite number at {int(bad.sum())} of {int(present.sum())} recorded grains: its "
+            "error could not be computed (too few recorded batches, no recorded sweep, chains that never moved, or "
+            "forces so large that their squares overflow); not converged"]
+
+
+def sampling_warnings(name: str, degenerate: int, chords: int, max_violation: float, violating: int | None = None,
+                      chains: int | None = None) -> list[str]:
+    """Warnings about the points of one sampled ensemble: degenerate chords and points outside the polytope.
+
+    Parameters
+    ----------
+    name : str
+        ``"loaded"`` or ``"reference"``.
+    degenerate, chords : int
+        Zero-length chords drawn, of all chords over the recorded sweeps.
+    max_violation : float
+        Worst relative violation of a checked point (negative: inside).
+    violating, chains : int, optional
+        Chains whose points left the polytope beyond :data:`VIOLATION_LIMIT`, of all chains.
+    """
+    out = []
+    if degenerate > 0:
+        out.append(f"{name}: {degenerate} of {chords} chords ({degenerate / max(chords, 1):.2%}) were degenerate (zero "
+                   "length): the chains could not move along them, so the draws may not cover the polytope; the "
+                   "result is not to be trusted (forces of very different magnitudes in one scene?)")
+    if not max_violation <= VIOLATION_LIMIT:  # NaN too
+        count = f" in {violating} of {chains} chains" if violating is not None else ""
+        out.append(f"{name}: points left the polytope by up to {max_violation:.3g} (relative) > {VIOLATION_LIMIT:g}"
+                   f"{count}: the polytope is too thin for double precision here; the result is not to be trusted")
+    return out
+
+
 def target_verdict(worst_err: float, target: float, rhats: list, bulk_ess: list) -> tuple[bool, str]:
     """Whether a target run may stop, and a one-line account.
 
     Parameters
     ----------
     worst_err : float
-        Largest ``G_err`` at depth 2 and below.
+        Largest ``G_err`` at depth 2 and below; NaN if any of them is NaN
+        (an error that cannot be computed never passes).
     target : float
     rhats : list of ndarray
         Every R-hat array of every sampled ensemble.
@@ -105,7 +154,7 @@ def target_verdict(worst_err: float, target: float, rhats: list, bulk_ess: list)
     """
     worst_rhat = finite_max(rhats, default=1.0)
     min_ess = finite_min(bulk_ess, default=np.inf)
-    ok = worst_err <= target and worst_rhat <= RHAT_LIMIT and min_ess >= TARGET_MIN_ESS
+    ok = bool(worst_err <= target and worst_rhat <= RHAT_LIMIT and min_ess >= TARGET_MIN_ESS)  # NaN fails
     line = (f"worst G_err {worst_err:.3g} (target {target}), worst R-hat {worst_rhat:.4f}, "
             f"smallest bulk ESS {min_ess:.0f}")
     return ok, line

@@ -48,6 +48,7 @@ def summarize_chains(results) -> EnsembleSummary:
     chain_n, chain_mean, chain_m2 = [], [], []
     sigma2 = np.zeros(n_obs)
     halves = []
+    too_few_batches = False
     for r in results:
         count, bmean, bm2 = r.batches.used()
         n, mean, m2 = merge_many(count, bmean, bm2)
@@ -57,11 +58,15 @@ def summarize_chains(results) -> EnsembleSummary:
         B = len(count)
         if B > 1:
             sigma2 += (count[:, None] * (bmean - mean) ** 2).sum(axis=0) / (B - 1)
+        else:
+            too_few_batches = True  # one batch: no batch-means variance, so no MCSE (not a zero one)
         half = max(1, B // 2)
         for sl in (slice(0, half), slice(half, B)):
             if len(count[sl]):
                 halves.append(merge_many(count[sl], bmean[sl], bm2[sl]))
     sigma2 /= len(results)
+    if too_few_batches:
+        sigma2[:] = np.nan
     N, mean, m2 = merge_many(np.array(chain_n), np.array(chain_mean), np.array(chain_m2))
     var = m2 / max(N - 1, 1)
     mcse = np.sqrt(sigma2 / N)
@@ -118,7 +123,32 @@ def estimate_ensemble(chains, polytope, rows):
         return summary, None, np.zeros(len(rows), bool)
     diagnostics = trace_diagnostics(chains, len(rows))
     summary, floored = with_trace_floor(summary, diagnostics.ess_bulk, diagnostics.draws)
-    return summary, diagnostics, floored
+    return unknown_where_stuck(summary, varies(polytope, rows)), diagnostics, floored
+
+
+def varies(polytope, rows) -> np.ndarray:
+    """Where ``W`` is not the same at every point of the polytope (its row of ``C`` is not zero), shape (n_obs,)."""
+    C = polytope.C.tocsr()[np.asarray(rows)]
+    return np.asarray(abs(C).sum(axis=1)).ravel() > 0
+
+
+def unknown_where_stuck(summary: EnsembleSummary, varying) -> EnsembleSummary:
+    """The MCSE (and ESS) made NaN where the draws cannot give one.
+
+    That is where the variance is not finite (``W`` so large that its
+    squares overflow), or where it is exactly zero although ``W`` varies
+    over the polytope (``varying``): the chains did not move it (every
+    chord degenerate, say), so its error is unknown, not zero.  A NaN MCSE
+    gives a NaN ``G_err``, which :mod:`~mpiforce.analysis.criteria` never
+    counts as converged.
+    """
+    unknown = ~np.isfinite(summary.var) | ((summary.var == 0) & np.asarray(varying, bool))
+    if not unknown.any():
+        return summary
+    mcse = np.where(unknown, np.nan, summary.mcse)
+    ess = np.where(unknown, np.nan, summary.ess)
+    return EnsembleSummary(mean=summary.mean, var=summary.var, mcse=mcse, ess=ess, rhat=summary.rhat,
+                           draws=summary.draws, exact=summary.exact)
 
 
 def summarize_ensemble(chains, polytope, rows) -> EnsembleSummary:

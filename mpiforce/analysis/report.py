@@ -25,7 +25,8 @@ import numpy as np
 
 from ..store import OutputFileError, OutputLock, check_writable, read_result, written_together
 from .convergence import autocorrelation, integrated_time
-from .criteria import RHAT_LIMIT, WARN_MIN_ESS, ess_too_small, rhat_too_large
+from .criteria import (RHAT_LIMIT, WARN_MIN_ESS, ess_too_small, rhat_too_large, sampling_warnings,
+                       unknown_error_warning)
 from .bootstrap import BatchJackknife
 from .response import CLIP, clipped_width
 
@@ -66,8 +67,9 @@ def layer_table(run) -> list[dict]:
     for i, depth in enumerate(z):
         if not rec[i]:
             continue
-        rows.append(dict(
-            z=int(depth), sum_G=float(np.nansum(G[i])), max_G_err=float(np.nanmax(G_err[i])),
+        present = np.isfinite(x[i])  # a walled odd layer's empty slot has no grain, and NaN everywhere
+        rows.append(dict(  # NaN at a grain makes its layer's sum and worst error NaN: never a passing number
+            z=int(depth), sum_G=float(np.sum(G[i][present])), max_G_err=float(np.max(G_err[i][present])),
             rhat=worst("rhat_W", i, np.max), rhat_rank=worst("rhat_rank_W", i, np.max),
             rhat_tail=worst("rhat_tail_W", i, np.max),
             ess=worst("ess_W", i, np.min), ess_bulk=worst("ess_bulk_W", i, np.min),
@@ -102,6 +104,36 @@ TABLE_NOTES = ("rhat: split R-hat from the Welford batches; rank rhat, tail rhat
                f"support it. Limits: R-hat <= {RHAT_LIMIT}, ESS >= {WARN_MIN_ESS} (mpiforce.analysis.criteria).")
 
 
+def verdict_warnings(run) -> list[str]:
+    """The run's warnings, and those that the stored data itself shows and the run file does not say.
+
+    A file written before these checks existed (or one edited by hand)
+    still gets them: a ``G_err`` that is NaN at a recorded grain, and
+    degenerate chords or points outside the polytope in a sampled ensemble
+    (:mod:`~mpiforce.analysis.criteria`'s thresholds).
+    """
+    out = list(run.warnings)
+    present = np.isfinite(run.x) & np.asarray(run.recorded, bool)[:, None]
+    found = unknown_error_warning(run.G, run.G_err, present)
+    for name, ens in run.ensembles.items():
+        if ens.info is not None and ens.chains is not None:
+            chords = int(np.sum(ens.chains.batch_count)) * int(np.shape(ens.chains.final_t)[1])
+            found += sampling_warnings(name, int(ens.info.degenerate_chords), chords, float(ens.info.max_violation))
+    for w in found:
+        if not _already_said(w, out):
+            out.append(w)
+    return out
+
+
+def _already_said(warning: str, said: list) -> bool:
+    """Whether the run's own warnings already say ``warning`` (their text may count chains only the run knew)."""
+    for marker in ("is not a finite number", "were degenerate", "points left the polytope"):
+        if marker in warning:
+            head = "" if warning.startswith("G or G_err") else warning.split(":")[0] + ":"
+            return any(marker in w and w.startswith(head) for w in said)
+    return warning in said
+
+
 def summary_text(run) -> str:
     """Plain-text report of a run file's contents: identity, the per-depth table, warnings."""
     lines = [f"mpiforce report: {scene_name(run)}", ""]
@@ -115,7 +147,7 @@ def summary_text(run) -> str:
     lines.append("")
     lines += textwrap.wrap(TABLE_NOTES + " " + WIDTH_NOTE, 110)
     lines.append("")
-    lines.extend([f"WARNING: {w}" for w in run.warnings] or ["no warnings"])
+    lines.extend([f"WARNING: {w}" for w in verdict_warnings(run)] or ["no warnings"])
     return "\n".join(lines) + "\n"
 
 
@@ -445,12 +477,13 @@ def _cell(value, spec, bad) -> str:
 
 
 def _html(run, text, figures, images, acf_notes) -> str:
-    warn = run.warnings
+    warn = verdict_warnings(run)
     rows = layer_table(run)
     head = ("<tr><th>z</th><th>sum G</th><th>max G_err</th><th>worst R-hat</th><th>worst rank R-hat</th>"
             "<th>worst tail R-hat</th><th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th><th>dx +- error</th></tr>")
     body = "".join(
-        f"<tr><td>{r['z']}</td><td>{r['sum_G']:.5f}</td><td>{r['max_G_err']:.2e}</td>"
+        f"<tr><td>{r['z']}</td>" + _cell(r["sum_G"], ".5f", not np.isfinite(r["sum_G"]))
+        + _cell(r["max_G_err"], ".2e", not np.isfinite(r["max_G_err"]))
         + _cell(r["rhat"], ".4f", rhat_too_large(r["rhat"])) + _cell(r["rhat_rank"], ".4f", rhat_too_large(r["rhat_rank"]))
         + _cell(r["rhat_tail"], ".4f", rhat_too_large(r["rhat_tail"])) + _cell(r["ess"], ".0f", ess_too_small(r["ess"]))
         + _cell(r["ess_bulk"], ".0f", ess_too_small(r["ess_bulk"]))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.criteria import ensemble_warnings
+from ..analysis.criteria import VIOLATION_LIMIT, ensemble_warnings, sampling_warnings, unknown_error_warning
 from ..analysis.response import response
 from ..store import ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, identity_text
 from ..version import __version__
@@ -23,6 +23,15 @@ def warnings_of(pooled, single_point: bool) -> list[str]:
                                      rhat_tail=diag.rhat_tail if diag else None,
                                      trace_draws=diag.draws if diag else 0)
     return out
+
+
+def chain_warnings(name: str, chains, dim: int) -> list[str]:
+    """Degenerate chords and points outside the polytope of one sampled ensemble's chains (all ranks')."""
+    return sampling_warnings(name, degenerate=sum(c.degenerate for c in chains),
+                             chords=sum(c.batches.recorded for c in chains) * dim,
+                             max_violation=max(c.max_violation for c in chains),
+                             violating=sum(not c.max_violation <= VIOLATION_LIMIT for c in chains),
+                             chains=len(chains))
 
 
 def _trace_rows(trace, draws):
@@ -89,6 +98,10 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
     if stop_reason == "max_sweeps":
         warnings.insert(0, f"target_G_err = {plan.sampler.target_G_err} not reached within max_sweeps = "
                            f"{plan.sampler.max_sweeps}")
+    warnings += unknown_error_warning(G, G_err, np.ones(len(rows), bool))
+    for e, name in enumerate(ENSEMBLES):
+        if e < len(ensembles) and ensembles[e].sampled:
+            warnings += chain_warnings(name, pooled.chains[e], ensembles[e].polytope.dim)
     results, steps = [], 0
     for e, summary in enumerate(pooled.summaries):
         if e < len(ensembles) and ensembles[e].sampled:

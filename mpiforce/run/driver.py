@@ -174,7 +174,7 @@ def _target_verdict(plan, pooled, rows):
     loaded, reference = pooled.summaries
     _, G_err = response(loaded, reference, plan.load.overload)
     deep = rows >= plan.packing.width  # depth 1 is the load itself
-    worst_err = float(np.nanmax(G_err[deep])) if deep.any() else 0.0
+    worst_err = float(np.max(G_err[deep])) if deep.any() else 0.0  # NaN where one cannot be computed: not reached
     rhats, ess = rhats_and_bulk_ess(pooled)
     return (*target_verdict(worst_err, plan.sampler.target_G_err, rhats, ess), worst_err)
 
