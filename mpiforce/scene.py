@@ -75,6 +75,9 @@ SCHEMA = {
     "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
 KINDS = tuple(PACKINGS)
+# Integers of a scene fit in 63 bits (numpy, numba and HDF5 hold them as int64); sweep counts, summed, in 2**53.
+INT_LIMIT = 2 ** 63 - 1
+SWEEP_LIMIT = 2 ** 53
 # A packing key that only one kind has (the others are refused on the other kind).
 ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width")
             for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
@@ -155,7 +158,20 @@ def parse_override(text: str) -> tuple[str, object]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw  # a bare word is a string: --set sampler.method=ball-walk
+    except RecursionError:
+        raise SceneError(f"--set {key}: the value is nested too deeply to be read") from None
     return key, value
+
+
+def short_repr(value) -> str:
+    """``repr(value)`` cut to a readable length and nesting depth (for messages about any input)."""
+    import reprlib
+    r = reprlib.Repr()
+    r.maxlevel, r.maxstring, r.maxother, r.maxlist, r.maxdict = 3, 60, 60, 6, 6
+    try:
+        return r.repr(value)
+    except (RecursionError, ValueError):
+        return f"a {type(value).__name__}"
 
 
 def read_scene(path, overrides=(), allow_reference=False) -> Scene:
@@ -185,6 +201,8 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
         raise SceneError(f"{path}: not a text file (scene files are TOML)") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneError(f"{path}: not a scene file: arrays or tables nested too deeply to be read") from None
     flat = _flatten(data)
     for text in overrides:
         key, value = parse_override(text)
@@ -239,9 +257,14 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
             v = flat[key]
             if isinstance(v, bool) or not isinstance(v, types):
                 want = " or ".join(t.__name__ for t in types)
-                raise SceneError(f"{key} must be {want}, got {v!r}")
+                raise SceneError(f"{key} must be {want}, got {short_repr(v)}")
             if isinstance(v, str) and any(ord(ch) < 32 or ord(ch) == 127 for ch in v):
-                raise SceneError(f"{key} must not contain control characters, got {v!r}")
+                raise SceneError(f"{key} must not contain control characters, got {short_repr(v)}")
+            if isinstance(v, int) and not -INT_LIMIT <= v <= INT_LIMIT:
+                raise SceneError(f"{key} = {short_repr(v)} is beyond {INT_LIMIT} in magnitude (counts and seeds "
+                                 "are kept exactly as 64-bit integers and doubles)")
+            if types == _NUM:
+                v = float(v)  # one spelling of each number: 10 and 10.0 are the same scene (a run's identity)
             values[key] = v
         elif default is REQUIRED:
             raise SceneError(f"missing required key {key!r}")
@@ -299,6 +322,14 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
         values["name"] = default_name  # a file stem: it may hold any character but NUL
         if any(ord(ch) < 32 or ord(ch) == 127 for ch in default_name):
             raise SceneError(f"name: the scene file's name {default_name!r} has control characters; set name")
+    name = values["name"]
+    if values["output.path"] is None and ("/" in name or "\\" in name or name in ("", ".", "..")):
+        # The default output is runs/NAME.h5: a name that is a path would write outside runs/.
+        raise SceneError(f"name = {short_repr(name)} is not a plain file name (it gives the default output "
+                         "runs/NAME.h5); drop the '/' (or set output.path)")
+    for key in ("sampler.burn_in", "sampler.sweeps", "sampler.max_sweeps"):
+        if values[key] is not None and values[key] > SWEEP_LIMIT:
+            raise SceneError(f"{key} = {values[key]} is beyond {SWEEP_LIMIT} sweeps (2**53, counted exactly)")
     if values["output.path"] is None:
         values["output.path"] = f"runs/{values['name']}.h5"
     return Scene(values)

@@ -26,7 +26,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ParameterError
-from .lattice import check_choice, check_positive, grain_positions, lattice_width, translation_invariant_baseline
+from .lattice import (check_choice, check_magnitude, check_positive, grain_positions, lattice_width,
+                      translation_invariant_baseline)
 from .load import Load
 from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, deepest_interior_point, slack_map, split_affine
 
@@ -69,8 +70,8 @@ class HexagonalPacking:
 
     def __post_init__(self):
         object.__setattr__(self, "width", lattice_width(self.layers, self.width))
-        object.__setattr__(self, "lateral", check_positive(
-            "lateral", self.lateral, "at k = 0 the ensemble is a single point"))
+        object.__setattr__(self, "lateral", check_magnitude("lateral", check_positive(
+            "lateral", self.lateral, "at k = 0 the ensemble is a single point")))
         check_choice("sides", self.sides, SIDES)
         if self.sides == "walls":
             if self.lateral_sum is not None:
@@ -313,6 +314,11 @@ class HexagonalPacking:
         w0 = np.where(self.grains().ravel(), w0, np.nan)
         A, b = sp.csc_array(D[exists]), d0[exists]
         t0, margin = deepest_interior_point(A, b)
+        if not np.isfinite(margin):
+            raise ParameterError("lateral", f"{{lateral}} = {k!r}: no interior force network could be computed for "
+                                 "these walls (the linear programme failed: the walls' totals, k times the periodic "
+                                 "mean, and the load differ by too many orders of magnitude for double precision); "
+                                 "choose k nearer the load's scale, or periodic sides")
         if not margin > 1e-9 * (p + abs(load.overload) + w * L):
             raise ParameterError("lateral", f"{{lateral}} = {k!r} is too small for the walls to hold the edge grains "
                                  "of this box under this load: no force network lies strictly inside (each wall's "

@@ -33,6 +33,21 @@ def check_positive(name: str, value, what: str) -> float:
     return float(value)
 
 
+# Magnitudes a force (or the ratio k) may have: the chains square forces and sum the squares over up to
+# ~1e15 draws, which stays finite (and away from subnormals) for magnitudes within 1e-100 .. 1e100.
+MAGNITUDE_LIMITS = (1e-100, 1e100)
+
+
+def check_magnitude(name: str, value: float) -> float:
+    """``value`` unless it is non-zero and outside :data:`MAGNITUDE_LIMITS` (its squares would overflow or vanish)."""
+    low, high = MAGNITUDE_LIMITS
+    if value != 0 and not low <= abs(value) <= high:
+        raise ParameterError(name, f"{{{name}}} = {value!r} is outside {low:g} .. {high:g} in magnitude: the "
+                             "sampler's sums of squared forces would overflow or vanish in double precision "
+                             "(choose the unit of force so that it is nearer 1)")
+    return value
+
+
 def check_choice(name: str, value, choices) -> str:
     """One of ``choices`` (strings), as given."""
     if value not in choices:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import ParameterError
+from .lattice import check_magnitude
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class Load:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ParameterError(name, f"{{{name}}} must be a finite number, got {value!r}")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, check_magnitude(name, float(value)))
         p, F, w = self.pressure, self.overload, self.gravity
         if p < 0:
             raise ParameterError("pressure", f"{{pressure}} must be >= 0, got {p!r}")

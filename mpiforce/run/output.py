@@ -37,7 +37,7 @@ def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
     ckpt.clear_temporaries()
     exists = Path(out_path).exists()
     existing = read_status(out_path) if exists else None
-    same = existing is not None and existing.get("identity") == identity_text(plan.identity())
+    same = existing is not None and same_identity(existing.get("identity"), plan.identity())
     finished = same and existing.get("stop_reason") != "signal"
     if resume:
         ours = False
@@ -69,6 +69,21 @@ def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
                          "pass --resume to continue it or --force to start over")
     check_writable(out_path, force=force or (resume and same))
     return "fresh"
+
+
+def same_identity(stored, identity: dict) -> bool:
+    """Whether a run file's stored identity text is ``identity``, numbers compared as numbers.
+
+    Files written before the scene's numbers were canonical hold ``10``
+    where a scene now says ``10.0``; they are the same scene.
+    """
+    import json
+    if stored == identity_text(identity):
+        return True
+    try:
+        return json.loads(stored) == identity
+    except (TypeError, ValueError, RecursionError):
+        return False
 
 
 def create_checkpoint(plan) -> None:

@@ -265,8 +265,9 @@ class Checkpoint:
         arrays, record = self._read(path)
         what = f"chain {record.get('chain')} of the {_ensemble_name(record.get('ensemble'))} ensemble of scene " \
                f"{record.get('scene_name')!r} (#{record.get('scene_hash')})"
-        if (record.get("scene_hash"), record.get("model_version"), record.get("format")) != \
-                (self.hash, self.identity.get("model_version"), self.identity.get("format")):
+        same_scene = record.get("scene_hash") == self.hash or record.get("scene") == self.identity.get("scene")
+        if not same_scene or (record.get("model_version"), record.get("format")) != \
+                (self.identity.get("model_version"), self.identity.get("format")):
             scene = record.get("scene")
             differ = self._differ(scene) if isinstance(scene, dict) else []
             because = f" (differs in {', '.join(differ)})" if differ else ""
