@@ -339,13 +339,16 @@ def test_hdf5_files_that_are_almost_run_files(run_file, tmp_path, capsys):
             if k != "version":
                 f.attrs[k] = v
     cases["no_version.h5"] = "version"
-    with h5py.File(tmp_path / "no_chains_grains.h5", "w") as f:
-        for name, value in data.items():
-            if name != "chains/loaded/recorded_grains":
-                f[name] = value
-        for k, v in attrs.items():
-            f.attrs[k] = v
-    cases["no_chains_grains.h5"] = "damaged or incomplete"
+    for file, digest, word in (("no_chains_grains.h5", False, "damaged or incomplete"),
+                               ("no_chains_grains_digest.h5", True, "do not match the digest")):
+        with h5py.File(tmp_path / file, "w") as f:
+            for name, value in data.items():
+                if name != "chains/loaded/recorded_grains":
+                    f[name] = value
+            for k, v in attrs.items():
+                if digest or k != "content_sha256":
+                    f.attrs[k] = v
+        cases[file] = word
     for name, word in cases.items():
         for command in ("report", "export-arviz"):
             argv = [command, str(tmp_path / name), "-o", str(tmp_path / f"{name}.{command}")]

@@ -7,6 +7,7 @@ from pathlib import Path
 from ..errors import SceneError
 from ..store import Checkpoint, check_writable, checkpoint_dir, file_fingerprint, identity_text, read_status
 from ..store.files import OutputLock
+from ..store.result import verify_digest
 
 __all__ = ["OutputLock", "create_checkpoint", "prepare_output"]
 
@@ -49,6 +50,10 @@ def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
                 if not force:
                     raise SceneError(f"{exc}; pass --force to discard it") from None
         if finished:
+            damaged = verify_digest(out_path)
+            if damaged:
+                raise SceneError(f"{out_path}: the finished output of this scene is damaged ({damaged}); not calling "
+                                 "it complete: run again with --force to replace it")
             if ours:
                 ckpt.remove()  # killed after the output was complete: nothing left to resume
             return "complete"

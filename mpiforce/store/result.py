@@ -17,6 +17,7 @@ complete.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import stat
 import time
@@ -363,6 +364,108 @@ def _layout(result: RunResult):
     return datasets, per_chain, root, groups
 
 
+# The root attribute holding the digest of a run file's contents (every dataset's values, every attribute of
+# the root and of /ensembles/*), so that a changed byte is found where the file is read.
+DIGEST_ATTR = "content_sha256"
+
+
+def _canon(value):
+    """An attribute's value as plain JSON-able data, the same before writing and after reading it back."""
+    if isinstance(value, bytes):
+        return value.decode(errors="replace")
+    if isinstance(value, np.ndarray):
+        return [_canon(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [_canon(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _array_hash(a) -> bytes:
+    a = np.ascontiguousarray(a)
+    return hashlib.sha256(f"{a.dtype.str}|{a.shape}|".encode() + a.tobytes()).digest()
+
+
+def _row_hashes(rows: dict, shape) -> dict:
+    """``{chain index: hash}`` of a per-chain dataset's rows (float64)."""
+    return {i: _array_hash(np.asarray(v, dtype=np.float64).reshape(shape[1:])) for i, v in rows.items()}
+
+
+def content_digest(datasets: dict, per_chain_rows: dict, root: dict, groups: dict) -> str:
+    """SHA-256 of a run file's contents, the same whether computed from a result or from the file.
+
+    Parameters
+    ----------
+    datasets : dict
+        ``{path: array}`` of every dataset but the per-chain ones.
+    per_chain_rows : dict
+        ``{path: (shape, [hash of row 0, row 1, ...])}`` of the per-chain
+        datasets (``trace``, ``final_t``), so that the ranks of the
+        ``mpio`` writer each hash their own rows.
+    root, groups : dict
+        Root attributes (without the digest) and ``{group: attributes}``.
+    """
+    h = hashlib.sha256()
+    for path in sorted(set(datasets) | set(per_chain_rows)):
+        h.update(path.encode() + b"|")
+        if path in per_chain_rows:
+            shape, rows = per_chain_rows[path]
+            h.update(f"rows|{tuple(shape)}|".encode() + b"".join(rows))
+        else:
+            h.update(_array_hash(datasets[path]))
+    attrs = {"/": {k: _canon(v) for k, v in root.items() if k != DIGEST_ATTR},
+             **{g: {k: _canon(v) for k, v in a.items()} for g, a in groups.items()}}
+    h.update(json.dumps(attrs, sort_keys=True, default=str).encode())
+    return h.hexdigest()
+
+
+def _digest_of_result(datasets, per_chain, root, groups, comm) -> str:
+    """:func:`content_digest` of what is about to be written; per-chain rows hashed where they are (collective)."""
+    rows = {}
+    for name, value in per_chain.items():
+        if isinstance(value, PerRank):
+            mine = _row_hashes(value.rows, value.shape)
+            parts = comm.allgather(mine) if comm is not None and comm.size > 1 else [mine]
+            merged = {}
+            for part in parts:
+                merged.update(part)
+            nan_row = _array_hash(np.full(value.shape[1:], np.nan))
+            rows[name] = (value.shape, [merged.get(i, nan_row) for i in range(value.shape[0])])
+        else:
+            full = np.asarray(value, dtype=np.float64)
+            rows[name] = (full.shape, [_array_hash(r) for r in full])
+    return content_digest(datasets, rows, root, groups)
+
+
+def _digest_of_file(f) -> str:
+    """:func:`content_digest` of an open run file."""
+    datasets, rows = {}, {}
+    names = []
+    f.visititems(lambda name, obj: names.append("/" + name) if isinstance(obj, h5py.Dataset) else None)
+    for path in names:
+        value = f[path][()]
+        if path.startswith("/chains/") and path.rsplit("/", 1)[1] in _PER_CHAIN:
+            full = np.asarray(value, dtype=np.float64)
+            rows[path] = (full.shape, [_array_hash(r) for r in full])
+        else:
+            datasets[path] = value
+    groups = {f"/ensembles/{name}": dict(f[f"ensembles/{name}"].attrs) for name in ENSEMBLES if f"ensembles/{name}" in f}
+    return content_digest(datasets, rows, dict(f.attrs), groups)
+
+
+def verify_digest(path) -> str | None:
+    """Why the run file at ``path`` does not match its stored digest, or None (it does, or it has none)."""
+    try:
+        with h5py.File(check_regular_input(path, "an mpiforce run file"), "r") as f:
+            stored = _plain(f.attrs.get(DIGEST_ATTR))
+            if stored is None:
+                return None
+            return None if _digest_of_file(f) == stored else "its contents do not match the digest stored in it"
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError, OutputFileError) as exc:
+        return f"unreadable ({exc.__class__.__name__})"
+
+
 def _attr(value):
     """A list of strings stays one, even when empty (h5py would store [] as float64)."""
     if isinstance(value, (list, tuple)):
@@ -403,6 +506,7 @@ def write_result(path, result: RunResult, comm=None) -> None:
     """
     path = Path(path)
     datasets, per_chain, root, groups = _layout(result)
+    root[DIGEST_ATTR] = _digest_of_result(datasets, per_chain, root, groups, comm)
     size = 1 if comm is None else comm.size
     need = _file_bytes(datasets, per_chain)
     if result.writer == "mpio":
@@ -601,19 +705,96 @@ def read_result(path) -> RunResult:
                                                                     if key not in f.attrs]
         if missing:
             raise OutputFileError(f"{path}: not an mpiforce run file (no {missing[0]})")
+        stored = _plain(f.attrs.get(DIGEST_ATTR))
+        try:
+            matches = stored is None or _digest_of_file(f) == stored
+        except (KeyError, ValueError, TypeError, OSError, RuntimeError) as exc:
+            raise OutputFileError(f"{path}: damaged mpiforce run file ({exc.__class__.__name__})") from None
+        if not matches:
+            raise OutputFileError(f"{path}: damaged mpiforce run file: its contents do not match the digest "
+                                  "stored in it (a changed byte); run the scene again")
         try:
             ensembles = {name: _read_ensemble(f, name) for name in ENSEMBLES}
             root = {key: _plain(f.attrs.get(key)) for key in _ROOT_ATTRS}
             warnings = root.pop("warnings")
-            return RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
+            result = RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
                              recorded=f["geometry/recorded"][()] if "geometry/recorded" in f
                              else np.ones(len(f["geometry/z"]), bool),
                              G=f["response/G"][()], G_err=f["response/G_err"][()], **ensembles,
                              warnings=[] if warnings is None else ([warnings] if isinstance(warnings, str) else
                                                                    list(warnings)), **root)
-        except (KeyError, ValueError, TypeError, OSError) as exc:
+        except (KeyError, ValueError, TypeError, OSError, AttributeError, IndexError) as exc:
             raise OutputFileError(f"{path}: damaged or incomplete mpiforce run file ({exc.__class__.__name__}: "
-                                  f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+                                  f"{str(exc).splitlines()[0][:200] if str(exc) else ''})") from None
+    try:
+        problem = _inconsistency(result)
+    except (ValueError, TypeError, AttributeError, IndexError) as exc:
+        problem = f"{exc.__class__.__name__}"
+    if problem:
+        raise OutputFileError(f"{path}: not a consistent mpiforce run file ({problem})")
+    return result
+
+
+def _inconsistency(r: RunResult) -> str | None:
+    """What makes a read result not one that :func:`write_result` could have written (shapes, types), or None.
+
+    A hand-made or edited file that looks like a run file is refused here,
+    with one line, instead of failing somewhere in a report.
+    """
+    import tomllib
+    if np.ndim(r.x) != 2 or 0 in np.shape(r.x):
+        return f"geometry/x has shape {np.shape(r.x)}, not (L, M)"
+    L, M = np.shape(r.x)
+    for name, value, shape in (("geometry/z", r.z, (L,)), ("geometry/recorded", r.recorded, (L,)),
+                               ("response/G", r.G, (L, M)), ("response/G_err", r.G_err, (L, M))):
+        if np.shape(value) != shape:
+            return f"{name} has shape {np.shape(value)}, not {shape}"
+    for name, value in (("geometry/x", r.x), ("response/G", r.G), ("response/G_err", r.G_err)):
+        if np.asarray(value).dtype.kind not in "fiu":
+            return f"{name} is not numeric"
+    if np.asarray(r.z).dtype.kind not in "iu" or np.asarray(r.recorded).dtype.kind not in "b":
+        return "geometry/z or geometry/recorded has the wrong type"
+    for ens_name, ens in r.ensembles.items():
+        for key in _ESTIMATES + _DIAGNOSTICS:
+            value = getattr(ens, key)
+            if value is not None and (np.shape(value) != (L, M) or np.asarray(value).dtype.kind not in "fiu"):
+                return f"ensembles/{ens_name}/{key} has shape {np.shape(value)}, not {(L, M)}"
+        c = ens.chains
+        if c is not None:
+            C, B, n = (np.shape(c.batch_mean) + (None, None, None))[:3] if np.ndim(c.batch_mean) == 3 else (0, 0, 0)
+            if not C:
+                return f"chains/{ens_name}/batch_mean is not (chains, batches, grains)"
+            expect = {"sweeps_done": (C,), "batch_size": (C,), "trace_thin": (C,), "trace_draws": (C,),
+                      "batch_count": (C, B), "batch_m2": (C, B, n), "recorded_grains": (n,)}
+            for key, shape in expect.items():
+                if np.shape(getattr(c, key)) != shape:
+                    return f"chains/{ens_name}/{key} has shape {np.shape(getattr(c, key))}, not {shape}"
+            if np.ndim(c.trace) != 3 or np.shape(c.trace)[::2] != (C, n) or np.ndim(c.final_t) != 2 \
+                    or np.shape(c.final_t)[0] != C:
+                return f"chains/{ens_name}/trace or final_t does not match its {C} chains and {n} grains"
+            grains = np.asarray(c.recorded_grains)
+            if grains.dtype.kind not in "iu" or (grains.size and (grains.min() < 0 or grains.max() >= L * M)):
+                return f"chains/{ens_name}/recorded_grains are not grains of the {L} x {M} packing"
+            if np.asarray(c.trace_draws).dtype.kind not in "iu" or np.any(np.asarray(c.trace_draws) < 0) \
+                    or np.any(np.asarray(c.trace_draws) > np.shape(c.trace)[1]):
+                return f"chains/{ens_name}/trace_draws do not fit its trace"
+    for key, kinds in (("ranks", (int,)), ("segments", (int,)), ("steps", (int,)), ("wall_seconds", (int, float))):
+        if isinstance(getattr(r, key), bool) or not isinstance(getattr(r, key), kinds):
+            return f"attribute {key} is not a number"
+    for key in ("scene", "version", "stop_reason", "baseline"):
+        if not isinstance(getattr(r, key), str):
+            return f"attribute {key} is not text"
+    if not all(isinstance(w, str) for w in r.warnings):
+        return "attribute warnings is not text"
+    try:
+        scene = tomllib.loads(r.scene)
+    except (tomllib.TOMLDecodeError, RecursionError):
+        return "its scene attribute is not TOML"
+    overload = scene.get("load", {}).get("overload") if isinstance(scene.get("load"), dict) else None
+    if isinstance(overload, bool) or not isinstance(overload, (int, float)) or not np.isfinite(overload) \
+            or overload == 0:
+        return "its scene has no [load] overload"
+    return None
 
 
 def _read_ensemble(f, name) -> EnsembleResult:
