@@ -256,7 +256,7 @@ def test_cli_imports_nothing_heavy_before_its_signal_handler():
     assert proc.stdout.strip() == "[]", proc.stdout + proc.stderr
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])  # SIGHUP: a closed terminal
 def test_ctrl_c_or_sigterm_alone_checkpoints_and_exits_3(tmp_path, long_run, sig):
     scene, want = long_run
     out = tmp_path / "o.h5"
