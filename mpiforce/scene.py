@@ -152,7 +152,7 @@ def parse_override(text: str) -> tuple[str, object]:
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise SceneError(f"--set {text!r}: expected KEY=VALUE, for example sampler.sweeps=500")
+        raise SceneError(f"--set {short_repr(text)}: expected KEY=VALUE, for example sampler.sweeps=500")
     raw = raw.strip()
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
@@ -242,7 +242,8 @@ def _flatten(data: dict) -> dict:
 
 def _check_choice(key: str, value: str, choices) -> None:
     if value not in choices:
-        raise SceneError(f"{key} must be one of {', '.join(choices)}, got {value!r}{did_you_mean(value, choices)}")
+        raise SceneError(f"{key} must be one of {', '.join(choices)}, got {short_repr(value)}"
+                         f"{did_you_mean(value, choices)}")
 
 
 def validate(flat: dict, default_name: str = "scene", allow_reference: bool = False) -> Scene:
@@ -250,7 +251,7 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     known = {(f"{s}.{k}" if s else k): spec for s, keys in SCHEMA.items() for k, spec in keys.items()}
     for key in flat:
         if key not in known:
-            raise SceneError(f"unknown key {key!r}{did_you_mean(key, known)}")
+            raise SceneError(f"unknown key {short_repr(key)}{did_you_mean(key, known)}")
     values = {}
     for key, (types, default) in known.items():
         if key in flat:
@@ -316,7 +317,8 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     depths = values["sampler.layers"]
     if depths is not None:
         if not depths or not all(isinstance(z, int) and not isinstance(z, bool) and 1 <= z <= L for z in depths):
-            raise SceneError(f"sampler.layers must be a non-empty list of depths between 1 and {L}, got {depths!r}")
+            raise SceneError(f"sampler.layers must be a non-empty list of depths between 1 and {L}, "
+                             f"got {short_repr(depths)}")
         values["sampler.layers"] = sorted(set(depths))
     if values["name"] is None:
         values["name"] = default_name  # a file stem: it may hold any character but NUL

@@ -450,7 +450,8 @@ def _digest_of_file(f) -> str:
             rows[path] = (full.shape, [_array_hash(r) for r in full])
         else:
             datasets[path] = value
-    groups = {f"/ensembles/{name}": dict(f[f"ensembles/{name}"].attrs) for name in ENSEMBLES if f"ensembles/{name}" in f}
+    groups = {f"/ensembles/{name}": dict(f[f"ensembles/{name}"].attrs) for name in ENSEMBLES
+              if f"ensembles/{name}" in f}
     return content_digest(datasets, rows, dict(f.attrs), groups)
 
 
