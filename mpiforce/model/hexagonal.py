@@ -32,7 +32,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ParameterError
-from .lattice import check_choice, check_positive, grain_positions, lattice_width, translation_invariant_baseline
+from .lattice import (check_choice, check_magnitude, check_positive, grain_positions, lattice_width,
+                      translation_invariant_baseline)
 from .load import Load
 from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, deepest_interior_point, slack_map, split_affine
 
@@ -81,8 +82,8 @@ class HexagonalPacking:
 
     def __post_init__(self):
         object.__setattr__(self, "width", lattice_width(self.layers, self.width))
-        object.__setattr__(self, "lateral", check_positive(
-            "lateral", self.lateral, "at k = 0 the ensemble is a single point"))
+        object.__setattr__(self, "lateral", check_magnitude("lateral", check_positive(
+            "lateral", self.lateral, "at k = 0 the ensemble is a single point")))
         check_choice("sides", self.sides, SIDES)
         check_choice("floor", self.floor, FLOORS)
         if self.floor == "flat" and (self.layers == 1 or (self.sides == "walls" and self.layers == 2
@@ -407,6 +408,11 @@ class HexagonalPacking:
         w0 = np.where(self.grains().ravel(), w0, np.nan)
         A, b = sp.csc_array(D[exists]), d0[exists]
         t0, margin = deepest_interior_point(A, b)
+        if not np.isfinite(margin):
+            raise ParameterError("lateral", f"{{lateral}} = {k!r}: no interior force network could be computed for "
+                                 "these walls (the linear programme failed: the walls' totals, k times the periodic "
+                                 "mean, and the load differ by too many orders of magnitude for double precision); "
+                                 "choose k nearer the load's scale, or periodic sides")
         if flat and not margin > 1e-9 * (p + abs(load.overload) + w * L):
             raise self._no_flat_network(load)
         if not margin > 1e-9 * (p + abs(load.overload) + w * L):
