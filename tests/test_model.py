@@ -149,7 +149,7 @@ def test_interior_points_are_strictly_interior():
 
 def test_hexagonal_interior_point_sends_overload_down_two_lattice_lines():
     P = hexagonal_packing(6, lateral=2.0, overload=10.0)
-    W0 = hexagonal_packing(6, lateral=2.0, overload=1e-300).W(P.t0)
+    W0 = hexagonal_packing(6, lateral=2.0, overload=0.0).W(P.t0)
     G = (P.W(P.t0) - 1.0) / 10.0
     np.testing.assert_allclose(G, lattice_line_response(P.x), atol=1e-12)
     np.testing.assert_allclose(W0, 1.0, atol=1e-12)
