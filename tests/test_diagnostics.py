@@ -122,6 +122,58 @@ def test_rank_diagnostics_flag_a_chain_stuck_elsewhere():
     assert d["ess_bulk"][0] > 800
 
 
+def _arviz_rank_diagnostics(x):
+    """The same four diagnostics from arviz itself, over a (chain, draw, n_obs) array."""
+    ds = az.convert_to_dataset({"W": x})
+    return {"rhat": az.rhat(ds)["W"].values, "rhat_tail": az.rhat(ds, method="folded")["W"].values,
+            "ess_bulk": az.ess(ds, method="bulk")["W"].values, "ess_tail": az.ess(ds, method="tail")["W"].values}
+
+
+def _test_arrays():
+    rng = np.random.default_rng(21)
+    yield "normal", rng.normal(size=(4, 64, 3))
+    yield "ar1, stuck chain", np.dstack([ar1(0.9, 200, 3, 22), ar1(0.5, 200, 3, 23) + np.array([[0.0], [0.0], [2.0]])])
+    ties = rng.integers(0, 4, size=(2, 33, 2)).astype(float)  # many ties; an odd number of draws
+    yield "ties, odd draws", ties
+    wide = rng.normal(size=(8, 512, 2)) * np.array([1, 1, 1, 1, 1, 1, 1, 3.0])[:, None, None]
+    yield "one wide chain", wide + 1e6  # a large offset: the variance's sums lose digits alike
+    yield "one chain", rng.normal(size=(1, 40, 2))
+
+
+@pytest.mark.parametrize("name, x", list(_test_arrays()), ids=[n for n, _ in _test_arrays()])
+def test_numpy_rank_diagnostics_equal_arviz_bit_for_bit(name, x):
+    """rank_diagnostics (numpy, no arviz import) gives arviz's R-hats and ESS exactly, ties and odd lengths included."""
+    ours, theirs = rank_diagnostics(x), _arviz_rank_diagnostics(x)
+    for key in theirs:
+        np.testing.assert_array_equal(ours[key], theirs[key], err_msg=f"{name}: {key}")
+
+
+def test_the_bit_for_bit_check_can_fail():
+    """Negative control: np.var in place of arviz's summed-squares variance changes the last bits."""
+    from mpiforce.analysis import rankstats
+    x = np.random.default_rng(24).normal(size=(4, 100)) + 1e6
+    split = rankstats._split(x)
+    ours = rankstats._rhat(split)
+    n = split.shape[1]
+    numpy_var = np.sqrt((n * np.var(split.mean(1), ddof=1) / np.mean(np.var(split, axis=1, ddof=1)) + n - 1) / n)
+    assert ours == az.rhat(x, method="split") and numpy_var != ours
+
+
+def test_a_run_does_not_import_arviz(tmp_path):
+    """The end-of-run diagnostics need no arviz: a whole run leaves it unimported (its import took seconds)."""
+    import subprocess
+    import sys
+    from conftest import scene_text
+    scene = tmp_path / "s.toml"
+    scene.write_text(scene_text("s", packing={"kind": "hexagonal", "layers": 3}, load={"overload": 2.0},
+                                sampler=dict(chains=2, sweeps=40, burn_in=10, trace_draws=8)))
+    code = ("import sys; from mpi4py import MPI; from mpiforce import load_scene, run_scene; "
+            f"run_scene(load_scene({str(scene)!r}), MPI.COMM_SELF, out_path={str(tmp_path / 'o.h5')!r}); "
+            "print('arviz' in sys.modules, 'scipy.stats' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "False"]
+
+
 def test_tail_rhat_flags_chains_that_differ_in_spread_only():
     """Same centre, one chain three times wider: the tail R-hat sees it, the bulk (location) R-hat does not."""
     import arviz as az

@@ -1,16 +1,18 @@
 """Convergence diagnostics from the stored thinned traces.
 
-arviz computes everything it can: the rank-normalised split R-hat and the
-bulk and tail ESS of Vehtari, Gelman, Simpson, Carpenter and Buerkner (2021),
+The rank-normalised split R-hat and the bulk and tail ESS are those of
+Vehtari, Gelman, Simpson, Carpenter and Buerkner (2021),
 "Rank-normalization, folding, and localization: an improved R-hat",
-Bayesian Analysis 16, 667.  The integrated autocorrelation time uses
+Bayesian Analysis 16, 667, computed as arviz computes them, bit for bit,
+without importing it (:mod:`~mpiforce.analysis.rankstats`: the import alone
+took seconds at the end of every run).  The integrated autocorrelation time uses
 Sokal's automatic window, as emcee's ``integrated_time`` does (Sokal 1997,
 "Monte Carlo methods in statistical mechanics"; Foreman-Mackey et al. 2013,
 PASP 125, 306): ``tau(M) = 1 + 2 sum_{t=1}^{M} rho(t)`` with the smallest
 window ``M >= c tau(M)``, on the autocorrelation function averaged over
 chains.
 
-Dependency rule: numpy and arviz; inputs are plain arrays.
+Dependency rule: numpy and :mod:`~mpiforce.analysis.rankstats`; inputs are plain arrays.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from . import rankstats
 
 SOKAL_C = 5.0
 MIN_LENGTH_IN_TAU = 50.0
@@ -36,20 +40,22 @@ def rank_diagnostics(traces) -> dict:
         ``rhat`` (arviz's default: the larger of the bulk and the tail
         R-hat), ``rhat_tail`` (the folded split R-hat alone: chains that
         differ in spread), ``ess_bulk``, ``ess_tail``; NaN for constant
-        observables.  ESS counts thinned draws.
+        observables.  ESS counts thinned draws.  Identical to arviz's
+        ``rhat``, ``rhat(method="folded")``, ``ess(method="bulk")`` and
+        ``ess(method="tail")`` (:mod:`~mpiforce.analysis.rankstats`).
     """
-    import arviz as az
     traces = np.asarray(traces, dtype=float)
     n_obs = traces.shape[2]
     out = {k: np.full(n_obs, np.nan) for k in ("rhat", "rhat_tail", "ess_bulk", "ess_tail")}
     varying = np.ptp(traces.reshape(-1, n_obs), axis=0) > 0
     if traces.shape[1] < 4 or not varying.any():
         return out
-    ds = az.convert_to_dataset({"W": traces[:, :, varying]})
-    out["rhat"][varying] = az.rhat(ds)["W"].values
-    out["rhat_tail"][varying] = az.rhat(ds, method="folded")["W"].values
-    out["ess_bulk"][varying] = az.ess(ds, method="bulk")["W"].values
-    out["ess_tail"][varying] = az.ess(ds, method="tail")["W"].values
+    for k in np.flatnonzero(varying):
+        column = np.ascontiguousarray(traces[:, :, k])
+        out["rhat"][k] = rankstats.rhat_rank(column)
+        out["rhat_tail"][k] = rankstats.rhat_folded(column)
+        out["ess_bulk"][k] = rankstats.ess_bulk(column)
+        out["ess_tail"][k] = rankstats.ess_tail(column)
     return out
 
 
