@@ -33,6 +33,13 @@ def read(path):
     return compared(r), r
 
 
+def finished_checkpoint(out) -> bool:
+    """True if the output's checkpoint is kept and marked finished (what an extension continues from)."""
+    meta = checkpoint_dir(out) / "meta.json"
+    return meta.is_file() and json.loads(meta.read_text()).get("finished") is True and \
+        len(list(checkpoint_dir(out).glob("*.npz"))) == 2 * SAMPLER["chains"]
+
+
 class StopAfter:
     """A should_stop that turns true after ``n`` polls: a signal at a known moment."""
 
@@ -67,7 +74,7 @@ def test_stopped_and_resumed_run_is_bit_identical(tmp_path, comm, scene_at, meth
     assert result.stop_reason == "sweeps"
     for k in want:
         np.testing.assert_array_equal(got[k], want[k], err_msg=k)
-    assert not checkpoint_dir(out).exists()
+    assert finished_checkpoint(out)  # kept, to extend the run
 
 
 @pytest.mark.parametrize("stops", [[4], [12, 30]])
@@ -131,7 +138,7 @@ def test_force_starts_over(tmp_path, comm, scene_at):
     out = tmp_path / "o.h5"
     run_scene(scene, comm, out_path=out, should_stop=StopAfter(2))
     assert run_scene(scene, comm, out_path=out, force=True).status == "complete"
-    assert not checkpoint_dir(out).exists()
+    assert finished_checkpoint(out)
 
 
 def test_chain_state_round_trips_through_arrays():
@@ -335,3 +342,98 @@ def test_chain_file_without_identity_record_is_refused(tmp_path):
     with pytest.raises(CheckpointError, match="0-000000.npz: checkpoint file is damaged .no identity record"):
         ck.load(0, 0)
     assert ck.load(0, 1) is None  # negative control: no file, no error (the chain restarts from its seed)
+
+
+# -- extending a run: more sweeps, a smaller target, a larger cap -------------------------------------------
+
+OFF_GRID = {"sampler.sweeps": 613}  # burn-in 40 + 613 is no multiple of refresh_every = 25: the end cuts a block
+
+
+def test_finished_run_extended_with_more_sweeps_is_bit_identical(tmp_path, comm, scene_at):
+    """--resume with a larger sampler.sweeps continues the finished run's chains: G as a run of that many from the start."""
+    out, ref = tmp_path / "o.h5", tmp_path / "ref.h5"
+    assert run_scene(scene_at(**OFF_GRID), comm, out_path=out).status == "complete"
+    longer = scene_at(**{"sampler.sweeps": 1000})
+    assert run_scene(longer, comm, out_path=out, resume=True).status == "complete"
+    run_scene(longer, comm, out_path=ref)
+    got, result = read(out)
+    want, reference = read(ref)
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    assert result.steps == reference.steps and result.segments == 2 and finished_checkpoint(out)
+    # Once extended, the output is the longer run's: resuming it again does nothing.
+    assert run_scene(longer, comm, out_path=out, resume=True).status == "already-complete"
+
+
+def test_the_extension_check_can_fail(tmp_path, comm, scene_at, monkeypatch):
+    """Negative control: continuing from the chains' end states (not from the cut block's start) changes G."""
+    from mpiforce.run.ensemble import RankChains
+    out, ref = tmp_path / "o.h5", tmp_path / "ref.h5"
+    run_scene(scene_at(**OFF_GRID), comm, out_path=out)
+    longer = scene_at(**{"sampler.sweeps": 1000})
+    run_scene(longer, comm, out_path=ref)
+    save = RankChains.save
+
+    def save_end_state(self, chain):
+        chain.resume_point = None
+        save(self, chain)
+    monkeypatch.setattr(RankChains, "save", save_end_state)
+    run_scene(scene_at(**OFF_GRID), comm, out_path=out, force=True)
+    run_scene(longer, comm, out_path=out, resume=True)
+    assert not np.array_equal(read_result(out).G, read_result(ref).G)
+
+
+def test_stopped_run_extended_is_bit_identical(tmp_path, comm, scene_at):
+    """Ctrl-C in a run, then --resume asking for more sweeps: the same chains, the same result as asked at first."""
+    out, ref = tmp_path / "o.h5", tmp_path / "ref.h5"
+    assert run_scene(scene_at(**OFF_GRID), comm, out_path=out, should_stop=StopAfter(6)).status == "stopped"
+    longer = scene_at(**{"sampler.sweeps": 900})
+    assert run_scene(longer, comm, out_path=out, resume=True).status == "complete"
+    run_scene(longer, comm, out_path=ref)
+    np.testing.assert_array_equal(read_result(out).G, read_result(ref).G)
+
+
+@pytest.mark.parametrize("change", [{"sampler.target_G_err": 0.004}, {"sampler.max_sweeps": 1500}])
+def test_target_run_extended_is_bit_identical(tmp_path, comm, scene_at, change):
+    """A smaller target, or a larger cap, continues a target run's rounds: G as asked from the start."""
+    first = {"sampler.sweeps": 163, "sampler.target_G_err": 0.05, "sampler.max_sweeps": 700}
+    out, ref = tmp_path / "o.h5", tmp_path / "ref.h5"
+    run_scene(scene_at(**first), comm, out_path=out)
+    if "sampler.max_sweeps" in change:  # the first run must have hit its cap
+        first["sampler.target_G_err"] = 0.004
+        run_scene(scene_at(**first), comm, out_path=out, force=True)
+        assert read_result(out).stop_reason == "max_sweeps"
+    later = scene_at(**{**first, **change})
+    assert run_scene(later, comm, out_path=out, resume=True).status == "complete"
+    run_scene(later, comm, out_path=ref)
+    got, want = read_result(out), read_result(ref)
+    np.testing.assert_array_equal(got.G, want.G)
+    np.testing.assert_array_equal(got.G_err, want.G_err)
+    assert got.stop_reason == want.stop_reason and got.steps == want.steps
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"sampler.sweeps": 300}, ["sampler.sweeps = 600 there, 300 here", "only more sampler.sweeps"]),
+    ({"sampler.seed": 9}, ["sampler.seed = 5 there, 9 here"]),
+    ({"sampler.sweeps": 900, "load.overload": 2.0}, ["load.overload = 5.0 there, 2.0 here",
+                                                    "sampler.sweeps = 600 there, 900 here"]),
+])
+def test_other_changes_are_refused_naming_every_key(tmp_path, comm, scene_at, change, words):
+    """Fewer sweeps, another seed or another load: refused, every differing key old against new; nothing lost."""
+    out = tmp_path / "o.h5"
+    run_scene(scene_at(), comm, out_path=out)
+    before = out.read_bytes()
+    with pytest.raises(SceneError) as err:
+        run_scene(scene_at(**change), comm, out_path=out, resume=True)
+    for w in words + ["another scene", "--force in place of --resume"]:
+        assert w in str(err.value), (w, str(err.value))
+    assert out.read_bytes() == before and finished_checkpoint(out)
+
+
+def test_a_finished_run_without_its_checkpoint_says_it_cannot_be_extended(tmp_path, comm, scene_at):
+    import shutil
+    out = tmp_path / "o.h5"
+    run_scene(scene_at(), comm, out_path=out)
+    shutil.rmtree(checkpoint_dir(out))
+    with pytest.raises(SceneError, match="cannot be extended.*checkpoint o.h5.ckpt is gone.*--force"):
+        run_scene(scene_at(**{"sampler.sweeps": 900}), comm, out_path=out, resume=True)

@@ -114,6 +114,10 @@ class Chain:
         Thinned points ``t`` of the second half of burn-in, from which the slow
         directions are learned; None when there is none (other methods,
         ``slow_directions = 0``, or once the directions are learned).
+    resume_point : dict or None
+        :meth:`to_arrays` of the chain at the start of the last block, where
+        :meth:`ChainRunner.advance` ended that block early at its ``until``;
+        the checkpoint to continue from (None: the chain's state itself).
     """
 
     def __init__(self, index, ensemble, state, n_obs, settings):
@@ -123,6 +127,7 @@ class Chain:
         self.pilot = ThinnedTrace(len(state.t), ChainSettings.PILOT_DRAWS) if settings.learns_directions else None
         self.done = self.steps = self.degenerate = self.accepted = self.adapt_round = 0
         self.max_drift, self.max_violation = 0.0, -math.inf
+        self.resume_point = None
 
     _COUNTERS = ("index", "ensemble", "done", "steps", "degenerate", "accepted", "adapt_round",
                  "max_drift", "max_violation")
@@ -156,6 +161,7 @@ class Chain:
         chain.batches = BatchWelford.from_arrays(arrays, "batch_")
         chain.trace = ThinnedTrace.from_arrays(arrays, "trace_")
         chain.pilot = ThinnedTrace.from_arrays(arrays, "pilot_") if "pilot_values" in arrays else None
+        chain.resume_point = None
         return chain
 
 
@@ -247,6 +253,7 @@ class ChainRunner:
         s = self.settings
         until = self.total() if until is None else until
         sampler = self.sampler
+        chain.resume_point = None
         adaptive = hasattr(sampler, "adapt")
         while chain.done < until:
             if should_stop is not None and should_stop():
@@ -269,6 +276,11 @@ class ChainRunner:
             next_refresh = (chain.done // s.refresh_every + 1) * s.refresh_every
             block = min(stop, next_refresh, until) - chain.done
             block = min(block, sampler.max_block())
+            if chain.done + block == until < min(stop, next_refresh) and block < sampler.max_block():
+                # ``until`` cuts a block short (the end of a run or a round): a block's random numbers are
+                # drawn together, so a later continuation must start from the block's beginning to be bit for
+                # bit the run that never stopped here.  The chain's state there is its resume point.
+                chain.resume_point = {k: np.array(v, copy=True) for k, v in chain.to_arrays().items()}
             if adaptive and not recording:
                 block = 1
             info = sampler.step(chain.state, block, record)

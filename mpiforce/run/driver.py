@@ -40,7 +40,7 @@ class RunOutcome:
 
 
 def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
-              should_stop=None) -> RunOutcome:
+              should_stop=None, resume_command=None) -> RunOutcome:
     """Run a scene on all ranks of ``comm`` and write its output file.
 
     Parameters
@@ -62,6 +62,10 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
         of sweeps.  When it turns true on any rank, every rank checkpoints
         its chains at its next block boundary (:class:`~mpiforce.run.collective.JobStop`)
         and the run stops with ``stop_reason = "signal"``.
+    resume_command : callable, optional
+        ``resume_command({key: (old, new)})``: the command line that resumes a
+        checkpoint or output of other values, for the refusal's message
+        (:func:`~mpiforce.run.output.mismatch_message`).
 
     Notes
     -----
@@ -70,13 +74,19 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
     their chains and stop once :func:`~mpiforce.analysis.criteria.target_verdict`
     says so.  Round ends are fixed sweep counts, so the decision, and the
     result, do not depend on the ranks or on interruptions.
+
+    ``resume`` with more sweeps (a larger ``sampler.sweeps``, a smaller
+    ``target_G_err`` or a larger ``max_sweeps``) extends the run: the same
+    chains continue from their checkpoint, which a finished run keeps, and
+    the result is bit for bit that of a run asked for the larger number
+    from the start (:func:`~mpiforce.run.output.extension_refused`).
     """
     if out_path is not None:
         plan = plan.with_output(out_path)
     progress = RunProgress(comm, stream)
     lock = OutputLock(plan.output.path)
     try:
-        status = on_root(comm, lambda: prepare_output(plan, force, resume, lock))
+        status = on_root(comm, lambda: prepare_output(plan, force, resume, lock, resume_command))
         if status == "complete":
             return RunOutcome("already-complete", plan.output.path)
         # Built before a new checkpoint exists, so that a scene with no ensemble (walls too weak for the
@@ -86,7 +96,7 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
                 [plan.polytope(reference=True)] if plan.sampler.baseline == "sampled" else []))
         if status == "fresh":
             on_root(comm, lambda: create_checkpoint(plan))
-        return _sample(plan, polytopes, progress, comm, status == "resume", should_stop)
+        return _sample(plan, polytopes, progress, comm, status in ("resume", "extend"), should_stop)
     finally:
         lock.release()
 
@@ -165,7 +175,7 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
         if stopped:
             ckpt.add_segment(wall)
         else:
-            ckpt.remove()
+            ckpt.finish(wall)  # kept: the chains' states, to extend the run later
     return RunOutcome("stopped" if stopped else "complete", out_path, result)
 
 

@@ -89,8 +89,10 @@ class RankChains:
                     return
 
     def save(self, chain) -> None:
+        """Checkpoint the chain: its state, or where its last block was cut short, the block's start."""
         if self.saved[chain.index] != chain.done:
-            self.ckpt.save(chain.ensemble, chain.index, chain.to_arrays())
+            arrays = chain.resume_point if chain.resume_point is not None else chain.to_arrays()
+            self.ckpt.save(chain.ensemble, chain.index, arrays)
             self.saved[chain.index] = chain.done
 
     def gather(self) -> list:
@@ -101,7 +103,7 @@ class RankChains:
 def _light(chain):
     c = copy.copy(chain)
     c.radius = chain.state.radius
-    c.state = None
+    c.state = c.resume_point = None
     return c
 
 

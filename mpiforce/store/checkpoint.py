@@ -17,6 +17,15 @@ it against the run and against the file's own name, so a chain file copied
 over another chain's, one of another scene, of another shape, or damaged in
 any byte, is refused with one line naming the file and what it belongs to,
 never resumed into a wrong result.
+
+A finished run keeps its checkpoint, marked ``finished`` in ``meta.json``:
+the chains' last states (or, where a run's end cut a block of sweeps short,
+the states at that block's start) are what an extension of the run (more
+sweeps, a smaller target) continues from.  Deleting the directory loses
+nothing of the result, only the means to extend it.  When a run is
+extended, :meth:`Checkpoint.extend` takes the new identity and keeps the
+hashes of the earlier ones, so that chain files written before are still
+its own.
 """
 
 from __future__ import annotations
@@ -175,17 +184,72 @@ class Checkpoint:
 
     def validate(self) -> None:
         """Refuse a checkpoint of another scene or another model version."""
+        differ = self.differences()
+        if differ:
+            raise CheckpointError(f"{self.directory}: checkpoint belongs to another scene "
+                                  f"(differs in {', '.join(differ)}); it cannot be resumed")
+
+    def differences(self) -> dict:
+        """``{key: (stored value, this run's value)}`` of the scene keys in which the checkpoint differs.
+
+        Raises
+        ------
+        CheckpointError
+            For a checkpoint of another format or model version (no scene value makes it resumable).
+        """
         stored = self._meta()
         for key in ("format", "model_version"):
             if stored.get(key) != self.identity.get(key):
                 raise CheckpointError(f"{self.directory}: checkpoint was written with {key} {stored.get(key)!r}, "
                                       f"this is {self.identity.get(key)!r}; it cannot be resumed")
-        if not isinstance(stored.get("scene", {}), dict):
+        scene = stored.get("scene", {})
+        if not isinstance(scene, dict):
             raise CheckpointError(f"{self.directory}: checkpoint metadata is not an mpiforce record")
-        differ = self._differ(stored.get("scene", {}))
-        if differ:
-            raise CheckpointError(f"{self.directory}: checkpoint belongs to another scene "
-                                  f"(differs in {', '.join(differ)}); it cannot be resumed")
+        new = self.identity["scene"]
+        return {k: (scene.get(k), new.get(k)) for k in self._differ(scene)}
+
+    def stored_identity(self) -> dict:
+        """The identity of the run that wrote the checkpoint (as :meth:`differences` compares it)."""
+        meta = self._meta()
+        return {k: meta.get(k) for k in ("format", "model_version", "scene")}
+
+    def is_finished(self) -> bool:
+        """True once the run that owns it has written its complete output (the checkpoint is kept to extend it)."""
+        try:
+            return bool(self.exists() and self._meta().get("finished"))
+        except CheckpointError:
+            return False
+
+    def finish(self, seconds: float | None = None) -> None:
+        """Mark the checkpoint as that of a finished run (and count the last segment's ``seconds``)."""
+        if seconds is not None:
+            self.add_segment(seconds)
+        self._write_meta({**self._meta(), "finished": True})
+
+    def extend(self, replacing: dict | None = None) -> None:
+        """Take this run's identity for a checkpoint of the same chains asked to run further.
+
+        The chain files keep the identity hash they were written with; the
+        earlier hashes are kept in ``meta.json`` (``extends``) and accepted
+        by :meth:`load`.  ``replacing``: the output the extension may replace.
+        """
+        meta = self._meta()
+        earlier = list(meta.get("extends", [])) + [scene_hash(self.stored_identity())]
+        self._write_meta({**self.identity, "replacing": replacing, "extends": earlier, "finished": False})
+
+    def _write_meta(self, meta: dict) -> None:
+        _atomic_write(self.directory / "meta.json", lambda fh: fh.write(json.dumps(meta, indent=1).encode()))
+        self._accepted = None
+
+    def accepted_hashes(self) -> set:
+        """This run's identity hash and those of the runs it extends (read once from ``meta.json``)."""
+        if getattr(self, "_accepted", None) is None:
+            try:
+                extends = self._meta().get("extends", []) if self.exists() else []
+            except CheckpointError:
+                extends = []
+            self._accepted = {self.hash} | {h for h in extends if isinstance(h, str)}
+        return self._accepted
 
     def _differ(self, scene: dict) -> list[str]:
         """The scene keys in which ``scene`` differs from this run's."""
@@ -242,8 +306,9 @@ class Checkpoint:
         arrays, record = self._read(path)
         what = f"chain {record.get('chain')} of the {_ensemble_name(record.get('ensemble'))} ensemble of scene " \
                f"{record.get('scene_name')!r} (#{record.get('scene_hash')})"
-        if (record.get("scene_hash"), record.get("model_version"), record.get("format")) != \
-                (self.hash, self.identity.get("model_version"), self.identity.get("format")):
+        if record.get("scene_hash") not in self.accepted_hashes() or \
+                (record.get("model_version"), record.get("format")) != \
+                (self.identity.get("model_version"), self.identity.get("format")):
             scene = record.get("scene")
             differ = self._differ(scene) if isinstance(scene, dict) else []
             because = f" (differs in {', '.join(differ)})" if differ else ""
