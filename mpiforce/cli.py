@@ -30,10 +30,13 @@ def _parser():
     r.add_argument("--force", action="store_true",
                    help="replace an existing output file; discard a checkpoint (also one of another scene)")
     r.add_argument("--resume", action="store_true",
-                   help="continue from the checkpoint beside the output (a finished output is left as it is)")
+                   help="continue from the checkpoint beside the output (a finished output is left as it is); "
+                        "with a larger sampler.sweeps, a smaller target_G_err or a larger max_sweeps, extend the run")
+    r.add_argument("--require-converged", action="store_true",
+                   help="exit with status 4 if the run ends NOT converged (its last line says why)")
     e = sub.add_parser("export", help="write the loaded ensemble's polytope as .npz")
     e.add_argument("scene")
-    e.add_argument("-o", "--output", required=True)
+    e.add_argument("-o", "--output")
     e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     e.add_argument("--sparse", action="store_true", help="A and D as CSR parts")
     e.add_argument("--force", action="store_true", help="replace an existing output file")
@@ -45,7 +48,7 @@ def _parser():
     sl.add_argument("-o", "--output", help="output file (one scene only)")
     ea = sub.add_parser("export-arviz", help="write the stored traces as an arviz InferenceData (netCDF)")
     ea.add_argument("run")
-    ea.add_argument("-o", "--output", required=True)
+    ea.add_argument("-o", "--output")
     ea.add_argument("--force", action="store_true", help="replace an existing output file")
     rep = sub.add_parser("report", help="summary and figures of a run file")
     rep.add_argument("run")
@@ -57,8 +60,9 @@ def _parser():
 
 # Help for the arguments that have none where they are added (by (command, dest), then by dest), and examples.
 ARGUMENT_HELP = {
-    ("export", "output"): "the .npz file to write",
-    ("export-arviz", "output"): "the netCDF file to write (arviz.from_netcdf reads it)",
+    ("export", "output"): "the .npz file to write (default: the scene's output.path with .npz for .h5)",
+    ("export-arviz", "output"): "the netCDF file to write, which arviz.from_netcdf reads (default: RUN with .nc "
+                                "for .h5)",
     "scene": "the scene file (TOML; keys: INTERFACE.md and the README)",
     "scenes": "one or more scene files; several give a job array, one scene per task",
     "run": "a run file written by 'mpiforce run' (HDF5)",
@@ -72,7 +76,8 @@ EXAMPLES = {
     "run": ["mpiforce run scenes/small.toml",
             "mpiforce run scenes/small.toml -o runs/test.h5 --set sampler.sweeps=500 --force",
             "mpirun -n 2 python -m mpi4py -m mpiforce run scenes/small.toml",
-            "mpiforce run scenes/small.toml --resume     # after a signal (exit status 3)"],
+            "mpiforce run scenes/small.toml --resume     # after a signal (exit status 3)",
+            "mpiforce run scenes/small.toml --resume --set sampler.sweeps=100000   # extend a finished run"],
     "export": ["mpiforce export scenes/small.toml -o poly.npz",
                "mpiforce export scenes/small.toml -o ref.npz --set load.overload=0 --sparse"],
     "export-arviz": ["mpiforce export-arviz runs/hex-L6-F10.h5 -o traces.nc"],
@@ -89,7 +94,8 @@ def with_help(parser):
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = ("examples:\n" + "\n".join(f"  {lines[0]}" for lines in EXAMPLES.values())
                      + "\n\n'mpiforce COMMAND -h' explains one command. Exit status: 0 done, 2 user error, "
-                       "3 stopped by a signal (checkpointed; run again with --resume).")
+                       "3 stopped by a signal (checkpointed; run again with --resume), 4 NOT converged "
+                       "(with --require-converged).")
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     sub.help = sub.help or "what to do; 'mpiforce COMMAND -h' explains one"
     for name, command in sub.choices.items():
@@ -152,23 +158,84 @@ def _checked_plan(args):
     return plan
 
 
+EXIT_NOT_CONVERGED = 4  # with --require-converged
+
+
+def run_command(args, changes=(), resume=True) -> str:
+    """The ``mpiforce run`` command line of ``args``, ``--resume``, with ``changes`` ``{key: value}`` as ``--set``.
+
+    The user's own ``--set`` of a changed key is dropped; a value of None
+    (a key the scene should not set) is said after the command.
+    """
+    import shlex
+
+    from .scene import _toml_value, parse_override
+    changes = dict(changes)
+    sets = [text for text in args.set if parse_override(text)[0] not in changes]
+    sets += [f"{k}={_toml_value(v)}" for k, v in changes.items() if v is not None]
+    words = ["mpiforce", "run", args.scene] + (["-o", args.output] if args.output else []) + \
+        (["--resume"] if resume else []) + [w for text in sets for w in ("--set", text)]
+    unset = [k for k, v in changes.items() if v is None]
+    return shlex.join(words) + (f" (with {', '.join(unset)} not set in the scene)" if unset else "")
+
+
+def ranks_notice(plan, comm) -> str | None:
+    """A note when more ranks run than there are chains: the extra ranks have nothing to do."""
+    chains = plan.sampler.chains
+    if comm.size <= chains:
+        return None
+    idle = comm.size - chains
+    return (f"note: {comm.size} ranks but sampler.chains = {chains}: {idle} rank{'s' if idle > 1 else ''} will "
+            f"sit idle (chains are not split over ranks); set sampler.chains >= {comm.size} to use them all")
+
+
+def last_line(args, result, status) -> tuple[str, bool]:
+    """The run's one closing line (its verdict, and what to do) and whether it converged."""
+    from .analysis.verdict import extension, run_verdict
+    v = run_verdict(result)
+    if v.converged:
+        return v.line(), True
+    if status == "stopped":
+        return v.line(f"resume: {run_command(args)}"), False
+    ext = extension(result)
+    if ext is not None:
+        key, value = ext
+        return v.line(f"extend it (an estimate, from G_err ~ 1/sqrt(sweeps), the bulk ESS and tau): "
+                      f"{run_command(args, {key: value})}"), False
+    return v.line("see the warnings above"), False
+
+
 def cmd_run(args, comm, stream=None, should_stop=None):
     from .run import EXIT_STOPPED, check_memory, on_every_rank, run_scene
     stream = stream or sys.stderr
     plan = on_every_rank(comm, lambda: _checked_plan(args))
     check_memory(plan, comm)
-    outcome = run_scene(plan, comm, force=args.force, resume=args.resume, stream=stream, should_stop=should_stop)
+    notice = ranks_notice(plan, comm)
+    if notice and comm.rank == 0:
+        print(f"mpiforce: {notice}", file=stream, flush=True)
+    outcome = run_scene(plan, comm, force=args.force, resume=args.resume, stream=stream, should_stop=should_stop,
+                        resume_command=lambda differ: run_command(args, {k: old for k, (old, _) in differ.items()}))
+    converged = True
     if outcome.status == "already-complete":
+        from .store import read_result
         if comm.rank == 0:
+            line, converged = last_line(args, read_result(outcome.path), "complete")
             print(f"mpiforce: {outcome.path} is already complete; nothing to do", file=stream)
-        return 0
-    r = outcome.result
-    if comm.rank == 0:
-        verb = "wrote" if outcome.status == "complete" else "stopped by a signal; checkpointed and wrote partial"
-        print(f"mpiforce: {verb} {outcome.path} ({r.steps} steps, {r.wall_seconds:.2f} s sampling)", file=stream)
-        for w in r.warnings:
-            print(f"mpiforce: warning: {w}", file=stream)
-    return EXIT_STOPPED if outcome.status == "stopped" else 0
+            print(f"mpiforce: {line}", file=stream)
+    else:
+        r = outcome.result
+        if comm.rank == 0:
+            verb = "wrote" if outcome.status == "complete" else "stopped by a signal; checkpointed and wrote partial"
+            print(f"mpiforce: {verb} {outcome.path} ({r.steps} steps, {r.wall_seconds:.2f} s sampling)", file=stream)
+            for w in r.warnings:
+                print(f"mpiforce: warning: {w}", file=stream)
+            line, converged = last_line(args, r, outcome.status)
+            print(f"mpiforce: {line}", file=stream)
+        if outcome.status == "stopped":
+            return EXIT_STOPPED
+    if comm.size > 1:
+        converged = comm.bcast(converged, root=0)
+    return EXIT_NOT_CONVERGED if args.require_converged and not converged else 0
 
 
 def cmd_export(args):
@@ -177,7 +244,8 @@ def cmd_export(args):
     from .run import load_scene
     from .store import check_writable, written_new
     plan = load_scene(args.scene, args.set, allow_reference=True)
-    out = check_writable(args.output, force=args.force, inputs=[args.scene])
+    out = check_writable(args.output or default_output(plan.output.path, ".npz"), force=args.force,
+                         inputs=[args.scene])
     P = plan.polytope()
     arrays = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0, C=P.C.toarray())
     m, d = P.A.shape
@@ -195,6 +263,13 @@ def cmd_export(args):
             np.savez(fh, **arrays)
     print(export_summary(out, plan, P, args.sparse), file=sys.stderr)
     return 0
+
+
+def default_output(path, suffix: str) -> str:
+    """``path`` with ``suffix`` in place of ``.h5`` (or added): the default ``-o`` of ``export`` and ``export-arviz``."""
+    from pathlib import Path
+    path = Path(path)
+    return str(path.with_suffix(suffix) if path.suffix == ".h5" else path.with_name(path.name + suffix))
 
 
 def npz_description(plan, polytope) -> dict:
@@ -297,7 +372,8 @@ def main(argv=None, comm=None) -> int:
             return cmd_slurm(args)
         if args.command == "export-arviz":
             from .analysis.interop import export_arviz
-            print(f"mpiforce: wrote {export_arviz(args.run, args.output, force=args.force)}", file=sys.stderr)
+            out = args.output or default_output(args.run, ".nc")
+            print(f"mpiforce: wrote {export_arviz(args.run, out, force=args.force)}", file=sys.stderr)
             return 0
         return cmd_report(args)
     except SceneError as exc:

@@ -106,11 +106,47 @@ def test_a_terminal_gets_one_line_redrawn_in_place(run):
 
 def test_a_target_run_shows_its_precision_against_the_target(run):
     text = run(io.StringIO(), sweeps=200, target_G_err=1e-6, max_sweeps=400)
-    assert re.search(r"mpiforce: round at 200 sweeps: worst G_err \S+ \(target 1e-06\)", text)
-    after_round = sampling_lines(text.split("round at 200 sweeps", 1)[1])
-    assert after_round and all("(target 1e-06)" in line for line in after_round)
+    assert re.search(r"mpiforce: round 1 at 200 sweeps: worst G_err \S+ \(target 1e-06\)", text)
+    after_round = sampling_lines(text.split("round 1 at 200 sweeps", 1)[1])
+    assert after_round and all(re.search(r"round 1: G_err \S+ > 1e-06", line) for line in after_round[:-1])
     total = tqdm.format_sizeof(2 * 2 * (400 + 50))  # out of reach: the total is the cap
     assert f"/{total} sweeps" in after_round[-1] and "100%" in after_round[-1]
+    tail = text.split(after_round[-1], 1)[1]
+    assert re.search(r"^mpiforce: max_sweeps reached: worst G_err \S+ \(target 1e-06\)", tail, re.M)
+
+
+def test_a_target_run_that_reaches_its_target_says_so_and_never_goes_back(run):
+    text = run(io.StringIO(), sweeps=100, target_G_err=0.2, max_sweeps=2000)
+    lines = text.splitlines()
+    reached = [line for line in lines if line.startswith("mpiforce: target reached: worst G_err")]
+    assert len(reached) == 1 and "after round" in reached[0]
+    progress = sampling_lines(text)
+    percents = [int(line.split(":")[2].split("%")[0]) for line in progress]
+    totals = [line.split("/")[1].split(" ")[0] for line in progress]
+    assert percents == sorted(percents) and progress[-1].startswith("mpiforce: sampling: 100%")
+    sizes = [float(t.rstrip("k")) * (1000 if t.endswith("k") else 1) for t in totals]
+    assert sizes[:-1] == sorted(sizes[:-1])  # the total is re-aimed only upwards until the end completes it
+
+
+@pytest.mark.parametrize("postfix", ["round 3: G_err 0.0123 > 0.005", "round 12: G_err 1.23e-05 > 1e-05",
+                                     "past burn-in: 3/16 chains"])
+def test_the_terminal_bar_is_readable_at_80_columns(postfix):
+    """At 80 columns the bar keeps at least 10 columns and the whole round and G_err against the target."""
+    from mpiforce.run.progress import MIN_BAR, bar_format
+    bar = tqdm(total=2_700_000, initial=1_200_000, file=io.StringIO(), desc="mpiforce: sampling", unit=" sweeps",
+               unit_scale=True, ncols=80)
+    bar.set_postfix_str(postfix, refresh=False)
+    fields = {**bar.format_dict, "elapsed": 12.0, "rate": 1.2e5}
+    fmt = bar_format(fields, 80)
+    line = tqdm.format_meter(**{**fields, "bar_format": fmt, "ncols": 80})
+    bar.close()
+    assert len(line) <= 80 and line.endswith(postfix) and "ETA" in line and "44%" in line
+    assert line.count("█") + line.count(" ") >= 0 and len(line.split("|")[1]) >= MIN_BAR
+    wide = tqdm.format_meter(**{**fields, "bar_format": bar_format(fields, 200), "ncols": 200})
+    assert "sweeps/s" in wide and "1.20M/2.70M" in wide  # a wide terminal keeps everything
+    # Negative control: tqdm's default layout at 80 columns cuts the postfix or leaves no bar.
+    default = tqdm.format_meter(**{**fields, "bar_format": None, "ncols": 80, "prefix": "mpiforce: sampling"})
+    assert not default.endswith(postfix + "]") or len(default.split("|")[1]) < MIN_BAR
 
 
 @pytest.mark.e2e

@@ -15,6 +15,15 @@ and the red cells of the report all use these thresholds and functions.
   that agree in location but not in spread) above :data:`RHAT_LIMIT` is
   warned about on its own, since it names a different failure.
 
+One verdict (:func:`verdict`) ends every run, heads the report and decides
+``--require-converged``: *converged* when every R-hat is at most
+:data:`RHAT_LIMIT`, the smallest bulk ESS at least :data:`TARGET_MIN_ESS`
+(every run, not only target runs), every ``G_err`` at most its target where
+one is set, and no warning of the run file says otherwise (a warning that
+is only a note, :data:`NOTES`, does not); else *NOT converged*, naming the
+worst offender and what to do, with :func:`sweeps_needed`'s estimate.
+The stopping rule of a target run is the same test without the warnings.
+
 :func:`ess_too_small` and :func:`rhat_too_large` colour the report's cells
 with the same numbers.
 
@@ -23,11 +32,16 @@ Dependency rule: numpy only; inputs are plain arrays.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 RHAT_LIMIT = 1.01
-TARGET_MIN_ESS = 400
+TARGET_MIN_ESS = 400  # the smallest bulk ESS of a converged run (target or not)
 WARN_MIN_ESS = 100
+# Warnings that say something about a run without saying it has not converged (prefixes).
+SINGLE_POINT_NOTE = "mu = 0: the ensemble is a single point"
+NOTES = (SINGLE_POINT_NOTE,)
 
 
 def finite_max(values, default=None):
@@ -105,7 +119,126 @@ def target_verdict(worst_err: float, target: float, rhats: list, bulk_ess: list)
     """
     worst_rhat = finite_max(rhats, default=1.0)
     min_ess = finite_min(bulk_ess, default=np.inf)
-    ok = worst_err <= target and worst_rhat <= RHAT_LIMIT and min_ess >= TARGET_MIN_ESS
+    ok = not failures(worst_rhat, min_ess, worst_err, target)
     line = (f"worst G_err {worst_err:.3g} (target {target}), worst R-hat {worst_rhat:.4f}, "
             f"smallest bulk ESS {min_ess:.0f}")
     return ok, line
+
+
+def failures(worst_rhat, min_bulk_ess, worst_err=None, target=None, where=None) -> list[str]:
+    """The limits a run misses, worst first in the order R-hat, bulk ESS, ``G_err``; empty when it meets them.
+
+    ``None`` or NaN for a number the run has not (nothing sampled: no
+    R-hat, no ESS) passes that limit.  ``where``: ``{"rhat" | "ess" |
+    "err": "z = 3, x = +1.0"}``, the grain of each worst number, said with it.
+    """
+    where = where or {}
+
+    def at(key):
+        return f" at {where[key]}" if where.get(key) else ""
+    out = []
+    if worst_rhat is not None and np.isfinite(worst_rhat) and worst_rhat > RHAT_LIMIT:
+        out.append(f"worst R-hat {worst_rhat:.4f}{at('rhat')} > {RHAT_LIMIT}")
+    if min_bulk_ess is not None and np.isfinite(min_bulk_ess) and min_bulk_ess < TARGET_MIN_ESS:
+        out.append(f"smallest bulk ESS {min_bulk_ess:.0f}{at('ess')} < {TARGET_MIN_ESS}")
+    if target is not None and worst_err is not None and np.isfinite(worst_err) and worst_err > target:
+        out.append(f"worst G_err {worst_err:.3g}{at('err')} > target {target:g}")
+    return out
+
+
+def sweeps_needed(recorded: int, worst_rhat=None, min_bulk_ess=None, worst_err=None, target=None,
+                  max_tau=None, chains: int = 1) -> int | None:
+    """Recorded sweeps per chain a run of ``recorded`` seems to need to meet the limits (an estimate), or None.
+
+    - ``G_err`` falls as ``1 / sqrt(sweeps)``: ``recorded (worst_err / target)^2``;
+    - the bulk ESS grows as the sweeps: ``recorded TARGET_MIN_ESS / min_bulk_ess``;
+    - so does the ESS ``chains sweeps / tau`` of the slowest ``W``: ``TARGET_MIN_ESS tau / chains``;
+    - ``R-hat^2 - 1`` falls about as ``1 / sweeps`` once the chains mix
+      (the between-chain variance of their means):
+      ``recorded (R-hat^2 - 1) / (RHAT_LIMIT^2 - 1)``.
+
+    The largest of these, at least ``recorded + 1``, rounded up to two
+    significant digits.  Chains far from mixing (an R-hat well above 1.1)
+    may need more than any estimate from their own draws says.
+    """
+    if recorded <= 0:
+        return None
+    need = [float(recorded)]
+    if target and worst_err is not None and np.isfinite(worst_err) and worst_err > target:
+        need.append(recorded * (worst_err / target) ** 2)
+    if min_bulk_ess is not None and np.isfinite(min_bulk_ess) and 0 < min_bulk_ess < TARGET_MIN_ESS:
+        need.append(recorded * TARGET_MIN_ESS / min_bulk_ess)
+    if max_tau is not None and np.isfinite(max_tau) and max_tau > 0:
+        need.append(TARGET_MIN_ESS * max_tau / max(chains, 1))
+    if worst_rhat is not None and np.isfinite(worst_rhat) and worst_rhat > RHAT_LIMIT:
+        need.append(recorded * (worst_rhat ** 2 - 1) / (RHAT_LIMIT ** 2 - 1))
+    n = max(need)
+    if n <= recorded:
+        return None
+    digits = 10 ** max(0, int(np.floor(np.log10(n))) - 1)
+    return int(-(-n // digits) * digits)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A run's verdict: converged, or the worst offender and what to do.
+
+    Attributes
+    ----------
+    converged : bool
+    offender : str
+        The first limit missed (or warning), empty when converged.
+    others : int
+        How many more limits or warnings count against it.
+    limits : str
+        The limits applied, said in the converged line.
+    """
+
+    converged: bool
+    offender: str = ""
+    others: int = 0
+    limits: str = ""
+
+    def line(self, advice: str = "") -> str:
+        """``converged (...)`` or ``NOT converged: <offender> [and N more]; <advice>``."""
+        if self.converged:
+            return f"converged ({self.limits})"
+        more = f" (and {self.others} more)" if self.others else ""
+        return f"NOT converged: {self.offender}{more}" + (f"; {advice}" if advice else "")
+
+
+def is_note(warning: str) -> bool:
+    """True for a warning that is only a note (:data:`NOTES`), not a reason to distrust the result."""
+    return warning.startswith(NOTES)
+
+
+def verdict(worst_rhat, min_bulk_ess, worst_err=None, target=None, warnings=(), where=None) -> Verdict:
+    """The one verdict of a run: :func:`failures` of its limits, then its warnings that are not notes.
+
+    Parameters
+    ----------
+    worst_rhat : float or None
+        Largest finite R-hat (split and rank) of every sampled ensemble.
+    min_bulk_ess : float or None
+        Smallest finite bulk ESS of every sampled ensemble.
+    worst_err : float or None
+        Largest ``G_err`` at depth 2 and below.
+    target : float or None
+        ``sampler.target_G_err``, where one is set.
+    warnings : list of str
+        The run's warnings (the file's ``warnings``): every one that is not
+        a note counts against it (so conditions other code warns about,
+        such as a constraint violation, flow into the verdict).
+    where : dict, optional
+        The grains of the worst numbers (:func:`failures`).
+    """
+    reasons = failures(worst_rhat, min_bulk_ess, worst_err, target, where)
+    said = [w for w in warnings if not is_note(w)]
+    # A warning that repeats a limit already named (R-hat, bulk ESS) adds nothing new; the others count.
+    extra = [w for w in said if not (reasons and ("R-hat" in w or "bulk ESS" in w or "target_G_err" in w))]
+    everything = reasons + extra
+    limits = f"every R-hat <= {RHAT_LIMIT}, bulk ESS >= {TARGET_MIN_ESS}" + \
+        (f", G_err <= {target:g}" if target is not None else "")
+    if not everything:
+        return Verdict(True, limits=limits)
+    return Verdict(False, everything[0], len(everything) - 1, limits)

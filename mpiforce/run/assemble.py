@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.criteria import ensemble_warnings
+from ..analysis.criteria import SINGLE_POINT_NOTE, ensemble_warnings
 from ..analysis.response import response
 from ..store import ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, identity_text
 from ..version import __version__
@@ -15,7 +15,7 @@ def warnings_of(pooled, single_point: bool) -> list[str]:
     """The run's warnings about convergence (the thresholds are :mod:`~mpiforce.analysis.criteria`'s)."""
     out = []
     if single_point:
-        out.append("mu = 0: the ensemble is a single point; it was computed exactly, nothing sampled")
+        out.append(f"{SINGLE_POINT_NOTE}; it was computed exactly, nothing sampled")
     for name, s, diag in zip(ENSEMBLES, pooled.summaries, pooled.diagnostics + [None]):
         if not s.exact:
             out += ensemble_warnings(name, [s.rhat] + ([diag.rhat] if diag else []), s.ess,

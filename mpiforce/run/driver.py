@@ -96,7 +96,7 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
                 [plan.polytope(reference=True)] if plan.sampler.baseline == "sampled" else []))
         if status == "fresh":
             on_root(comm, lambda: create_checkpoint(plan))
-        return _sample(plan, polytopes, progress, comm, status in ("resume", "extend"), should_stop)
+        return _sample(plan, polytopes, progress, comm, status, should_stop)
     finally:
         lock.release()
 
@@ -111,9 +111,10 @@ def choose_writer(wanted: str, comm) -> str:
     return wanted
 
 
-def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcome:
+def _sample(plan, polytopes, progress, comm, status, should_stop) -> RunOutcome:
     """The body of :func:`run_scene`, once the output is locked and checked; ``polytopes``: loaded[, reference]."""
     out_path = plan.output.path
+    resuming = status in ("resume", "extend")
     ckpt = Checkpoint(checkpoint_dir(out_path), plan.identity())
     writer = on_every_rank(comm, lambda: choose_writer(plan.output.writer, comm))
     s = plan.sampler
@@ -129,12 +130,16 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
         furthest = max([ens.furthest() for ens in sampled], default=0)
         ends = [e for e in ends if e >= furthest] or ends[-1:]
     progress.start(sampled, s.burn_in, ends[-1])
+    if status == "extend":
+        progress.note(f"extending the run: the same chains continue from their checkpoint to {_extended_to(plan)}")
 
     stop = JobStop(comm, should_stop)
     comm.barrier()
     start = time.perf_counter()
     stop_reason, pooled = "sweeps", None  # pooled: the chains of the last completed round (target runs)
+    all_ends = s.round_ends()
     for until in ends:
+        round_no = all_ends.index(until) + 1  # counted from the run's start, also when resumed
         for ens in ensembles:
             if ens.sampled:
                 ens.run(until, stop, progress.on_block)
@@ -145,13 +150,17 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
         if s.target_run:
             pooled = pool(ensembles, rows, exact_reference)
             reached, line, worst_err = _target_verdict(plan, pooled, rows)
-            progress.note(f"round at {until - s.burn_in} sweeps: {line}")
-            _show_target(progress, plan, worst_err, until, ends, len(sampled))
+            progress.note(f"round {round_no} at {until - s.burn_in} sweeps: {line}")
+            _show_target(progress, plan, worst_err, until, ends, len(sampled), round_no)
             if reached:
                 stop_reason = "target"
+                progress.finish_target(f"target reached: worst G_err {worst_err:.3g} <= {s.target_G_err:g} "
+                                       f"after round {round_no} ({until - s.burn_in} sweeps a chain)")
                 break
             if until == ends[-1]:
                 stop_reason = "max_sweeps"
+                progress.finish_target(f"max_sweeps reached: worst G_err {worst_err:.3g} (target "
+                                       f"{s.target_G_err:g}) after {until - s.burn_in} sweeps a chain")
     progress.close()
     stop.close()
     wall = max_over_ranks(comm, time.perf_counter() - start)
@@ -189,15 +198,23 @@ def _target_verdict(plan, pooled, rows):
     return (*target_verdict(worst_err, plan.sampler.target_G_err, rhats, ess), worst_err)
 
 
+def _extended_to(plan) -> str:
+    """What an extended run now asks for, in its scene's keys."""
+    s = plan.sampler
+    if s.target_run:
+        return f"sampler.target_G_err = {s.target_G_err:g}, sampler.max_sweeps = {s.max_sweeps}"
+    return f"sampler.sweeps = {s.sweeps}"
+
+
 def _model_stage(plan) -> str:
     """What the first start-up stage says: the packing being built."""
     p = plan.packing
     return f"building the model ({plan.scene.kind} L = {p.layers}, M = {p.width})"
 
 
-def _show_target(progress, plan, worst_err, until, ends, n_sampled) -> None:
-    """A target run's precision against its target, on the progress display."""
+def _show_target(progress, plan, worst_err, until, ends, n_sampled, round_no) -> None:
+    """A target run's round and precision against its target, on the progress display."""
     s = plan.sampler
     later = [e for e in ends if e > until]
     progress.target(worst_err, s.target_G_err, until - s.burn_in, s.burn_in, later[0] if later else until, ends[-1],
-                    n_sampled * s.chains)
+                    n_sampled * s.chains, round_no)

@@ -161,6 +161,7 @@ class RunProgress:
         if self.tty:
             from tqdm import tqdm
             columns, lines = _terminal_size(self.stream)
+            self.columns = columns
             self.bar = tqdm(total=self.total, initial=self.start_n, file=self.stream, desc="mpiforce: sampling",
                             unit=" sweeps", unit_scale=True, ncols=columns, nrows=lines, mininterval=0.5,
                             smoothing=0.1)
@@ -203,22 +204,39 @@ class RunProgress:
         self._draw(time.perf_counter(), force=True)
 
     def target(self, worst_err: float, target: float, recorded: int, burn_in: int, next_end: int,
-               last_end: int, n_chains: int) -> None:
-        """After a target run's round: show its precision, and aim the total at the sweeps it seems to need.
+               last_end: int, n_chains: int, round_no: int = 0) -> None:
+        """After a target run's round: show its round and precision, and aim the total at the sweeps it seems to need.
 
         ``G_err`` falls as ``1/sqrt(sweeps)``, so reaching ``target`` takes
         about ``recorded (worst_err / target)^2`` recorded sweeps a chain,
-        at least the next round's and at most ``max_sweeps``.
+        at least the next round's and at most ``max_sweeps``.  The total only
+        grows: an estimate below an earlier one leaves it as it was, so the
+        percentage never goes back.
         """
         if self.rank != 0:
             return
         need = recorded * (worst_err / target) ** 2 if worst_err > target else recorded
         end = min(max(burn_in + math.ceil(need), next_end), last_end)
-        self.target_text = f"worst G_err {worst_err:.3g} (target {target:g})"
-        self.total = max(n_chains * end, self.count())
+        relation = ">" if worst_err > target else "<="
+        self.target_text = f"round {round_no}: G_err {worst_err:.3g} {relation} {target:g}"
+        self.total = max(n_chains * end, self.count(), self.total)
         if self.bar is not None:
             self.bar.total = self.total
             self.bar.refresh()
+
+    def finish_target(self, line: str) -> None:
+        """A target run's end: the display completed and ``line`` (``target reached ...``, ``max_sweeps reached ...``)."""
+        if self.rank != 0:
+            return
+        self.total = max(self.count(), 1)
+        if self.bar is not None:
+            self.bar.total = self.total
+            self._postfix()
+            self.bar.update(self.total - self.bar.n)
+            self.bar.refresh()
+        elif self.every > 0 and self.started:
+            self._line()
+        self.note(line)
 
     def close(self) -> None:
         """End the display (every rank)."""
@@ -253,9 +271,10 @@ class RunProgress:
         past = sum(1 for v in self.done.values() if v >= self.burn_in)
         text = f"past burn-in: {past}/{len(self.done)} chains" if past < len(self.done) else "recording"
         if self.target_text:
-            text += f"; {self.target_text}"
+            text = self.target_text if past == len(self.done) else f"{text}; {self.target_text}"
         if self.bar is not None:
             self.bar.set_postfix_str(text, refresh=False)
+            self.bar.bar_format = bar_format(self.bar.format_dict, getattr(self, "columns", 100))
         return text
 
     def _draw(self, now: float, force: bool = False) -> None:
@@ -281,3 +300,28 @@ class RunProgress:
                                  bar_format="{desc}: {percentage:3.0f}% {n_fmt}/{total_fmt} sweeps of all chains "
                                             "[{elapsed} elapsed, ETA {remaining}, {rate_fmt}{postfix}]")
         print(text, file=self.stream, flush=True)
+
+
+# The terminal bar's layouts, richest first; the first that leaves MIN_BAR columns to the bar is drawn.
+BAR_FORMATS = (
+    "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, {rate_fmt}{postfix}]",
+    "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [ETA {remaining}, {rate_fmt}{postfix}]",
+    "{desc}: {percentage:3.0f}%|{bar}| ETA {remaining}{postfix}",
+    "{percentage:3.0f}%|{bar}| ETA {remaining}{postfix}",
+)
+MIN_BAR = 10
+
+
+def bar_format(fields: dict, columns: int) -> str:
+    """The richest of :data:`BAR_FORMATS` whose text, drawn at ``columns``, keeps a bar of at least :data:`MIN_BAR`.
+
+    ``fields``: tqdm's ``format_dict`` (the counts, times, postfix).  What
+    the user most needs stays to the last: the percentage, the ETA and the
+    postfix (a target run's round and ``G_err`` against the target).
+    """
+    from tqdm import tqdm
+    for fmt in BAR_FORMATS:
+        args = {**fields, "ncols": None, "bar_format": fmt.replace("{bar}", "")}
+        if len(tqdm.format_meter(**args)) + MIN_BAR <= columns:
+            return fmt
+    return BAR_FORMATS[-1]

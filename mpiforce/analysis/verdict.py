@@ -1,0 +1,94 @@
+"""A run file's verdict (:func:`~mpiforce.analysis.criteria.verdict`) and how to extend an unconverged run.
+
+Reads only a :class:`~mpiforce.store.RunResult` (written, or just assembled
+by the run), so the run's last line, ``--require-converged`` and the report's
+banner say the same thing about the same file.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .criteria import Verdict, finite_max, finite_min, sweeps_needed, verdict
+
+
+@dataclass(frozen=True)
+class RunNumbers:
+    """What the verdict of a run is made of (None where the run has no such number)."""
+
+    worst_rhat: float | None
+    min_bulk_ess: float | None
+    worst_err: float | None
+    target: float | None
+    where: dict
+    recorded: int
+    max_tau: float | None
+    chains: int
+    sweeps: int | None
+    max_sweeps: int | None
+
+
+def _at(run, grid, pick) -> str:
+    """``"z = 3, x = +1.0"`` of the grain where ``pick`` (nanargmax or nanargmin) finds ``grid``'s worst value."""
+    values = np.where(np.isfinite(grid), grid, np.nan)
+    if not np.isfinite(values).any():
+        return ""
+    i, j = np.unravel_index(pick(values), values.shape)
+    return f"z = {int(run.z[i])}, x = {float(run.x[i, j]):+.1f}"
+
+
+def run_numbers(run) -> RunNumbers:
+    """The worst R-hat (split and rank), smallest bulk ESS and worst ``G_err`` (depth 2 and below) of a run."""
+    sampled = [e for e in run.ensembles.values() if e.sampled]
+    rhats = [g for e in sampled for g in (e.rhat_W, e.rhat_rank_W) if g is not None]
+    bulk = [e.ess_bulk_W for e in sampled if e.ess_bulk_W is not None]
+    taus = [e.tau_W for e in sampled if e.tau_W is not None]
+    worst_rhat, min_bulk = finite_max(rhats), finite_min(bulk)
+    where = {}
+    if worst_rhat is not None:
+        where["rhat"] = next(_at(run, g, np.nanargmax) for g in rhats if finite_max(g) == worst_rhat)
+    if min_bulk is not None:
+        where["ess"] = next(_at(run, g, np.nanargmin) for g in bulk if finite_min(g) == min_bulk)
+    deep = np.asarray(run.G_err, dtype=float).copy()
+    deep[np.asarray(run.z) < 2] = np.nan
+    worst_err = finite_max(deep)
+    if worst_err is not None:
+        where["err"] = _at(run, deep, np.nanargmax)
+    try:
+        sampler = tomllib.loads(str(run.scene)).get("sampler", {})
+    except tomllib.TOMLDecodeError:
+        sampler = {}
+    chains = [e.chains for e in sampled if e.chains is not None]
+    burn_in = int(sampler.get("burn_in", 0))
+    recorded = int(min(np.min(c.sweeps_done) for c in chains)) - burn_in if chains else 0
+    return RunNumbers(worst_rhat, min_bulk, worst_err, sampler.get("target_G_err"), where, max(recorded, 0),
+                      finite_max(taus), int(sampler.get("chains", 1)), sampler.get("sweeps"),
+                      sampler.get("max_sweeps"))
+
+
+def run_verdict(run) -> Verdict:
+    """The verdict of a run file: its limits (:mod:`~mpiforce.analysis.criteria`) and its warnings."""
+    n = run_numbers(run)
+    return verdict(n.worst_rhat, n.min_bulk_ess, n.worst_err, n.target, run.warnings, n.where)
+
+
+def extension(run) -> tuple[str, int] | None:
+    """``(key, value)`` that extends an unconverged run to about the sweeps it needs, or None.
+
+    A run of fixed length asks a larger ``sampler.sweeps``; a target run
+    that hit its cap a larger ``sampler.max_sweeps``.  The estimate is
+    :func:`~mpiforce.analysis.criteria.sweeps_needed`'s; a run stopped by a
+    signal only needs ``--resume``, a converged one nothing.
+    """
+    if run.stop_reason == "signal":
+        return None
+    n = run_numbers(run)
+    need = sweeps_needed(n.recorded, n.worst_rhat, n.min_bulk_ess, n.worst_err, n.target, n.max_tau, n.chains)
+    if need is None:
+        return None
+    if n.target is not None:
+        return ("sampler.max_sweeps", max(need, (n.max_sweeps or 0) + (n.sweeps or 1)))
+    return ("sampler.sweeps", need)
