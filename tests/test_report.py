@@ -121,3 +121,46 @@ def test_low_bulk_ess_is_a_red_cell_and_a_warning(report):
     cells = re.findall(r"<td( class='bad')?>([^<]*)</td>", row)
     bulk = cells[7]
     assert float(bulk[1]) < WARN_MIN_ESS and bulk[0], row
+
+
+def test_an_unconverged_run_says_so_in_the_summary_the_banner_and_every_figure(report):
+    """The verdict heads the report; every figure of an unconverged run carries the mark; the maps' scales are fixed."""
+    from mpiforce.analysis.report import ESS_SCALE, RHAT_SCALE
+    from mpiforce.analysis.verdict import run_verdict
+    run_file, rep = report
+    r = read_result(run_file)
+    assert not run_verdict(r).converged
+    assert re.search(r"^\s+verdict: NOT converged: worst R-hat \S+ at z = \d, x = [-+]\d", (rep / "summary.txt")
+                     .read_text(), re.M)
+    assert "<div class='warn' id='verdict'><b>NOT converged" in (rep / "report.html").read_text()
+    figures, _ = report_figures(r)
+    for name, _, fig in figures:
+        texts = [t.get_text() for t in fig.texts]
+        assert "NOT CONVERGED" in texts and any(t.startswith("NOT converged: ") for t in texts), name
+    maps = dict((n, f) for n, _, f in figures)["convergence_maps"]
+    bars = [ax for ax in maps.axes if ax.get_label() == "<colorbar>"]
+    limits = sorted(round(line.get_ydata()[0], 6) for ax in bars for line in ax.lines)
+    assert limits == [1.01, 1.01, 100.0, 400.0]
+    scales = sorted({tuple(round(v, 6) for v in ax.get_ylim()) for ax in bars})
+    assert scales == sorted({RHAT_SCALE, ESS_SCALE})
+
+
+def test_a_converged_run_has_no_mark(tmp_path):
+    """Negative control: a converged run (rectangular, long enough) has the green verdict and clean figures;
+    its report explains why z = 2 has zero error."""
+    from mpi4py import MPI
+
+    from mpiforce.analysis.verdict import run_verdict
+    path = tmp_path / "s.toml"
+    path.write_text(scene_text("conv", packing={"kind": "rectangular", "layers": 3, "mu": 0.3}, load={"overload": 2.0},
+                               sampler=dict(chains=4, sweeps=5000, burn_in=500, seed=3)))
+    run_scene(load_scene(path), MPI.COMM_SELF, out_path=tmp_path / "o.h5")
+    r = read_result(tmp_path / "o.h5")
+    assert run_verdict(r).converged, run_verdict(r)
+    text, _ = write_report(tmp_path / "o.h5", tmp_path / "rep")
+    assert re.search(r"^\s+verdict: converged \(every R-hat <= 1.01, bulk ESS >= 400\)", text, re.M)
+    assert "z = 2 is exact (G = 0.5" in " ".join(text.split())
+    np.testing.assert_array_equal(r.G_err[1], 0.0)
+    assert np.count_nonzero(r.G[1] == 0.5) == 2
+    figures, _ = report_figures(r)
+    assert not any("NOT CONVERGED" in [t.get_text() for t in fig.texts] for _, _, fig in figures)

@@ -68,6 +68,11 @@ def ess_too_small(ess) -> bool:
     return bool(np.isfinite(ess) and ess < WARN_MIN_ESS)
 
 
+def bulk_ess_too_small(ess) -> bool:
+    """True where a bulk ESS (a number, NaN allowed) is below the converged run's :data:`TARGET_MIN_ESS`."""
+    return bool(np.isfinite(ess) and ess < TARGET_MIN_ESS)
+
+
 def ensemble_warnings(name: str, rhats: list, ess, ess_bulk=None, rhat_tail=None, trace_draws: int = 0) -> list[str]:
     """Warnings for one sampled ensemble.
 

@@ -25,7 +25,8 @@ import numpy as np
 
 from ..store import OutputFileError, check_writable, read_result, written_new
 from .convergence import autocorrelation, integrated_time
-from .criteria import RHAT_LIMIT, WARN_MIN_ESS, ess_too_small, rhat_too_large
+from .criteria import RHAT_LIMIT, TARGET_MIN_ESS, WARN_MIN_ESS, bulk_ess_too_small, ess_too_small, rhat_too_large
+from .verdict import extension, run_verdict
 from .bootstrap import BatchJackknife
 from .response import CLIP, clipped_width
 
@@ -97,15 +98,48 @@ def identity(run) -> list[tuple[str, str]]:
             ("method", str(run.method or "?")), ("baseline", str(run.baseline)), ("estimator", str(run.estimator))]
 
 
-TABLE_NOTES = ("rhat: split R-hat from the Welford batches; rank rhat, tail rhat, bulk ess: arviz on the thinned "
-               "traces; ess: batch means (the estimator behind G_err); tau: sweeps, n/a where the trace cannot "
-               f"support it. Limits: R-hat <= {RHAT_LIMIT}, ESS >= {WARN_MIN_ESS} (mpiforce.analysis.criteria).")
+TABLE_NOTES = ("rhat: split R-hat from the Welford batches; rank rhat, tail rhat, bulk ess: arviz's estimators on "
+               "the thinned traces; ess: batch means (the estimator behind G_err); tau: sweeps, n/a where the trace "
+               f"cannot support it. Limits: R-hat <= {RHAT_LIMIT} and bulk ESS >= {TARGET_MIN_ESS} to converge, "
+               f"ESS >= {WARN_MIN_ESS} for a reliable MCSE (mpiforce.analysis.criteria).")
+
+
+def verdict_line(run) -> str:
+    """The run's verdict (the same line the run ended with), with how to extend it where it did not converge."""
+    v = run_verdict(run)
+    if v.converged:
+        return v.line()
+    if run.stop_reason == "signal":
+        return v.line("resume it: mpiforce run SCENE --resume")
+    ext = extension(run)
+    if ext is not None:
+        return v.line(f"extend it: mpiforce run SCENE --resume --set {ext[0]}={ext[1]} (an estimate)")
+    return v.line("see the warnings")
+
+
+def exact_layers_note(run) -> str | None:
+    """Why a depth below the load has ``G`` with zero error (a rectangular packing's ``z = 2``), or None."""
+    try:
+        kind = tomllib.loads(str(run.scene))["packing"]["kind"]
+    except (tomllib.TOMLDecodeError, KeyError):
+        return None
+    rec = np.asarray(run.recorded, bool)
+    if kind != "rectangular" or len(run.z) < 2 or not rec[1]:
+        return None
+    err = run.G_err[1][np.isfinite(run.G_err[1])]
+    if err.size == 0 or err.max() > 0:
+        return None
+    return ("z = 2 is exact (G = 0.5 below the loaded grain at x = -0.5 and +0.5, error 0): in the rectangular "
+            "packing a top-layer grain has no load from above but its own, neither sideways nor as a torque, so "
+            "horizontal and torque balance make its two lower contacts pass exactly half of its vertical load to "
+            "each grain below, in every force network of the ensemble; the sampling starts to matter at z = 3.")
 
 
 def summary_text(run) -> str:
-    """Plain-text report of a run file's contents: identity, the per-depth table, warnings."""
+    """Plain-text report of a run file's contents: identity, verdict, the per-depth table, warnings."""
     lines = [f"mpiforce report: {scene_name(run)}", ""]
     lines += [f"{label:>17}: {value}" for label, value in identity(run)[1:]]
+    lines += [f"{'verdict':>17}: {verdict_line(run)}"]
     lines += ["", f"{'z':>4} {'sum G':>9} {'max G_err':>10} {'worst rhat':>10} {'rank rhat':>10} {'tail rhat':>10} "
                   f"{'min ess':>8} {'bulk ess':>9} {'max tau':>8} {'dx +- error':>15}"]
     for r in layer_table(run):
@@ -114,6 +148,9 @@ def summary_text(run) -> str:
                      f"{_fmt(r['ess_bulk'], '.0f'):>9} {_fmt(r['tau'], '.1f'):>8} {_width(r):>15}")
     lines.append("")
     lines += textwrap.wrap(TABLE_NOTES + " " + WIDTH_NOTE, 110)
+    note = exact_layers_note(run)
+    if note:
+        lines += [""] + textwrap.wrap(note, 110)
     lines.append("")
     lines.extend([f"WARNING: {w}" for w in run.warnings] or ["no warnings"])
     return "\n".join(lines) + "\n"
@@ -169,8 +206,11 @@ def fig_profiles(run, qmodel=False):
     return fig
 
 
-def _bricks(ax, run, values, title, cmap="viridis", norm=None, label=None):
-    """``values`` (L, M) drawn as the packing's rows of unit bricks at ``(x, z)``; returns the colour mapping."""
+def _bricks(ax, run, values, title, cmap="viridis", norm=None, label=None, limits=(), extend="neither"):
+    """``values`` (L, M) drawn as the packing's rows of unit bricks at ``(x, z)``; returns the colour mapping.
+
+    ``limits``: values marked on the colour bar (a criterion's limit), as red lines.
+    """
     from matplotlib.colors import Normalize
     finite = values[np.isfinite(values)]
     if norm is None:
@@ -184,10 +224,12 @@ def _bricks(ax, run, values, title, cmap="viridis", norm=None, label=None):
         row = np.ma.masked_invalid(values[i][order][None, :])
         mappable = ax.pcolormesh(edges, [run.z[i] - 0.5, run.z[i] + 0.5], row, cmap=cmap, norm=norm)
     if mappable is not None:
-        bar = ax.figure.colorbar(mappable, ax=ax, label=label)
+        bar = ax.figure.colorbar(mappable, ax=ax, label=label, extend=extend)
         if hasattr(bar.formatter, "set_useOffset"):
             bar.formatter.set_useOffset(False)  # R-hat reads 1.0004, not +1 and 0.0004
             bar.update_ticks()
+        for value in limits:
+            bar.ax.axhline(value, color="red", lw=2)
     ax.set_title(title)
     ax.set_xlabel(X_LABEL)
     _depth_axis(ax)
@@ -224,31 +266,42 @@ def fig_broadening(run):
     return fig
 
 
+# Fixed colour scales of the convergence maps, so that every run's maps read alike and the limits show.
+RHAT_SCALE = (1.0, 1.05)
+ESS_SCALE = (10.0, 1e5)
+
+
 def fig_maps(run):
-    """R-hat and ESS of every grain of the loaded ensemble, on the packing."""
+    """R-hat and ESS of every grain of the loaded ensemble, on the packing, on fixed scales with the limits drawn."""
     plt = _plt()
-    from matplotlib.colors import LogNorm
-    panels = [(k, t) for k, t in (("rhat_W", "split R-hat (Welford)"), ("rhat_rank_W", "rank R-hat (arviz)"),
-                                  ("ess_W", "ESS (batch means)"), ("ess_bulk_W", "bulk ESS (arviz)"))
+    from matplotlib.colors import LogNorm, Normalize
+    panels = [(k, t) for k, t in (("rhat_W", "split R-hat (Welford)"), ("rhat_rank_W", "rank R-hat"),
+                                  ("ess_W", "ESS (batch means)"), ("ess_bulk_W", "bulk ESS"))
               if getattr(run.loaded, k) is not None]
     rows = 2 if len(panels) > 2 else 1
     fig, axes = plt.subplots(rows, -(-len(panels) // rows), figsize=PAGE, squeeze=False)
     for ax, (key, title) in zip(axes.ravel(), panels):
         v = np.asarray(getattr(run.loaded, key), dtype=float)
-        ok = v[np.isfinite(v) & (v > 0)]
         if "ESS" not in title:
-            _bricks(ax, run, v, title, cmap="viridis_r", label="R-hat")
-        elif ok.size:
-            _bricks(ax, run, np.where(np.isfinite(v) & (v > 0), v, np.nan), title, label="draws",
-                    norm=LogNorm(ok.min(), max(ok.max(), ok.min() * 1.01)))
+            _bricks(ax, run, v, title, cmap="viridis_r", label="R-hat", norm=Normalize(*RHAT_SCALE),
+                    limits=(RHAT_LIMIT,), extend="max")
         else:
-            _bricks(ax, run, np.full(v.shape, np.nan), title, label="draws")
+            limit = TARGET_MIN_ESS if key == "ess_bulk_W" else WARN_MIN_ESS
+            _bricks(ax, run, np.where(np.isfinite(v) & (v > 0), v, np.nan), title, label="draws",
+                    norm=LogNorm(*ESS_SCALE), limits=(limit,), extend="both")
     for ax in axes.ravel()[len(panels):]:
         ax.set_visible(False)
-    fig.suptitle(f"loaded ensemble; limits R-hat <= {RHAT_LIMIT}, ESS >= {WARN_MIN_ESS}; blank: constant or not "
-                 "recorded")
+    fig.suptitle(f"loaded ensemble; converged: R-hat <= {RHAT_LIMIT}, bulk ESS >= {TARGET_MIN_ESS}; reliable MCSE: "
+                 f"ESS >= {WARN_MIN_ESS} (red lines); blank: constant or not recorded")
     fig.tight_layout()
     return fig
+
+
+def mark_not_converged(fig, line: str) -> None:
+    """Stamp an unconverged run's figure: a red line of its verdict on top, and a faint diagonal NOT CONVERGED."""
+    fig.text(0.5, 0.5, "NOT CONVERGED", color="red", alpha=0.12, fontsize=90, weight="bold", ha="center",
+             va="center", rotation=25, zorder=1000)
+    fig.text(0.005, 0.995, textwrap.shorten(line, 170), color="red", fontsize=8, weight="bold", ha="left", va="top")
 
 
 def slowest(run, n=N_SLOWEST):
@@ -334,6 +387,11 @@ def report_figures(run, qmodel=False) -> tuple[list, list]:
     made = {"G_profiles": fig_profiles(run, qmodel), "G_map": fig_field(run, "G"), "G_err_map": fig_field(run, "G_err"),
             "broadening": fig_broadening(run), "convergence_maps": fig_maps(run), "traces_and_ranks": fig_traces(run),
             "autocorrelation": acf_fig}
+    if not run_verdict(run).converged:
+        line = verdict_line(run)
+        for fig in made.values():
+            if fig is not None:
+                mark_not_converged(fig, line)
     return [(name, title, made[name]) for name, title in FIGURES if made[name] is not None], acf_notes
 
 
@@ -442,12 +500,19 @@ def _html(run, text, figures, images, acf_notes) -> str:
         f"<tr><td>{r['z']}</td><td>{r['sum_G']:.5f}</td><td>{r['max_G_err']:.2e}</td>"
         + _cell(r["rhat"], ".4f", rhat_too_large(r["rhat"])) + _cell(r["rhat_rank"], ".4f", rhat_too_large(r["rhat_rank"]))
         + _cell(r["rhat_tail"], ".4f", rhat_too_large(r["rhat_tail"])) + _cell(r["ess"], ".0f", ess_too_small(r["ess"]))
-        + _cell(r["ess_bulk"], ".0f", ess_too_small(r["ess_bulk"]))
+        + _cell(r["ess_bulk"], ".0f", bulk_ess_too_small(r["ess_bulk"]))
         + f"<td>{_fmt(r['tau'], '.1f')}</td><td>{_width(r)}</td></tr>" for r in rows)
     ident = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in identity(run))
-    banner = ("<div class='warn'><b>Warnings</b><ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warn)
-              + "</ul></div>") if warn else (f"<p class='ok'>No warnings: R-hat at most {RHAT_LIMIT} and ESS at "
-                                             f"least {WARN_MIN_ESS} everywhere.</p>")
+    verdict = run_verdict(run)
+    line = html.escape(verdict_line(run))
+    banner = f"<p class='ok' id='verdict'><b>{line}</b></p>" if verdict.converged else \
+        f"<div class='warn' id='verdict'><b>{line}</b></div>"
+    if warn:
+        banner += ("<div class='warn'><b>Warnings</b><ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warn)
+                   + "</ul></div>")
+    note = exact_layers_note(run)
+    if note:
+        banner += f"<p id='exact-layers'>{html.escape(note)}</p>"
     figs = "".join(
         f"<h2>{html.escape(title)}</h2><img alt='{name}' src='data:image/png;base64,"
         f"{base64.b64encode(images[name]).decode()}'>" for name, title, _ in figures)
