@@ -192,15 +192,23 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
     return validate(flat, default_name=path.stem, allow_reference=allow_reference)
 
 
+# The model's symbols (MODEL.md's F, p, L, ...), and the keys that set them: ``load.F`` is ``load.overload``.
+SYMBOLS = {"F": "load.overload", "p": "load.pressure", "g": "load.gravity", "w": "load.gravity",
+           "L": "packing.layers", "M": "packing.width", "k": "packing.lateral", "theta": "packing.angle"}
+
+
 def did_you_mean(word: str, candidates) -> str:
     """``"; did you mean 'x'?"`` for the closest candidate (difflib's ratio of at least 0.6), else ``""``.
 
     A key in the wrong section (``sampler.kind``) finds ``packing.kind``
-    first: the same last part in another section.
+    first: the same last part in another section.  A symbol of the model
+    (``load.F``) finds the key that sets it (:data:`SYMBOLS`).
     """
     import difflib
     candidates = list(candidates)
     tail = word.rsplit(".", 1)[-1]
+    if tail in SYMBOLS and SYMBOLS[tail] in candidates and word != SYMBOLS[tail]:
+        return f"; did you mean {SYMBOLS[tail]!r}? ({tail} is {SYMBOLS[tail].split('.')[1]})"
     close = [c for c in candidates if "." in word and c != word and c.rsplit(".", 1)[-1] == tail][:2]
     close = close or difflib.get_close_matches(word, candidates, n=1)
     return "; did you mean " + " or ".join(repr(c) for c in close) + "?" if close else ""
@@ -237,6 +245,11 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     for key, (types, default) in known.items():
         if key in flat:
             v = flat[key]
+            if types == (int,) and isinstance(v, float) and math.isfinite(v) and v.is_integer():
+                v = int(v)  # sweeps = 1e4 is 10000
+            if types == (int,) and isinstance(v, float):
+                near = f"; a whole number, such as {round(v)}" if math.isfinite(v) else ""
+                raise SceneError(f"{key} must be int, got {v!r}{near}")
             if isinstance(v, bool) or not isinstance(v, types):
                 want = " or ".join(t.__name__ for t in types)
                 raise SceneError(f"{key} must be {want}, got {v!r}")

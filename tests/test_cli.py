@@ -219,3 +219,98 @@ def test_gravity_baseline_sampled_agrees_with_exact(comm, scene_file):
     assert np.abs((mean - exact)[varying] / mcse[varying]).max() < 4.5
     np.testing.assert_allclose(mean[0], 0.0, atol=1e-12)
     np.testing.assert_allclose(r.G.sum(axis=1), 1.0, atol=1e-9)
+
+
+# -- the run lifecycle: the last line, --require-converged, the command that resumes, the small things ----------
+
+def last_lines(capsys):
+    return capsys.readouterr().err.strip().splitlines()
+
+
+def test_every_run_ends_with_its_verdict_and_require_converged_exits_4(comm, capsys, scene_file):
+    scene, out = scene_file(sampler={"sweeps": 60, "burn_in": 10})
+    assert run(["run", str(scene)], comm) == 0
+    last = last_lines(capsys)[-1]
+    assert last.startswith("mpiforce: NOT converged: worst R-hat ") and " > 1.01" in last
+    # The advice is a command: the same chains, further, with an estimate of the sweeps still needed.
+    command = last.split("extend it (an estimate, from G_err ~ 1/sqrt(sweeps), the bulk ESS and tau): ", 1)[1]
+    assert command.startswith(f"mpiforce run {scene} --resume --set sampler.sweeps=")
+    needed = int(command.rsplit("=", 1)[1])
+    assert needed > 60
+    assert run(["run", str(scene), "--resume", "--require-converged"], comm) == 4  # already complete, not converged
+    assert last_lines(capsys)[-1].startswith("mpiforce: NOT converged")
+    import shlex
+    assert run(shlex.split(command)[1:], comm) == 0  # the printed command extends the run
+    assert read_result(out).loaded.chains.sweeps_done.tolist() == [10 + needed] * 2
+
+
+def test_a_converged_run_says_converged_and_exits_0_with_require_converged(comm, capsys, scene_file):
+    scene, out = scene_file(kind="rectangular", packing={"layers": 3, "mu": 0.3},
+                            sampler={"chains": 4, "sweeps": 5000, "burn_in": 500, "seed": 3, "trace_draws": 512},
+                            load={"overload": 2.0})
+    assert run(["run", str(scene), "--require-converged"], comm) == 0
+    assert last_lines(capsys)[-1] == "mpiforce: converged (every R-hat <= 1.01, bulk ESS >= 400)"
+
+
+def test_a_refused_resume_prints_the_command_that_resumes(tmp_path, comm, capsys, scene_file):
+    """Ctrl-C in a --set sampler.sweeps=... run, then --resume without it: the message gives the command; it works."""
+    import shlex
+
+    from mpiforce.cli import cmd_run, _parser
+    scene, out = scene_file(sampler={"checkpoint_every": 50})
+    args = _parser().parse_args(["run", str(scene), "-o", str(out), "--set", "sampler.sweeps=3000",
+                                 "--set", "sampler.seed=9"])
+    calls = iter(range(10 ** 6))
+    assert cmd_run(args, comm, should_stop=lambda: next(calls) >= 20) == 3
+    capsys.readouterr()
+    assert run(["run", str(scene), "-o", str(out), "--resume"], comm) == 2
+    err = last_lines(capsys)
+    assert len(err) == 1
+    for words in ("sampler.seed = 9 there, 7 here", "sampler.sweeps = 3000 there, 400 here",
+                  "to discard it and start over: the same command with --force in place of --resume"):
+        assert words in err[0], (words, err[0])
+    command = err[0].split("to resume it: ", 1)[1].split("; to discard", 1)[0]
+    argv = shlex.split(command)
+    assert argv[:2] == ["mpiforce", "run"] and "--force" not in argv
+    assert run(argv[1:], comm) == 0  # it resumes
+    assert read_result(out).loaded.chains.sweeps_done.tolist() == [3050, 3050]
+
+
+def test_sweeps_written_as_a_float_that_is_an_integer_are_accepted(write_scene):
+    from mpiforce import load_scene, SceneError
+    path = write_scene(sampler={"sweeps": 1e4, "burn_in": 2e2})
+    plan = load_scene(path)
+    assert plan.sampler.sweeps == 10000 and isinstance(plan.sampler.sweeps, int) and plan.sampler.burn_in == 200
+    assert plan.identity() == load_scene(write_scene("b.toml", name="s", sampler={"sweeps": 10000, "burn_in": 200})).identity()
+    with pytest.raises(SceneError, match=r"sampler.sweeps must be int, got 10000.5; a whole number, such as 10000"):
+        load_scene(write_scene("c.toml", sampler={"sweeps": 10000.5}))
+
+
+@pytest.mark.parametrize("key, want", [("load.F", "load.overload"), ("load.p", "load.pressure"),
+                                       ("packing.L", "packing.layers")])
+def test_a_symbol_of_the_model_suggests_its_key(write_scene, key, want):
+    from mpiforce import load_scene, SceneError
+    with pytest.raises(SceneError, match=rf"unknown key '{key}'; did you mean '{want}'"):
+        load_scene(write_scene(), [f"{key}=3"])
+
+
+def test_export_and_export_arviz_have_a_default_output(tmp_path, comm, capsys, scene_file):
+    scene, out = scene_file(sampler={"sweeps": 40, "trace_draws": 8})
+    assert run(["export", str(scene)], comm) == 0
+    assert out.with_suffix(".npz").is_file()
+    assert run(["run", str(scene)], comm) == 0
+    assert run(["export-arviz", str(out)], comm) == 0
+    assert out.with_suffix(".nc").is_file() and str(out.with_suffix(".nc")) in capsys.readouterr().err
+    assert run(["export-arviz", str(out)], comm) == 2  # an existing file is still not replaced without --force
+
+
+def test_ranks_beyond_chains_get_a_notice(write_scene):
+    from types import SimpleNamespace
+
+    from mpiforce import load_scene
+    from mpiforce.cli import ranks_notice
+    plan = load_scene(write_scene(sampler={"chains": 1}))
+    note = ranks_notice(plan, SimpleNamespace(size=2, rank=0))
+    assert note == ("note: 2 ranks but sampler.chains = 1: 1 rank will sit idle (chains are not split over ranks); "
+                    "set sampler.chains >= 2 to use them all")
+    assert ranks_notice(plan, SimpleNamespace(size=1, rank=0)) is None
