@@ -314,3 +314,45 @@ def test_ranks_beyond_chains_get_a_notice(write_scene):
     assert note == ("note: 2 ranks but sampler.chains = 1: 1 rank will sit idle (chains are not split over ranks); "
                     "set sampler.chains >= 2 to use them all")
     assert ranks_notice(plan, SimpleNamespace(size=1, rank=0)) is None
+
+
+def _mcse_ratio(tmp_path, comm, scene_file, trace_draws):
+    """A run and its arviz export: az.summary's mcse_mean over the file's mcse_W, grain by grain; and the export."""
+    import arviz as az
+    scene, out = scene_file(packing={"layers": 3}, sampler={"chains": 4, "sweeps": 4000, "burn_in": 200,
+                                                            "trace_draws": trace_draws, "seed": 11})
+    assert run(["run", str(scene)], comm) == 0
+    nc = tmp_path / f"t{trace_draws}.nc"
+    assert run(["export-arviz", str(out), "-o", str(nc)], comm) == 0
+    idata = az.from_netcdf(nc)
+    summary = az.summary(idata, var_names=["W_loaded"], kind="diagnostics")
+    r = read_result(out)
+    z = idata.posterior["z"].values
+    file_mcse = r.loaded.mcse_W[z - 1].ravel()
+    return summary["mcse_mean"].values / file_mcse, idata, r
+
+
+def test_arviz_export_of_every_draw_matches_the_files_mcse(tmp_path, comm, scene_file):
+    """trace_draws >= sweeps: every recorded sweep is exported, and az.summary's mcse_mean is the file's mcse_W
+    within 10% (median over grains; both are estimates of one quantity)."""
+    ratio, idata, r = _mcse_ratio(tmp_path, comm, scene_file, trace_draws=4096)
+    assert idata.posterior.attrs["thin_sweeps"] == 1 and idata.posterior.sizes["draw"] == 4000
+    assert abs(np.median(ratio) - 1) < 0.10, np.median(ratio)
+    assert "every recorded sweep is a draw" in idata.posterior.attrs["mcse_note"]
+    # G beside W, per draw: its mean over every draw is the file's G (exact reference: the same means).
+    G = idata.posterior["G"].values.mean(axis=(0, 1))
+    np.testing.assert_allclose(G, r.G[idata.posterior["z"].values - 1], rtol=0, atol=1e-12)
+    assert idata.posterior["G"].attrs["units"] and idata.posterior["x"].attrs["units"] == "grain spacing"
+    assert idata.posterior["z"].attrs["units"] == "layer" and idata.posterior["draw"].attrs["units"] == "1"
+
+
+def test_a_thinned_arviz_export_says_why_its_mcse_differs(tmp_path, comm, scene_file):
+    """Negative control: at thinning 128 az.summary's mcse_mean misses the file's mcse_W by more than 10%, and the
+    export's mcse_note states the ratio it finds (within 25%)."""
+    ratio, idata, _ = _mcse_ratio(tmp_path, comm, scene_file, trace_draws=32)
+    thin = idata.posterior.attrs["thin_sweeps"]
+    assert thin == 128 and abs(np.median(ratio) - 1) > 0.10
+    note = idata.posterior.attrs["mcse_note"]
+    assert f"every {thin}-th recorded sweep" in note
+    said = float(note.split("sqrt(ess_W / ess_bulk_W), here ")[1].split(" ")[0])
+    assert abs(np.median(ratio) / said - 1) < 0.25, (np.median(ratio), said)

@@ -11,21 +11,35 @@ from ..store import ENSEMBLES, check_space, check_writable, describe_dataset, re
 
 
 def to_inference_data(run):
-    """InferenceData of a run: the traces with named spatial dims, the response and the reference ensemble.
+    """InferenceData of a run: the traces and the response per draw, with named spatial dims, and the run's estimates.
 
     - ``posterior``: ``W_loaded`` (and ``W_reference`` when the baseline was
-      sampled), dims ``(chain, draw, z, j)``; ``j`` is the grain's index in
-      its layer and the coordinate ``x(z, j)`` its position (``x`` differs
-      between layers, which are shifted by half a spacing).  Only real
-      draws (the trace's NaN padding is cut); layers whose ``W`` is the same
-      in every draw of every exported ensemble (the loaded top layer, say)
-      are left out, and the attribute ``constant_layers`` lists them.
+      sampled) and ``G``, dims ``(chain, draw, z, j)``.  ``G`` of a draw is
+      ``(W_loaded - W_reference) / F`` with the reference's draw of the same
+      chain and index (independent chains: the pairs are draws of the
+      difference), or the exact reference where the baseline is exact.
+      ``j`` is the grain's index in its layer and the coordinate ``x(z, j)``
+      its position (``x`` differs between layers, which are shifted by half
+      a spacing).  Only real draws (the trace's NaN padding is cut); layers
+      whose ``W`` is the same in every draw of every exported ensemble (the
+      loaded top layer, say) are left out, and the attribute
+      ``constant_layers`` lists them.
+    - The draws are the run's stored trace: every ``thin_sweeps``-th
+      recorded sweep.  With ``thin_sweeps = 1`` (``sampler.trace_draws`` at
+      least ``sampler.sweeps``) they are every recorded draw, and
+      ``az.summary``'s ``mcse_mean`` estimates the run's ``mcse_W``.
+      Otherwise it is the error of the mean of the thinned draws only,
+      larger than ``mcse_W`` (which uses every sweep) by about
+      ``sqrt(ess_W / ess_bulk_W)`` where the thinning exceeds ``tau``; the
+      attribute ``mcse_note`` says so with the run's own ratio, and the
+      run's ``mcse_W`` and ``G_err`` are in ``constant_data``.
     - ``constant_data``: over every depth, dims ``(z, j)``: ``G``, ``G_err``,
       ``x`` and each ensemble's ``mean_W`` and ``mcse_W`` (the reference's
       exact where the baseline is).
     - Attributes: the scene (TOML), version, baseline, stop reason,
-      thinning, warnings; each variable has ``units`` and ``description``
-      (those of the run file, :func:`~mpiforce.store.describe_dataset`).
+      thinning, warnings; each variable and coordinate has ``units`` and
+      ``description`` (those of the run file,
+      :func:`~mpiforce.store.describe_dataset`).
 
     Parameters
     ----------
@@ -35,6 +49,7 @@ def to_inference_data(run):
     traces, varying = _traces_by_layer(run)
     depths = np.asarray(run.z)[run.recorded]
     posterior = {f"W_{name}": t[:, :, varying] for name, t in traces.items()}
+    posterior["G"] = _G_draws(run, traces)[:, :, varying]
     constant = _constant_data(run)
     idata = az.from_dict(posterior=posterior, constant_data=constant,
                          coords={"z": depths[varying], "j": np.arange(run.x.shape[1])},
@@ -42,17 +57,69 @@ def to_inference_data(run):
     idata.posterior = idata.posterior.assign_coords(x=(("z", "j"), run.x[run.recorded][varying]))
     idata.constant_data = idata.constant_data.rename({"z_all": "z"}).assign_coords(z=np.asarray(run.z))
     units = describe_dataset("/chains/loaded/trace")[0]
+    thin = _thin(run)
     for name in posterior:
-        idata.posterior[name].attrs.update(units=units, description=f"thinned draws of W, the vertical force on "
-                                                                     f"grain (z, j) from above ({name[2:]} ensemble)")
+        if name == "G":
+            idata.posterior[name].attrs.update(units=describe_dataset("/response/G")[0], description=(
+                "the response of one draw, (W_loaded - W_reference) / F, the reference's draw of the same chain "
+                "and index, or the exact reference mean where the baseline is exact"))
+        else:
+            idata.posterior[name].attrs.update(units=units, description=(
+                f"draws of W, the vertical force on grain (z, j) from above ({name[2:]} ensemble), every "
+                f"{thin}-th recorded sweep"))
     for name in constant:
         units, description, _ = describe_dataset(_CONSTANT_SOURCES[name])
         idata.constant_data[name].attrs.update(units=units, description=description)
+    coordinates = {"z": ("layer", describe_dataset("/z")[1]), "j": describe_dataset("/j")[:2],
+                   "x": describe_dataset("/geometry/x")[:2],
+                   "chain": ("1", "global chain index"),
+                   "draw": ("1", f"stored draw; draw d is recorded sweep (d + 1) * {thin} - 1 after burn-in")}
+    for group in (idata.posterior, idata.constant_data):
+        for name, (units, description) in coordinates.items():
+            if name in group.coords:
+                group[name].attrs.update(units=units, description=description)
     attrs = _run_attributes(run)
     attrs["constant_layers"] = [int(z) for z in depths[~varying]]
+    attrs["mcse_note"] = mcse_note(run)
     for group in (idata.posterior, idata.constant_data):
         group.attrs.update(attrs)
     return idata
+
+
+def _thin(run) -> int:
+    return int(run.loaded.chains.trace_thin[0]) if run.loaded.chains is not None else 1
+
+
+def _G_draws(run, traces) -> np.ndarray:
+    """``(W_loaded - W_reference) / F`` per draw, ``(chain, draw, recorded depth, j)``."""
+    import tomllib
+    overload = float(tomllib.loads(str(run.scene))["load"]["overload"])
+    loaded = traces["loaded"]
+    if "reference" in traces:
+        reference = traces["reference"]
+        n = min(loaded.shape[1], reference.shape[1])
+        if reference.shape[0] != loaded.shape[0]:
+            raise SceneError("export-arviz: the two ensembles have different numbers of chains")
+        return (loaded[:, :n] - reference[:, :n]) / overload
+    exact = run.reference.mean_W[run.recorded]
+    return (loaded - exact[None, None]) / overload
+
+
+def mcse_note(run) -> str:
+    """What ``az.summary``'s ``mcse_mean`` of the exported draws is, against the run's ``mcse_W`` (an attribute)."""
+    thin = _thin(run)
+    if thin == 1:
+        return ("every recorded sweep is a draw (thin_sweeps = 1): az.summary's mcse_mean estimates the run's "
+                "mcse_W (batch means) with another estimator of the same quantity")
+    loaded = run.loaded
+    ratio = np.sqrt(loaded.ess_W / loaded.ess_bulk_W) if loaded.ess_bulk_W is not None else np.full(1, np.nan)
+    ratio = ratio[np.isfinite(ratio)]
+    said = f"{np.median(ratio):.2f}" if ratio.size else "n/a"
+    return (f"the draws are every {thin}-th recorded sweep (the run keeps at most sampler.trace_draws a chain): "
+            "az.summary's mcse_mean is the error of the mean of these draws only, not of the run's mean over every "
+            f"sweep; it is larger than the run's mcse_W by about sqrt(ess_W / ess_bulk_W), here {said} (median over "
+            "the loaded ensemble's grains). Use constant_data's mcse_W and G_err for the run's errors, or run with "
+            "sampler.trace_draws >= sampler.sweeps to export every draw")
 
 
 # constant_data variable -> the run file's dataset it copies (for units and descriptions)
