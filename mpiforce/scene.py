@@ -217,7 +217,7 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
     return validate(flat, default_name=path.stem, allow_reference=allow_reference)
 
 
-# The model's symbols (MODEL.md's F, p, L, ...), and the keys that set them: ``load.F`` is ``load.overload``.
+# The model's symbols (docs/model.md: F, p, L, ...), and the keys that set them: ``load.F`` is ``load.overload``.
 SYMBOLS = {"F": "load.overload", "p": "load.pressure", "g": "load.gravity", "w": "load.gravity",
            "L": "packing.layers", "M": "packing.width", "k": "packing.lateral", "theta": "packing.angle"}
 
