@@ -269,3 +269,50 @@ def test_flat_floor_scene_errors_name_the_key(write_scene):
         load_scene(write_scene(packing={"floor": "sand"}))
     with pytest.raises(SceneError, match="packing.floor must be str"):
         load_scene(write_scene(packing={"floor": 1}))
+
+
+def rectangular_flat_floor_system(L, M, F=3.0, theta=45.0):
+    """Balance (x, z, torque) of every grain of a rectangular packing on a flat frictionless floor; (E, rhs).
+
+    Unknowns: ``Na, Ta, Nb, Tb`` of the contacts between layers (MODEL.md's sign conventions) and one
+    vertical reaction per bottom grain (through its centre: no tangential force, no torque).
+    """
+    c, s = math.cos(math.radians(theta)), math.sin(math.radians(theta))
+    n = 4 * (L - 1) * M + M
+    col = lambda i, j, q: 4 * (i * M + j % M) + q  # noqa: E731
+    E, rhs = [], []
+    for i in range(L):
+        for j in range(M):
+            ex, ez, et = np.zeros(n), np.zeros(n), np.zeros(n)
+            if i < L - 1:  # its lower contacts: forces on it
+                for q, (fx, fz, torque) in enumerate([(c, s, 0), (-s, c, 1), (-c, s, 0), (-s, -c, 1)]):
+                    ex[col(i, j, q)] += fx
+                    ez[col(i, j, q)] += fz
+                    et[col(i, j, q)] += torque
+            else:
+                ez[4 * (L - 1) * M + j] = 1.0
+            if i > 0:  # the opposite forces from the contacts of the two grains above
+                for (jj, q), (fx, fz) in zip([((j, 2)), ((j, 3)), ((j + 1, 0)), ((j + 1, 1))],
+                                             [(-c, s), (-s, -c), (c, s), (-s, c)]):
+                    ex[col(i - 1, jj, q)] -= fx
+                    ez[col(i - 1, jj, q)] -= fz
+                et[col(i - 1, j, 3)] += 1
+                et[col(i - 1, j + 1, 1)] += 1
+            E += [ex, ez, et]
+            rhs += [0.0, (1.0 + (F if j == (M - 1) // 2 else 0.0)) if i == 0 else 0.0, 0.0]
+    return np.array(E), np.array(rhs)
+
+
+@pytest.mark.parametrize("L", [2, 3, 4])
+def test_rectangular_flat_floor_count_behind_the_refusal(L):
+    """docs/boundaries.md: two conditions per bottom grain eat two layers; none at all at L = 2 under a load."""
+    M = 2 * L + 1
+    E, rhs = rectangular_flat_floor_system(L, M)
+    rank, augmented = np.linalg.matrix_rank(E), np.linalg.matrix_rank(np.c_[E, rhs])
+    if L == 2:
+        assert augmented == rank + 1  # inconsistent: no force network balances every bottom grain
+    else:
+        assert augmented == rank and E.shape[1] - rank == (L - 3) * M + 2
+    # Negative control: without the overload the L = 2 system is consistent (the symmetric network exists).
+    E0, rhs0 = rectangular_flat_floor_system(2, 5, F=0.0)
+    assert np.linalg.matrix_rank(np.c_[E0, rhs0]) == np.linalg.matrix_rank(E0)
