@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.criteria import ensemble_warnings
+from ..analysis.criteria import drift_warnings, ensemble_warnings
 from ..analysis.response import response
 from ..store import ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, identity_text
 from ..version import __version__
@@ -22,6 +22,27 @@ def warnings_of(pooled, single_point: bool) -> list[str]:
                                      ess_bulk=diag.ess_bulk if diag else None,
                                      rhat_tail=diag.rhat_tail if diag else None,
                                      trace_draws=diag.draws if diag else 0)
+    return out
+
+
+def drift_warnings_of(pooled, polytope, rows) -> list[str]:
+    """Warnings for sampled ensembles whose recorded ``W`` still moves (:func:`~mpiforce.analysis.criteria.drift_warnings`).
+
+    The traces are cut to the shortest chain's draws, as for the trace
+    diagnostics; the loaded ensemble's warning also says how many of the
+    moving grains move away from the chains' start ``polytope.t0``.
+    """
+    out = []
+    x = polytope.x.ravel()
+    labels = [f"z = {r // polytope.width + 1}, x = {x[r]:g}" for r in rows]
+    start = polytope.C[rows] @ polytope.t0 + polytope.w0[rows]
+    for e, (name, s) in enumerate(zip(ENSEMBLES, pooled.summaries)):
+        chains = pooled.chains[e] if e < len(pooled.chains) else []
+        if s.exact or not chains or len({c.trace.thin for c in chains}) != 1:
+            continue
+        draws = min(c.trace.n_draws for c in chains)
+        traces = np.stack([c.trace.values[:draws] for c in chains])
+        out += drift_warnings(name, traces, start=start if e == 0 else None, labels=labels)
     return out
 
 
@@ -84,6 +105,7 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
     loaded, reference = pooled.summaries
     G, G_err = response(loaded, reference, plan.load.overload)
     warnings = warnings_of(pooled, polytope.is_single_point)
+    warnings += drift_warnings_of(pooled, polytope, rows)
     if stop_reason == "signal":
         warnings.insert(0, "stopped by a signal before the end: partial result; resume to finish")
     if stop_reason == "max_sweeps":

@@ -1,0 +1,73 @@
+"""The guard against a run still moving away from its start (``criteria.drift_warnings``, issue 26).
+
+A short run from the package's start ``t0`` must warn; a converged small run
+(its negative control) must not.  On synthetic traces: a drift that split
+R-hat lets pass is still caught, and stationary draws are not flagged.
+"""
+
+import numpy as np
+import pytest
+
+from mpiforce import load_scene, read_result, run_scene
+from mpiforce.analysis.convergence import rank_diagnostics
+from mpiforce.analysis.criteria import DRIFT_LIMIT, RHAT_LIMIT, drift_warnings, drift_z
+
+
+def _run(tmp_path, name, **sampler):
+    from mpi4py import MPI
+
+    from conftest import scene_text
+    path = tmp_path / f"{name}.toml"
+    layers, overload = sampler.pop("layers"), sampler.pop("overload")
+    path.write_text(scene_text(name, packing={"kind": "hexagonal", "layers": layers}, load={"overload": overload},
+                               sampler=dict(chains=4, trace_draws=128, **sampler)))
+    out = tmp_path / f"{name}.h5"
+    run_scene(load_scene(path), MPI.COMM_SELF, out_path=out)
+    return read_result(out)
+
+
+def _moving(r):
+    return [w for w in r.warnings if "W still moving" in w]
+
+
+def test_a_short_run_from_t0_warns(tmp_path):
+    # L = 10, F = 10: t0 puts the whole overload on the lattice lines; 100 sweeps, no burn-in.
+    r = _run(tmp_path, "short", layers=10, overload=10.0, sweeps=100, burn_in=0, seed=1)
+    moving = _moving(r)
+    assert len(moving) == 1 and moving[0].startswith("loaded:")
+    assert "away from the chains' start" in moving[0]
+
+
+def test_a_converged_run_does_not_warn(tmp_path):
+    # Negative control: small, long, burnt in; converged by the package's own R-hat.
+    r = _run(tmp_path, "converged", layers=4, overload=5.0, sweeps=4000, burn_in=400, seed=2)
+    assert np.nanmax(r.loaded.rhat_W) <= RHAT_LIMIT
+    assert _moving(r) == []
+
+
+def _synthetic(trend, seed=0, chains=4, draws=512, n_obs=50):
+    rng = np.random.default_rng(seed)
+    ramp = np.linspace(-0.5, 0.5, draws)[None, :, None]
+    return rng.standard_normal((chains, draws, n_obs)) + trend * ramp
+
+
+def test_a_drift_that_split_rhat_passes_is_caught():
+    # Every chain moves by 0.3 sigma over the run, together: the rank-normalised split R-hat stays below its limit.
+    traces = _synthetic(0.3, draws=2048)
+    assert np.nanmax(rank_diagnostics(traces)["rhat"]) <= RHAT_LIMIT
+    z, _ = drift_z(traces)
+    assert np.median(np.abs(z)) > DRIFT_LIMIT
+    assert len(drift_warnings("loaded", traces, start=np.full(50, -1.0))) == 1
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_stationary_draws_are_not_flagged(seed):
+    traces = _synthetic(0.0, seed=seed)
+    z, _ = drift_z(traces)
+    assert 0.7 < np.sqrt(np.mean(z ** 2)) < 1.4  # z is a standard score
+    assert drift_warnings("loaded", traces) == []
+
+
+def test_too_short_a_trace_says_nothing():
+    assert drift_z(_synthetic(5.0, draws=40))[0] is None
+    assert drift_warnings("loaded", _synthetic(5.0, draws=40)) == []
