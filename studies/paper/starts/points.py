@@ -133,7 +133,7 @@ def point_response(P, t) -> np.ndarray:
     return (P.W(t) - P.exact_baseline()) / P.load.overload
 
 
-def single_peak_depth(G, x, G_err=None, k: float = 3.0) -> float:
+def single_peak_depth(G, x, G_err=None, k: float = 3.0, tol: float = 0.0) -> float:
     """The paper's crossover: the first depth below which every profile is single-peaked.
 
     Single-peaked at a depth: the mirror average ``Gm(|x|)`` has its maximum
@@ -141,7 +141,9 @@ def single_peak_depth(G, x, G_err=None, k: float = 3.0) -> float:
     a rise counts only beyond ``k`` standard errors of the difference of two
     neighbouring mirror averages (the far field of a sampled profile is
     flat noise); without it (an exact point response), any rise above
-    ``1e-12`` of the depth's largest value counts.
+    ``1e-12`` of the depth's largest value counts, or above ``tol`` (in
+    units of G) when given: a rise a figure with error bars of that size
+    would not show.
 
     Parameters
     ----------
@@ -159,7 +161,7 @@ def single_peak_depth(G, x, G_err=None, k: float = 3.0) -> float:
     for i in range(L):
         keys, gm = mirror(G, x, i)
         if G_err is None:
-            margin = 1e-12 * np.max(np.abs(gm)) * np.ones(len(gm) - 1)
+            margin = max(tol, 1e-12 * np.max(np.abs(gm))) * np.ones(len(gm) - 1)
         else:
             e = mirror_error(G_err, x, i)
             margin = k * np.hypot(e[1:], e[:-1])
