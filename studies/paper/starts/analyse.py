@@ -2,7 +2,7 @@
 
     PYTHONPATH=. .venv/bin/python studies/paper/starts/analyse.py [--runs runs/starts]
 
-Reads ``<runs>/short/short-*.npz`` and ``<runs>/short-extra/`` (more chains of a scene and start, pooled
+Reads ``<runs>/short/short-*.npz`` and ``<runs>/short-extra*/`` (more chains of a scene and start, pooled
 with the first file's for every run length they reach; ``shortruns.py``), the converged
 references ``<runs>/ref-*.h5`` and the profiles of ``responses.py``
 (``<runs>/responses-profiles.npz``); writes ``starts/shortruns.{csv,md}``,
@@ -75,8 +75,8 @@ def main(argv=None):
     prof = load_profiles(runs)
     rows, curves = [], {}
     groups = {}
-    for folder in ("short", "short-extra"):
-        for path in sorted((runs / folder).glob("short-*.npz")):
+    for folder in sorted(p for p in runs.glob("short*") if p.is_dir()):
+        for path in sorted(folder.glob("short-*.npz")):
             d = np.load(path)
             name = path.stem[len("short-"):].rsplit("-", 1)[0]
             groups.setdefault((name, str(d["start"])), []).append(d)
@@ -136,16 +136,24 @@ def main(argv=None):
     print("wrote", HERE / "shortruns.csv", HERE / "shortruns.md")
 
 
+TRAJECTORIES = ("hex-L10-F10", "hex-L20-F10", "hex-L30-F10", "hex-L20-F1", "hex-L20-F3", "hex-L20-F30",
+                "rect-L20-F3-mu0.5", "rect-L20-F3-mu0.7")
+PROFILES = ("hex-L10-F10", "hex-L20-F10", "hex-L30-F10", "rect-L20-F3-mu0.5", "rect-L20-F3-mu0.7")
+
+
 def figures(rows, curves, prof):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    scenes = sorted({r["scene"] for r in rows})
+    have = {r["scene"] for r in rows}
+    scenes = [s for s in TRAJECTORIES if s in have]
     # Trajectories: the line-minus-centre gap against run length.
-    fig, axes = plt.subplots(1, len(scenes), figsize=(3.2 * len(scenes), 3.2), squeeze=False)
-    for ax, name in zip(axes[0], scenes):
+    fig, axes = plt.subplots(2, (len(scenes) + 1) // 2, figsize=(3.2 * ((len(scenes) + 1) // 2), 6.2), squeeze=False)
+    for ax in axes.ravel()[len(scenes):]:
+        ax.axis("off")
+    for ax, name in zip(axes.ravel(), scenes):
         L = int(name.split("-L")[1].split("-")[0])
-        z = 15 if L >= 20 else 5 + 0 * L
+        z = 15 if L >= 20 else 10
         z = min(z, L)
         key = f"gap{z}" if f"gap{z}" in rows[0] else "gap10"
         for start, colour in (("t0", "C3"), ("analytic", "C0")):
@@ -160,42 +168,46 @@ def figures(rows, curves, prof):
         if conv is not None:
             ax.axhline(line_centre_gap(conv[0], conv[1])[z - 1], color="k", lw=1.5, label="converged")
         ax.axhline(0, color="grey", lw=0.5)
-        ax.set_xscale("symlog", linthresh=1)
+        ax.set_xscale("log")
         ax.set_xlabel("run length (sweeps)")
         ax.set_title(f"{name}: gap at z = {z}", fontsize=9)
-    axes[0][0].set_ylabel("G(line) - G(centre)")
+        ax.set_ylabel("G(line) - G(centre)", fontsize=8)
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     for ext in ("png", "pdf"):
-        fig.savefig(HERE / f"trajectories.{ext}", dpi=120)
+        fig.savefig(HERE / f"trajectories.{ext}", dpi=90)
     plt.close(fig)
+    scenes = [s for s in PROFILES if s in have]
     # Profiles: start, longest short run, converged, at four depths.
     fig, axes = plt.subplots(len(scenes), 4, figsize=(12, 2.6 * len(scenes)), squeeze=False)
     for row_axes, name in zip(axes, scenes):
         L = int(name.split("-L")[1].split("-")[0])
-        depths = [z for z in (2, 5, 10, 15, 20) if z <= L][-4:]
+        depths = (5, 10, 15, 20) if L >= 20 else (2, 5, 8, 10)
         for ax, z in zip(row_axes, depths):
             i = z - 1
             for start, colour in (("t0", "C3"), ("analytic", "C0")):
                 p = prof.get((name, start))
                 if p is not None:
-                    ax.plot(p[1][i], p[0][i], ":", color=colour, lw=1, label=f"{start} (point)")
+                    o = np.argsort(p[1][i])
+                    ax.plot(p[1][i][o], p[0][i][o], ":", color=colour, lw=1, label=f"{start} (point)")
                 longest = max([k[3] for k in curves if k[:3] == (name, start, "all")], default=None)
                 if longest is not None:
                     G = curves[(name, start, "all", longest)]
                     x = prof.get((name, "converged"), prof.get((name, "t0")))
                     xs = x[1][i] if x is not None else np.arange(G.shape[1]) - G.shape[1] // 2
-                    ax.plot(xs, G[i], "-", color=colour, lw=1, label=f"{start}, {longest} sweeps")
+                    o = np.argsort(xs)
+                    ax.plot(xs[o], G[i][o], "-", color=colour, lw=1, label=f"{start}, {longest} sweeps")
             conv = prof.get((name, "converged"))
             if conv is not None:
-                ax.errorbar(conv[1][i], conv[0][i], conv[2][i], color="k", lw=1.2, label="converged")
+                o = np.argsort(conv[1][i])
+                ax.errorbar(conv[1][i][o], conv[0][i][o], conv[2][i][o], color="k", lw=1.2, label="converged")
             ax.set_title(f"{name}, z = {z}", fontsize=8)
             ax.set_xlim(-(z + 2) * 0.8, (z + 2) * 0.8)
         row_axes[0].set_ylabel("G")
     axes[0][0].legend(fontsize=6)
     fig.tight_layout()
     for ext in ("png", "pdf"):
-        fig.savefig(HERE / f"profiles.{ext}", dpi=110)
+        fig.savefig(HERE / f"profiles.{ext}", dpi=80)
     plt.close(fig)
 
 

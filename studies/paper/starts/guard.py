@@ -44,7 +44,7 @@ def short_rows(path, lengths=(100, 300, 1000, 3000, 10000)):
         if z is None:
             continue
         worst = float(np.nanmax(np.abs(z)))
-        out.append(f"| {path.stem} | first {n} sweeps, {C} chain(s), no burn-in | - | {worst:.1f} | "
+        out.append(f"| {path.parent.name}/{path.stem} | first {n} sweeps, {C} chain(s), no burn-in | - | {worst:.1f} | "
                    f"{'yes' if drift_warnings('loaded', flat[:, :n]) else 'no'} |")
     return out
 
@@ -62,7 +62,7 @@ def main(argv=None):
     for path in sorted(runs.glob("ref-*.h5")) + [Path(f) for f in a.files]:
         if path.exists():
             lines.append(run_file_row(path))
-    for path in sorted((runs / "short").glob("short-*.npz")):
+    for path in sorted(p for p in runs.glob("short*/short-*.npz")):
         lines += short_rows(path)
     (HERE / "guard.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
