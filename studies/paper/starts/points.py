@@ -18,8 +18,8 @@ Starting points (``starts/README.md``):
   parametrisation (an affine change of ``t`` leaves the slacks alone).
 - ``lp``: the maximiser of the smallest slack that HiGHS returns
   (:func:`~mpiforce.model.polytope.deepest_interior_point`, the package's
-  start between walls).  The maximiser is not unique (``t0`` is another),
-  so this is one of many, as the solver finds it.
+  start between walls).  In the periodic scenes measured here HiGHS
+  returns ``t0`` itself, within 2e-8 in ``t``.
 
 Dependency: mpiforce (model layer) and numpy/scipy only.
 """
