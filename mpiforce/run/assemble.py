@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.criteria import (SINGLE_POINT_NOTE, VIOLATION_LIMIT, ensemble_warnings, sampling_warnings,
-                                 unknown_error_warning)
+from ..analysis.criteria import (SINGLE_POINT_NOTE, VIOLATION_LIMIT, drift_warnings, ensemble_warnings,
+                                 sampling_warnings, unknown_error_warning)
 from ..analysis.response import response
 from ..store import ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, identity_text
 from ..version import __version__
@@ -33,6 +33,27 @@ def chain_warnings(name: str, chains, dim: int) -> list[str]:
                              max_violation=max(c.max_violation for c in chains),
                              violating=sum(not c.max_violation <= VIOLATION_LIMIT for c in chains),
                              chains=len(chains))
+
+
+def drift_warnings_of(pooled, polytope, rows) -> list[str]:
+    """Warnings for sampled ensembles whose recorded ``W`` still moves (:func:`~mpiforce.analysis.criteria.drift_warnings`).
+
+    The traces are cut to the shortest chain's draws, as for the trace
+    diagnostics; the loaded ensemble's warning also says how many of the
+    moving grains move away from the chains' start ``polytope.t0``.
+    """
+    out = []
+    x = polytope.x.ravel()
+    labels = [f"z = {r // polytope.width + 1}, x = {x[r]:g}" for r in rows]
+    start = polytope.C[rows] @ polytope.t0 + polytope.w0[rows]
+    for e, (name, s) in enumerate(zip(ENSEMBLES, pooled.summaries)):
+        chains = pooled.chains[e] if e < len(pooled.chains) else []
+        if s.exact or not chains or len({c.trace.thin for c in chains}) != 1:
+            continue
+        draws = min(c.trace.n_draws for c in chains)
+        traces = np.stack([c.trace.values[:draws] for c in chains])
+        out += drift_warnings(name, traces, start=start if e == 0 else None, labels=labels)
+    return out
 
 
 def _trace_rows(trace, draws):
@@ -94,6 +115,7 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
     loaded, reference = pooled.summaries
     G, G_err = response(loaded, reference, plan.load.overload)
     warnings = warnings_of(pooled, polytope.is_single_point)
+    warnings += drift_warnings_of(pooled, polytope, rows)
     if stop_reason == "signal":
         warnings.insert(0, "stopped by a signal before the end: partial result; resume to finish")
     if stop_reason == "max_sweeps":
