@@ -85,6 +85,7 @@ class RankChains:
                 reached = self.runner.advance(chain, until=until, should_stop=should_stop, on_block=on_block)
                 chain.max_violation = max(chain.max_violation, self.polytope.max_violation(chain.state.t))
                 self.save(chain)
+                chain.resume_point = None  # on disk now: one copy of a chain's arrays at a time, not one a chain
                 if not reached:
                     return
 
