@@ -281,7 +281,8 @@ def test_sweeps_written_as_a_float_that_is_an_integer_are_accepted(write_scene):
     path = write_scene(sampler={"sweeps": 1e4, "burn_in": 2e2})
     plan = load_scene(path)
     assert plan.sampler.sweeps == 10000 and isinstance(plan.sampler.sweeps, int) and plan.sampler.burn_in == 200
-    assert plan.identity() == load_scene(write_scene("b.toml", name="s", sampler={"sweeps": 10000, "burn_in": 200})).identity()
+    same = write_scene("b.toml", name="s", sampler={"sweeps": 10000, "burn_in": 200})
+    assert plan.identity() == load_scene(same).identity()
     with pytest.raises(SceneError, match=r"sampler.sweeps must be int, got 10000.5; a whole number, such as 10000"):
         load_scene(write_scene("c.toml", sampler={"sweeps": 10000.5}))
 

@@ -10,7 +10,8 @@ import numpy as np
 from ..analysis.criteria import target_verdict
 from ..analysis.response import response
 from ..errors import SceneError
-from ..store import Checkpoint, OutputFileError, RunResult, checkpoint_dir, has_parallel_hdf5, write_result
+from ..store import (Checkpoint, CheckpointError, OutputFileError, RunResult, checkpoint_dir, has_parallel_hdf5,
+                     write_result)
 from .assemble import assemble_result
 from .collective import JobStop, max_over_ranks, on_every_rank, on_root
 from .ensemble import RankChains, pool, rhats_and_bulk_ess
@@ -184,7 +185,10 @@ def _sample(plan, polytopes, progress, comm, status, should_stop) -> RunOutcome:
         if stopped:
             ckpt.add_segment(wall)
         else:
-            ckpt.finish(wall)  # kept: the chains' states, to extend the run later
+            try:
+                ckpt.finish(wall)  # kept: the chains' states, to extend the run later
+            except CheckpointError:
+                pass  # the checkpoint went away during the run: the output stands, it cannot be extended
     return RunOutcome("stopped" if stopped else "complete", out_path, result)
 
 
