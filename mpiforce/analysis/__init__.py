@@ -1,12 +1,14 @@
 """Analysis layer: estimates, diagnostics, convergence criteria, the response, its features, the report.
 
-Dependency rule: numpy, scipy, arviz and matplotlib; the results of
+Dependency rule: numpy, scipy, matplotlib (and arviz for the export only); the results of
 ``chains`` (accumulators, chains) and ``model`` (polytopes) as inputs; files
 only through ``store``.  Never runs a sampler.
 
 - :mod:`~mpiforce.analysis.diagnostics`: batch-means MCSE and ESS, split R-hat, exact summaries;
-- :mod:`~mpiforce.analysis.convergence`: arviz's rank R-hat and bulk/tail ESS, Sokal's tau;
-- :mod:`~mpiforce.analysis.criteria`: the thresholds of the stopping rule, the warnings and the report;
+- :mod:`~mpiforce.analysis.convergence`: rank R-hat and bulk/tail ESS (:mod:`~mpiforce.analysis.rankstats`,
+  arviz's estimators without arviz), Sokal's tau;
+- :mod:`~mpiforce.analysis.criteria`: the thresholds and the one verdict of the stopping rule, the warnings, the
+  run's last line and the report (:mod:`~mpiforce.analysis.verdict` applies it to a run file);
 - :mod:`~mpiforce.analysis.response`: ``G``, its error, its width (MODEL.md's, and one robust to noise);
 - :mod:`~mpiforce.analysis.profile`: peaks, the crossover depths, the width's slope;
 - :mod:`~mpiforce.analysis.bootstrap`: chain bootstrap and batch jackknife errors of derived observables;
