@@ -227,3 +227,25 @@ def test_target_run_hits_the_cap_and_says_so(tmp_path, comm, target_scene):
     assert r.stop_reason == "max_sweeps"
     assert any("not reached" in w for w in r.warnings)
     assert np.all(r.loaded.chains.sweeps_done == 1100)
+
+
+def test_the_one_verdict_reads_the_limits_and_the_warnings():
+    """converged only within every limit and without warnings (notes aside); the worst offender first."""
+    from mpiforce.analysis.criteria import SINGLE_POINT_NOTE, sweeps_needed, target_verdict, verdict
+    assert verdict(1.005, 800.0).converged
+    assert verdict(None, None, warnings=[f"{SINGLE_POINT_NOTE}; computed exactly"]).converged  # a note
+    v = verdict(1.05, 120.0, 0.02, 0.01, warnings=["loaded: worst R-hat 1.050 > 1.01: not converged"])
+    assert not v.converged and v.offender.startswith("worst R-hat 1.0500") and v.others == 2
+    assert verdict(1.005, 300.0).offender == "smallest bulk ESS 300 < 400"  # 400 for every run, not only targets
+    assert verdict(1.005, 800.0, 0.02, 0.01).offender == "worst G_err 0.02 > target 0.01"
+    assert verdict(1.005, 800.0, float("nan"), 0.01).offender.startswith("worst G_err nan")
+    # A condition another part of the code warns about (a constraint violation, say) flows into the verdict.
+    w = verdict(1.005, 800.0, warnings=["loaded: a point outside the polytope by 1e-3"])
+    assert not w.converged and w.offender == "loaded: a point outside the polytope by 1e-3"
+    # The stopping rule applies the same limits.
+    assert target_verdict(0.005, 0.01, [np.array([1.005])], [np.array([800.0])])[0]
+    assert not target_verdict(0.005, 0.01, [np.array([1.005])], [np.array([300.0])])[0]
+    # The estimate of the sweeps still needed: G_err ~ 1/sqrt(sweeps), ESS ~ sweeps.
+    assert sweeps_needed(1000, worst_err=0.02, target=0.01) == 4000
+    assert sweeps_needed(1000, min_bulk_ess=100.0) == 4000
+    assert sweeps_needed(1000, worst_rhat=1.005, min_bulk_ess=800.0) is None

@@ -134,7 +134,7 @@ def failures(worst_rhat, min_bulk_ess, worst_err=None, target=None, where=None) 
     """The limits a run misses, worst first in the order R-hat, bulk ESS, ``G_err``; empty when it meets them.
 
     ``None`` or NaN for a number the run has not (nothing sampled: no
-    R-hat, no ESS) passes that limit.  ``where``: ``{"rhat" | "ess" |
+    R-hat, no ESS) passes that limit; a NaN ``worst_err`` misses a target.  ``where``: ``{"rhat" | "ess" |
     "err": "z = 3, x = +1.0"}``, the grain of each worst number, said with it.
     """
     where = where or {}
@@ -146,7 +146,7 @@ def failures(worst_rhat, min_bulk_ess, worst_err=None, target=None, where=None) 
         out.append(f"worst R-hat {worst_rhat:.4f}{at('rhat')} > {RHAT_LIMIT}")
     if min_bulk_ess is not None and np.isfinite(min_bulk_ess) and min_bulk_ess < TARGET_MIN_ESS:
         out.append(f"smallest bulk ESS {min_bulk_ess:.0f}{at('ess')} < {TARGET_MIN_ESS}")
-    if target is not None and worst_err is not None and np.isfinite(worst_err) and worst_err > target:
+    if target is not None and worst_err is not None and not worst_err <= target:  # NaN misses the target too
         out.append(f"worst G_err {worst_err:.3g}{at('err')} > target {target:g}")
     return out
 
