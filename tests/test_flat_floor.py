@@ -274,7 +274,7 @@ def test_flat_floor_scene_errors_name_the_key(write_scene):
 def rectangular_flat_floor_system(L, M, F=3.0, theta=45.0):
     """Balance (x, z, torque) of every grain of a rectangular packing on a flat frictionless floor; (E, rhs).
 
-    Unknowns: ``Na, Ta, Nb, Tb`` of the contacts between layers (MODEL.md's sign conventions) and one
+    Unknowns: ``Na, Ta, Nb, Tb`` of the contacts between layers (docs/model.md's sign conventions) and one
     vertical reaction per bottom grain (through its centre: no tangential force, no torque).
     """
     c, s = math.cos(math.radians(theta)), math.sin(math.radians(theta))
