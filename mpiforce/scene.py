@@ -78,6 +78,7 @@ KINDS = tuple(PACKINGS)
 # Integers of a scene fit in 63 bits (numpy, numba and HDF5 hold them as int64); sweep counts, summed, in 2**53.
 INT_LIMIT = 2 ** 63 - 1
 SWEEP_LIMIT = 2 ** 53
+MAX_ROUNDS = 10000  # rounds of a target run (sampler.max_sweeps / sampler.sweeps)
 # A packing key that only one kind has (the others are refused on the other kind).
 ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width")
             for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
@@ -282,6 +283,10 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     L = values["packing.layers"]
     if L > 2000:
         raise SceneError(f"packing.layers = {L} is beyond what this version can hold in memory (at most 2000)")
+    M = values["packing.width"]
+    if M is not None and (M > 100001 or L * M > 2000 * 4001):
+        raise SceneError(f"packing.width = {M} is beyond what this version can hold in memory (at most 100001, "
+                         "and layers x width at most 2000 x 4001)")
     if values["load.overload"] == 0 and not allow_reference:
         raise SceneError("load.overload must not be 0: the response G needs F != 0")
     for key, low in (("sampler.chains", 1), ("sampler.sweeps", 1), ("sampler.burn_in", 0),
@@ -309,6 +314,10 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
             raise SceneError(f"sampler.target_G_err must be a positive number, got {target!r}")
         if values["sampler.max_sweeps"] is None:
             values["sampler.max_sweeps"] = 20 * values["sampler.sweeps"]
+        rounds = -(-values["sampler.max_sweeps"] // values["sampler.sweeps"])
+        if rounds > MAX_ROUNDS:
+            raise SceneError(f"sampler.max_sweeps / sampler.sweeps = {rounds} rounds, more than {MAX_ROUNDS} (each "
+                             "round pools every chain): raise sampler.sweeps or lower sampler.max_sweeps")
         if values["sampler.max_sweeps"] < values["sampler.sweeps"]:
             raise SceneError(f"sampler.max_sweeps = {values['sampler.max_sweeps']} must be >= sampler.sweeps = "
                              f"{values['sampler.sweeps']} (a target run checks every sweeps)")

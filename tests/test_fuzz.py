@@ -285,10 +285,21 @@ ABSURD = ["0", "-1", "2147483647", "1000000000000001", "9223372036854775807", "9
 @pytest.mark.parametrize("key", NUMERIC_KEYS)
 def test_absurd_magnitudes_of_every_numeric_key(tmp_path, capsys, monkeypatch, key):
     """Each absurd value is refused with one line, or runs (stopped at its first block) with honest warnings."""
-    from mpi4py import MPI
+    import resource
 
     from mpiforce import cli, read_result
     monkeypatch.setattr(cli.StopFlag, "__call__", lambda self: True)  # every accepted run stops at once
+    # A guard for the shared machine: an allocation the memory checks missed fails here, it does not swap.
+    limit = resource.getrlimit(resource.RLIMIT_DATA)
+    resource.setrlimit(resource.RLIMIT_DATA, (6 * 2 ** 30, limit[1]))
+    try:
+        _absurd_values(tmp_path, capsys, key, read_result)
+    finally:
+        resource.setrlimit(resource.RLIMIT_DATA, limit)
+
+
+def _absurd_values(tmp_path, capsys, key, read_result):
+    from mpi4py import MPI
     scene = tmp_path / "s.toml"
     base = SMALL if key not in ("packing.mu", "packing.angle") else SMALL.replace('"hexagonal"', '"rectangular"')
     scene.write_text(base)
@@ -298,12 +309,12 @@ def test_absurd_magnitudes_of_every_numeric_key(tmp_path, capsys, monkeypatch, k
         out = tmp_path / "o.h5"
         code = main(["run", str(scene), "-o", str(out), "--force", "--set", f"{key}={value}"], comm=MPI.COMM_SELF)
         err = capsys.readouterr().err
-        assert code in (2, 3), (key, value, code, err[-500:])
+        assert code in (0, 2, 3), (key, value, code, err[-500:])  # 0: nothing to sample (mu = 0)
         _one_line_or_done(code, err)
         if code == 2:
             continue
         r = read_result(out)  # a stopped run: its warnings say it is partial, and any NaN error is said
-        assert r.stop_reason == "signal" and r.warnings, (key, value)
+        assert (r.stop_reason == "signal") == (code == 3) and r.warnings, (key, value)
         if not (np.isfinite(r.G) & np.isfinite(r.G_err))[r.recorded].all():
             assert any("not a finite number" in w for w in r.warnings), (key, value, r.warnings)
         code = main(["export", str(scene), "-o", str(tmp_path / "x.npz"), "--force", "--set", f"{key}={value}"])

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ParameterError
-from .lattice import grain_positions, lattice_width, translation_invariant_baseline
+from .lattice import check_magnitude, grain_positions, lattice_width, translation_invariant_baseline
 from .load import Load
 from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, slack_map, split_affine
 
@@ -52,6 +52,7 @@ class RectangularPacking:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(value):
                 raise ParameterError(name, f"{{{name}}} must be a finite number, got {value!r}")
             object.__setattr__(self, name, float(value))
+        check_magnitude("mu", self.mu)
         if not 0 < self.angle < 90:
             raise ParameterError("angle", f"{{angle}} must lie strictly between 0 and 90 degrees, got {self.angle!r}")
         if self.mu < 0:

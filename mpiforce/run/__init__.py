@@ -19,5 +19,5 @@ from .driver import EXIT_STOPPED, RunOutcome, run_scene
 from .memory import check_export_memory, check_memory
 from .plan import MemoryNeed, OutputPlan, RunPlan, SamplerPlan, load_scene, plan_scene
 
-__all__ = ["EXIT_STOPPED", "JobStop", "MemoryNeed", "OutputPlan", "RunOutcome", "RunPlan", "SamplerPlan", "check_export_memory",
-           "check_memory", "load_scene", "on_every_rank", "plan_scene", "run_scene"]
+__all__ = ["EXIT_STOPPED", "JobStop", "MemoryNeed", "OutputPlan", "RunOutcome", "RunPlan", "SamplerPlan",
+           "check_export_memory", "check_memory", "load_scene", "on_every_rank", "plan_scene", "run_scene"]

@@ -767,6 +767,9 @@ def _inconsistency(r: RunResult) -> str | None:
                 return f"chains/{ens_name}/batch_mean is not (chains, batches, grains)"
             expect = {"sweeps_done": (C,), "batch_size": (C,), "trace_thin": (C,), "trace_draws": (C,),
                       "batch_count": (C, B), "batch_m2": (C, B, n), "recorded_grains": (n,)}
+            for key in _CHAIN_TABLES + _PER_CHAIN:
+                if np.asarray(getattr(c, key)).dtype.kind not in "fiu":
+                    return f"chains/{ens_name}/{key} is not numeric"
             for key, shape in expect.items():
                 if np.shape(getattr(c, key)) != shape:
                     return f"chains/{ens_name}/{key} has shape {np.shape(getattr(c, key))}, not {shape}"
