@@ -339,6 +339,15 @@ def _launcher_rank() -> int | None:
 
 
 def main(argv=None, comm=None) -> int:
+    """Entry point; see :func:`_main`.  numpy's RuntimeWarnings (overflow, NaN) are not shown: what they mean
+    for a result is in its warnings (a NaN ``G_err`` is said there), and stderr keeps to one line per problem."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _main(argv, comm)
+
+
+def _main(argv=None, comm=None) -> int:
     """Entry point; returns the exit status (0; 2 for a user error; 3 stopped by a signal, checkpointed).
 
     Under mpirun a user error is decided on every rank alike: rank 0 prints

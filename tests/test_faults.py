@@ -700,3 +700,23 @@ def test_export_checks_memory_and_dense_sizes_before_building(tmp_path, capsys, 
     C = sp.csr_array((d["C_data"], d["C_indices"], d["C_indptr"]), shape=tuple(d["C_shape"]))
     np.testing.assert_array_equal(C.toarray(), d["C"])
     np.testing.assert_array_equal(C.toarray(), plan.polytope().C.toarray())
+
+
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
+def test_file_commands_under_mpirun_run_on_rank_zero_only(tmp_path, write_scene):
+    p = tiny(write_scene)
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
+    out = tmp_path / "p.npz"
+    for extra in ([], ["--force"]):
+        proc = subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "mpi4py", "-m",
+                               "mpiforce", "export", str(p), "-o", str(out), *extra], env=env, capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stderr.count("mpiforce: wrote") == 1, proc.stderr  # one rank wrote, the other raced no one
+        assert "error" not in proc.stderr
+    # An error on rank 0 is every rank's status, said once.
+    proc = subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "mpi4py", "-m", "mpiforce",
+                           "export", str(p), "-o", str(out)], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0 and proc.stderr.count("mpiforce: error:") == 1, proc.stderr
+    assert not list(tmp_path.glob("*.partial")) and not list(tmp_path.glob("*.lock"))
