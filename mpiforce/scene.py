@@ -47,11 +47,13 @@ SCHEMA = {
         "lateral_sum": ((str,), None),  # the packing's default for its sides ("layer" if periodic), filled in by the plan
         "mu": (_NUM, _model_default(RectangularPacking, "mu")),
         "angle": (_NUM, _model_default(RectangularPacking, "angle")),
+        "file": ((str,), REQUIRED),  # network: the network file (docs/networks.md)
     },
     "load": {
         "pressure": (_NUM, _model_default(Load, "pressure")),
         "overload": (_NUM, REQUIRED),
         "gravity": (_NUM, _model_default(Load, "gravity")),
+        "grain": ((int,), REQUIRED),  # network: the loaded grain
     },
     "sampler": {
         "method": ((str,), "coordinate-hit-and-run"),
@@ -75,9 +77,16 @@ SCHEMA = {
     "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
 KINDS = tuple(PACKINGS)
+LATTICES = ("hexagonal", "rectangular")
 # A packing key that only one kind has (the others are refused on the other kind).
-ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width")
+ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width", "mu")
             for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
+# Keys that some kinds only have, by dotted key: the others refuse them, and a REQUIRED one is required of
+# these kinds only.  A network's load is its file's external forces plus F on load.grain; its mu has no default.
+KIND_KEYS = {"packing.layers": LATTICES, "packing.width": LATTICES, "packing.mu": ("rectangular", "network"),
+             "load.pressure": LATTICES, "load.gravity": LATTICES, "load.grain": ("network",),
+             "sampler.layers": LATTICES}
+REQUIRED_FOR = {"network": ("packing.mu",)}
 BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
@@ -186,9 +195,11 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
     flat = _flatten(data)
+    if isinstance(flat.get("packing.file"), str):  # a network file is found beside its scene
+        flat["packing.file"] = str((path.parent / flat["packing.file"]).absolute())
     for text in overrides:
         key, value = parse_override(text)
-        flat[key] = value
+        flat[key] = str(Path(value).absolute()) if key == "packing.file" and isinstance(value, str) else value
     return validate(flat, default_name=path.stem, allow_reference=allow_reference)
 
 
@@ -222,6 +233,13 @@ def _flatten(data: dict) -> dict:
     return flat
 
 
+def _kind_has(kind, key: str) -> bool:
+    """Whether a packing of ``kind`` has the key (an unknown kind has them all: its own error comes first)."""
+    owners = KIND_KEYS.get(key) or ((ONLY_FOR[key[8:]],) if key.startswith("packing.") and key[8:] in ONLY_FOR
+                                    else None)
+    return owners is None or kind not in KINDS or kind in owners
+
+
 def _check_choice(key: str, value: str, choices) -> None:
     if value not in choices:
         raise SceneError(f"{key} must be one of {', '.join(choices)}, got {value!r}{did_you_mean(value, choices)}")
@@ -243,19 +261,22 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
             if isinstance(v, str) and any(ord(ch) < 32 or ord(ch) == 127 for ch in v):
                 raise SceneError(f"{key} must not contain control characters, got {v!r}")
             values[key] = v
-        elif default is REQUIRED:
+        elif default is REQUIRED and _kind_has(flat.get("packing.kind"), key):
             raise SceneError(f"missing required key {key!r}")
         else:
             values[key] = default
     kind = values["packing.kind"]
     _check_choice("packing.kind", kind, KINDS)
-    for short, owner in ONLY_FOR.items():
-        key = f"packing.{short}"
-        if owner != kind:
+    for key in REQUIRED_FOR.get(kind, ()):
+        if key not in flat:
+            raise SceneError(f"missing required key {key!r} (a {kind} packing has no default for it)")
+    owners = {**{f"packing.{short}": (owner,) for short, owner in ONLY_FOR.items()}, **KIND_KEYS}
+    for key, kinds in owners.items():
+        if kind not in kinds:
             if key in flat:
                 raise SceneError(f"{key} does not apply to a {kind} packing")
             values.pop(key)
-    L = values["packing.layers"]
+    L = values.get("packing.layers", 1)
     if L > 2000:
         raise SceneError(f"packing.layers = {L} is beyond what this version can hold in memory (at most 2000)")
     if values["load.overload"] == 0 and not allow_reference:
@@ -290,7 +311,7 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
                              f"{values['sampler.sweeps']} (a target run checks every sweeps)")
     elif values["sampler.max_sweeps"] is not None:
         raise SceneError("sampler.max_sweeps needs sampler.target_G_err (it caps a target run)")
-    depths = values["sampler.layers"]
+    depths = values.get("sampler.layers")
     if depths is not None:
         if not depths or not all(isinstance(z, int) and not isinstance(z, bool) and 1 <= z <= L for z in depths):
             raise SceneError(f"sampler.layers must be a non-empty list of depths between 1 and {L}, got {depths!r}")

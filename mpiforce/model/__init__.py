@@ -16,11 +16,13 @@ MODEL_VERSION = 1
 from .hexagonal import HexagonalPacking, hexagonal_packing  # noqa: E402
 from .lattice import grain_positions  # noqa: E402
 from .load import Load  # noqa: E402
+from .network import Network, NetworkLoad, NetworkPacking, NetworkPolytope, network_packing  # noqa: E402
 from .observables import horizontal_fluctuation  # noqa: E402
 from .polytope import ForcePolytope, PolytopeSize  # noqa: E402
 from .rectangular import RectangularPacking, rectangular_packing  # noqa: E402
 
-PACKINGS = {cls.kind: cls for cls in (HexagonalPacking, RectangularPacking)}
+PACKINGS = {cls.kind: cls for cls in (HexagonalPacking, RectangularPacking, NetworkPacking)}
 
-__all__ = ["MODEL_VERSION", "PACKINGS", "ForcePolytope", "HexagonalPacking", "PolytopeSize", "Load", "RectangularPacking",
-           "grain_positions", "hexagonal_packing", "horizontal_fluctuation", "rectangular_packing"]
+__all__ = ["MODEL_VERSION", "PACKINGS", "ForcePolytope", "HexagonalPacking", "PolytopeSize", "Load", "Network",
+           "NetworkLoad", "NetworkPacking", "NetworkPolytope", "RectangularPacking", "grain_positions",
+           "hexagonal_packing", "horizontal_fluctuation", "network_packing", "rectangular_packing"]

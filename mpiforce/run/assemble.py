@@ -6,7 +6,8 @@ import numpy as np
 
 from ..analysis.criteria import ensemble_warnings
 from ..analysis.response import response
-from ..store import ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, identity_text
+from ..store import (ENSEMBLES, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult, SamplingInfo,
+                     identity_text)
 from ..version import __version__
 from .ensemble import grid
 
@@ -32,6 +33,20 @@ def _trace_rows(trace, draws):
     return out
 
 
+def _on_grid(rows, shape):
+    """``values`` over ``rows`` -> the ``(L, M)`` grid; rows past the grid (a network's forces) are left out."""
+    keep = np.asarray(rows) < shape[0] * shape[1]
+    return lambda values: grid(np.asarray(values)[keep], np.asarray(rows)[keep], shape)
+
+
+def _forces(summary, rows, shape) -> dict:
+    """A network's ``mean_f``, ``mcse_f``: the recorded rows past the grid; nothing for a lattice."""
+    past = np.asarray(rows) >= shape[0] * shape[1]
+    if not past.any():
+        return {}
+    return {"mean_f": np.asarray(summary.mean)[past], "mcse_f": np.asarray(summary.mcse)[past]}
+
+
 def _sampled_ensemble(summary, ens, chains, diag, floored, rows, shape, method) -> EnsembleResult:
     """A sampled ensemble's estimates, trace diagnostics and chain tables; this rank's rows only."""
     draws = ens.runner.settings.trace_draws
@@ -52,13 +67,12 @@ def _sampled_ensemble(summary, ens, chains, diag, floored, rows, shape, method) 
         degenerate_chords=sum(c.degenerate for c in chains),
         acceptance=sum(c.accepted for c in chains) / max(1, sum(c.batches.recorded for c in chains) * ens.polytope.dim),
         tau_status=diag.tau_status, trace_floor_grains=int(np.count_nonzero(floored)))
+    on = _on_grid(rows, shape)
     return EnsembleResult(
-        mean_W=grid(summary.mean, rows, shape), mcse_W=grid(summary.mcse, rows, shape),
-        ess_W=grid(summary.ess, rows, shape), rhat_W=grid(summary.rhat, rows, shape),
-        var_W=grid(summary.var, rows, shape), sampled=True, draws=summary.draws,
-        rhat_rank_W=grid(diag.rhat, rows, shape), rhat_tail_W=grid(diag.rhat_tail, rows, shape),
-        ess_bulk_W=grid(diag.ess_bulk, rows, shape),
-        ess_tail_W=grid(diag.ess_tail, rows, shape), tau_W=grid(diag.tau, rows, shape), info=info, chains=tables)
+        mean_W=on(summary.mean), mcse_W=on(summary.mcse), ess_W=on(summary.ess), rhat_W=on(summary.rhat),
+        var_W=on(summary.var), sampled=True, draws=summary.draws, rhat_rank_W=on(diag.rhat),
+        rhat_tail_W=on(diag.rhat_tail), ess_bulk_W=on(diag.ess_bulk), ess_tail_W=on(diag.ess_tail),
+        tau_W=on(diag.tau), info=info, chains=tables, **_forces(summary, rows, shape))
 
 
 def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds, segments, writer,
@@ -97,14 +111,25 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
                                              rows, (L, M), plan.sampler.method))
             steps += sum(c.steps for c in chains)
         else:
+            on = _on_grid(rows, (L, M))
             results.append(EnsembleResult(
-                mean_W=grid(summary.mean, rows, (L, M)), mcse_W=grid(summary.mcse, rows, (L, M)),
-                ess_W=grid(summary.ess, rows, (L, M)), rhat_W=grid(summary.rhat, rows, (L, M)),
-                var_W=grid(summary.var, rows, (L, M)), sampled=not summary.exact, draws=summary.draws))
+                mean_W=on(summary.mean), mcse_W=on(summary.mcse), ess_W=on(summary.ess), rhat_W=on(summary.rhat),
+                var_W=on(summary.var), sampled=not summary.exact, draws=summary.draws,
+                **_forces(summary, rows, (L, M))))
+    on = _on_grid(rows, (L, M))
     return RunResult(
         x=polytope.x, z=np.arange(1, L + 1), recorded=np.isin(np.arange(1, L + 1), plan.sampler.depths),
-        G=grid(G, rows, (L, M)), G_err=grid(G_err, rows, (L, M)), loaded=results[0], reference=results[1],
+        G=on(G), G_err=on(G_err), loaded=results[0], reference=results[1],
         scene=plan.scene.to_toml(), identity=identity_text(plan.identity()), version=__version__, ranks=comm.size,
         wall_seconds=wall_seconds, segments=segments, steps=int(steps), baseline=plan.sampler.baseline,
         writer=writer, estimator="exact" if polytope.is_single_point else "point", stop_reason=stop_reason,
-        method=plan.sampler.method, warnings=warnings)
+        method=plan.sampler.method, warnings=warnings, network=_network_geometry(plan.packing))
+
+
+def _network_geometry(packing):
+    """A network run's :class:`~mpiforce.store.NetworkGeometry`; None for a lattice."""
+    if packing.kind != "network":
+        return None
+    net = packing.network
+    return NetworkGeometry(position=net.position, contacts=net.contacts, supports=net.supports,
+                           support_normal=net.support_normal, force=packing.force_labels())

@@ -173,7 +173,10 @@ def _target_verdict(plan, pooled, rows):
     """Whether a target run may stop after this round, a one-line account of why not, and the worst ``G_err``."""
     loaded, reference = pooled.summaries
     _, G_err = response(loaded, reference, plan.load.overload)
-    deep = rows >= plan.packing.width  # depth 1 is the load itself
+    if plan.packing.kind == "network":
+        deep = plan.packing.response_rows(rows)  # every grain's W; not the forces
+    else:
+        deep = rows >= plan.packing.width  # depth 1 is the load itself
     worst_err = float(np.nanmax(G_err[deep])) if deep.any() else 0.0
     rhats, ess = rhats_and_bulk_ess(pooled)
     return (*target_verdict(worst_err, plan.sampler.target_G_err, rhats, ess), worst_err)
@@ -182,6 +185,8 @@ def _target_verdict(plan, pooled, rows):
 def _model_stage(plan) -> str:
     """What the first start-up stage says: the packing being built."""
     p = plan.packing
+    if p.kind == "network":
+        return f"building the model (network of {p.width} grains, {p.n_contacts} contacts and supports, mu = {p.mu:g})"
     return f"building the model ({plan.scene.kind} L = {p.layers}, M = {p.width})"
 
 

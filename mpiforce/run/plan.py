@@ -16,13 +16,14 @@ import numpy as np
 
 from ..chains import ChainSettings
 from ..errors import ParameterError, SceneError
-from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load
+from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, Network, NetworkLoad, NetworkPacking
 from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
+from ..store import read_network_file
 
 # sampler.slow_directions by packing, chosen by measurement (studies/results/overrelaxation.md): with
 # q = 0.95, 8 tICA directions gave 3.25x (L = 10) and 2.2x (L = 14) the worst grain's efficiency on the
 # rectangular packing, but 1.24x (L = 10) and 0.80x (L = 20) on the hexagonal one.
-SLOW_DIRECTIONS = {"rectangular": 8, "hexagonal": 0}
+SLOW_DIRECTIONS = {"rectangular": 8, "hexagonal": 0, "network": 0}  # network: not measured yet
 
 # Bumped whenever the checkpoint's contents change.
 CHECKPOINT_FORMAT = 2  # 2: chains carry their slow directions and burn-in pilot
@@ -182,7 +183,12 @@ class RunPlan:
 
     @property
     def recorded_rows(self) -> np.ndarray:
-        """Flat grain indices ``(z - 1) M + j`` of the recorded ``W``, shape (n_obs,); slots without a grain left out."""
+        """Flat grain indices ``(z - 1) M + j`` of the recorded ``W``, shape (n_obs,); slots without a grain left out.
+
+        A network records every grain's ``W``, then every force (rows ``n..``; :class:`~mpiforce.model.NetworkPacking`).
+        """
+        if self.packing.kind == "network":
+            return self.packing.recorded_rows()
         M = self.packing.width
         present = self.packing.grains()
         return np.concatenate([(z - 1) * M + np.flatnonzero(present[z - 1]) for z in self.sampler.depths])
@@ -195,7 +201,10 @@ class RunPlan:
         """
         values = {k: v for k, v in self.scene.values.items()
                   if not k.startswith("output.") and not (k in LATER_KEYS and v == LATER_KEYS[k])}
-        return {"format": CHECKPOINT_FORMAT, "model_version": MODEL_VERSION, "scene": values}
+        out = {"format": CHECKPOINT_FORMAT, "model_version": MODEL_VERSION, "scene": values}
+        if self.packing.kind == "network":  # the file's contents, not only its name
+            out["network_sha256"] = self.packing.network.digest()
+        return out
 
     def memory_need(self, ranks: int = 1) -> MemoryNeed:
         """What one of ``ranks`` ranks needs, from the scene alone (nothing is built).
@@ -207,7 +216,7 @@ class RunPlan:
         size = self.packing.size()
         s = self.sampler
         sampled = 0 if self.packing.is_single_point() else (2 if s.baseline == "sampled" else 1)
-        n_obs = len(s.depths) * self.packing.width
+        n_obs = len(self.recorded_rows) if self.packing.kind == "network" else len(s.depths) * self.packing.width
         local = -(-s.chains // ranks)
         f8 = 8
         point = (3 * size.dim + 2 * size.n_constraints) * f8 + 4096  # t, slack, work arrays, the Chain object
@@ -247,6 +256,10 @@ def plan_scene(scene: Scene) -> RunPlan:
     SceneError
         For physics no ensemble satisfies, naming the scene's key.
     """
+    if scene.kind == "network":
+        packing = _model(lambda: network_from_file(scene["packing.file"], scene["packing.mu"]))
+        load = _model(lambda: NetworkLoad(**scene.section("load")))
+        return _resolved(scene, packing, load, {})
     cls = PACKINGS[scene.kind]
     packing_values = scene.section("packing")
     packing_values.pop("kind")
@@ -255,6 +268,16 @@ def plan_scene(scene: Scene) -> RunPlan:
     filled = {"packing.width": packing.width}
     if scene.kind == "hexagonal":
         filled["packing.lateral_sum"] = packing.lateral_sum
+    return _resolved(scene, packing, load, filled)
+
+
+def network_from_file(path, mu) -> NetworkPacking:
+    """The network packing of a network file (:func:`~mpiforce.store.read_network_file`), checked by the model."""
+    return NetworkPacking(file=str(path), mu=mu, network=Network.from_arrays(read_network_file(path)))
+
+
+def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
+    """The plan of a scene whose packing and load are built: the sampler's and the output's defaults."""
     scene = scene.with_values(**filled)
     s = scene.section("sampler")
     baseline = s["baseline"]
@@ -263,7 +286,7 @@ def plan_scene(scene: Scene) -> RunPlan:
     if s["slow_directions"] is None:
         s["slow_directions"] = SLOW_DIRECTIONS[packing.kind] if s["method"] == "coordinate-hit-and-run" else 0
         scene = scene.with_values(**{"sampler.slow_directions": s["slow_directions"]})
-    depths = tuple(range(1, packing.layers + 1)) if s["layers"] is None else tuple(s["layers"])
+    depths = tuple(range(1, packing.layers + 1)) if s.get("layers") is None else tuple(s["layers"])
     sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
                           seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],
                           refresh_every=s["refresh_every"], trace_draws=s["trace_draws"],

@@ -12,10 +12,13 @@ was.  The communicator, where one is needed, is passed in.
 from .checkpoint import Checkpoint, CheckpointError, checkpoint_dir, file_fingerprint
 from .files import (OutputFileError, check_not_input, check_regular_input, check_space, check_writable, parent_problem,
                     partial_path, written_new)
-from .result import (ENSEMBLES, ChainTables, EnsembleResult, PerRank, RunResult, SamplingInfo, describe_dataset,
-                     has_parallel_hdf5, identity_text, read_result, read_status, write_result)
+from .network_file import read_network_file, write_network_file
+from .result import (ENSEMBLES, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult, SamplingInfo,
+                     describe_dataset, has_parallel_hdf5, identity_text, read_result, read_status, write_result)
 
-__all__ = ["ENSEMBLES", "ChainTables", "Checkpoint", "CheckpointError", "EnsembleResult", "OutputFileError", "PerRank",
+__all__ = ["ENSEMBLES", "ChainTables", "Checkpoint", "CheckpointError", "EnsembleResult", "NetworkGeometry",
+           "OutputFileError", "PerRank",
            "RunResult", "SamplingInfo", "check_not_input", "check_regular_input", "check_space", "check_writable",
            "checkpoint_dir", "describe_dataset", "file_fingerprint", "has_parallel_hdf5", "identity_text",
-           "parent_problem", "partial_path", "read_result", "read_status", "write_result", "written_new"]
+           "parent_problem", "partial_path", "read_network_file", "read_result", "read_status", "write_network_file",
+           "write_result", "written_new"]

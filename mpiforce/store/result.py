@@ -145,6 +145,35 @@ class EnsembleResult:
     tau_W: np.ndarray | None = None
     info: SamplingInfo | None = None
     chains: ChainTables | None = None
+    mean_f: np.ndarray | None = None
+    mcse_f: np.ndarray | None = None
+
+
+@dataclass
+class NetworkGeometry:
+    """``/geometry`` of a network run (docs/networks.md): the network itself, beside the ``(1, n)`` grid of ``W``.
+
+    With it, each :class:`EnsembleResult` has ``mean_f`` and ``mcse_f``,
+    shape (n_f,): every force in the order of ``force``.
+
+    Attributes
+    ----------
+    position : ndarray, shape (n, 2)
+        Grain centres; grain ``g`` is ``j = g`` of the ``(1, n)`` datasets.
+    contacts : ndarray of int, shape (c, 2)
+    supports : ndarray of int, shape (s,)
+    support_normal : ndarray, shape (s, 2)
+    force : list of str, length n_f
+        What each force is: ``"N c3 (4-9)"``, ``"T s0 (grain 2)"``: every
+        contact's normal force, then every support's, then (with friction)
+        the tangential ones in the same order.
+    """
+
+    position: np.ndarray
+    contacts: np.ndarray
+    supports: np.ndarray
+    support_normal: np.ndarray
+    force: list
 
 
 @dataclass
@@ -193,6 +222,7 @@ class RunResult:
     stop_reason: str
     method: str
     warnings: list = field(default_factory=list)
+    network: NetworkGeometry | None = None
 
     @property
     def ensembles(self) -> dict:
@@ -274,8 +304,26 @@ _DATASET_META = {
                                  "not samples", ("chain", "draw", "grain")),
     "/chains/*/final_t": ("force", "each chain's last point t (the free contact forces)", ("chain", "parameter")),
     "/chains/*/radius": ("force", "the ball walk's radius, frozen after burn-in", _PER_CHAIN_ROW),
+    # A network run's (docs/networks.md): the grid is one layer of every grain, j = the grain's index.
+    "/xy": ("1", "component of a vector: 0 = x, 1 = y (up); dimension scale", ("xy",)),
+    "/end": ("1", "end of a contact: 0 = its grain i, 1 = its grain j; dimension scale", ("end",)),
+    "/contact": ("1", "index of a contact between two grains, in file order; dimension scale", ("contact",)),
+    "/support": ("1", "index of a fixed support, in file order; dimension scale", ("support",)),
+    "/force": ("1", "index of a force of the network (see /geometry/force); dimension scale", ("force",)),
+    "/geometry/position": ("length (the network file's unit)", "centre (x, y) of grain j, y up", ("j", "xy")),
+    "/geometry/contacts": ("1", "grains (i, j) of each contact; its normal runs from i to j", ("contact", "end")),
+    "/geometry/supports": ("1", "grain each fixed support touches", ("support",)),
+    "/geometry/support_normal": ("1", "unit normal of each support, pointing into its grain", ("support", "xy")),
+    "/geometry/force": ("1", "what each force is: N or T, then the contact (c, grains i-j) or support (s, grain)",
+                        ("force",)),
+    "/ensembles/*/mean_f": ("force", "ensemble mean of every force of the network: the normal force of every "
+                                     "contact, then every support; then the tangential ones (frictional)",
+                            ("force",)),
+    "/ensembles/*/mcse_f": ("force", "Monte Carlo standard error of mean_f (batch means, pooled over chains)",
+                            ("force",)),
 }
-_SCALES = ("/z", "/j", "/chains/chain", "/chains/draw", "/chains/batch", "/chains/grain", "/chains/parameter")
+_SCALES = ("/z", "/j", "/chains/chain", "/chains/draw", "/chains/batch", "/chains/grain", "/chains/parameter",
+           "/xy", "/end", "/contact", "/support", "/force")
 
 
 def describe_dataset(path: str) -> tuple:
@@ -305,6 +353,10 @@ def _scales(result: RunResult) -> dict:
         out.update({"/chains/chain": np.arange(C), "/chains/draw": np.arange(tables.trace.shape[1]),
                     "/chains/batch": np.arange(B), "/chains/grain": np.asarray(tables.recorded_grains),
                     "/chains/parameter": np.arange(tables.final_t.shape[1])})
+    net = result.network
+    if net is not None:
+        out.update({"/xy": np.arange(2), "/end": np.arange(2), "/contact": np.arange(len(net.contacts)),
+                    "/support": np.arange(len(net.supports)), "/force": np.arange(len(net.force))})
     return out
 
 
@@ -346,6 +398,9 @@ def _layout(result: RunResult):
         g = f"/ensembles/{name}"
         for key in _ESTIMATES:
             datasets[f"{g}/{key}"] = getattr(ens, key)
+        for key in ("mean_f", "mcse_f"):
+            if getattr(ens, key) is not None:
+                datasets[f"{g}/{key}"] = getattr(ens, key)
         attrs = {"sampled": ens.sampled, "draws": ens.draws}
         if ens.chains is not None:
             for key in _DIAGNOSTICS:
@@ -359,6 +414,11 @@ def _layout(result: RunResult):
                 per_chain[f"{c}/{key}"] = getattr(ens.chains, key)
             attrs.update(dataclasses.asdict(ens.info))
         groups[g] = attrs
+    net = result.network
+    if net is not None:
+        datasets.update({"/geometry/position": net.position, "/geometry/contacts": net.contacts,
+                         "/geometry/supports": net.supports, "/geometry/support_normal": net.support_normal,
+                         "/geometry/force": np.array(list(net.force), dtype=h5py.string_dtype())})
     root = {key: getattr(result, key) for key in _ROOT_ATTRS}
     return datasets, per_chain, root, groups
 
@@ -603,12 +663,17 @@ def read_result(path) -> RunResult:
             ensembles = {name: _read_ensemble(f, name) for name in ENSEMBLES}
             root = {key: _plain(f.attrs.get(key)) for key in _ROOT_ATTRS}
             warnings = root.pop("warnings")
+            network = None
+            if "geometry/position" in f:
+                network = NetworkGeometry(**{key: f[f"geometry/{key}"][()] for key in
+                                             ("position", "contacts", "supports", "support_normal")},
+                                          force=_plain(f["geometry/force"][()]))
             return RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
                              recorded=f["geometry/recorded"][()] if "geometry/recorded" in f
                              else np.ones(len(f["geometry/z"]), bool),
                              G=f["response/G"][()], G_err=f["response/G_err"][()], **ensembles,
                              warnings=[] if warnings is None else ([warnings] if isinstance(warnings, str) else
-                                                                   list(warnings)), **root)
+                                                                   list(warnings)), network=network, **root)
         except (KeyError, ValueError, TypeError, OSError) as exc:
             raise OutputFileError(f"{path}: damaged or incomplete mpiforce run file ({exc.__class__.__name__}: "
                                   f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
@@ -617,7 +682,7 @@ def read_result(path) -> RunResult:
 def _read_ensemble(f, name) -> EnsembleResult:
     g = f[f"ensembles/{name}"]
     values = {key: g[key][()] for key in _ESTIMATES}
-    values.update({key: g[key][()] for key in _DIAGNOSTICS if key in g})
+    values.update({key: g[key][()] for key in _DIAGNOSTICS + ("mean_f", "mcse_f") if key in g})
     attrs = {k: _plain(v) for k, v in g.attrs.items()}
     info = None
     if "tau_status" in attrs:
