@@ -234,10 +234,10 @@ def _flatten(data: dict) -> dict:
 
 
 def _kind_has(kind, key: str) -> bool:
-    """Whether a packing of ``kind`` has the key (an unknown kind has them all: its own error comes first)."""
+    """Whether a packing of ``kind`` has the key (an unknown kind has none but the common ones: its error follows)."""
     owners = KIND_KEYS.get(key) or ((ONLY_FOR[key[8:]],) if key.startswith("packing.") and key[8:] in ONLY_FOR
                                     else None)
-    return owners is None or kind not in KINDS or kind in owners
+    return owners is None or kind in owners
 
 
 def _check_choice(key: str, value: str, choices) -> None:

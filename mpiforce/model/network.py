@@ -584,7 +584,12 @@ class NetworkPacking:
         Wm, wext = self._W_map()
         wext = wext.copy()
         wext[load.grain] += load.overload
-        C_aff = sp.hstack([sp.vstack([Wm @ Z, Z]), sp.csr_array(
+        WZ = sp.csr_array(Wm @ Z)
+        # A coefficient far below the terms it sums is cancellation residue (a W fixed by balance alone).
+        terms = sp.csr_array(abs(Wm) @ abs(Z))
+        WZ.data[np.abs(WZ.data) <= DROP * _same_pattern(terms, WZ)] = 0.0
+        WZ.eliminate_zeros()
+        C_aff = sp.hstack([sp.vstack([WZ, Z]), sp.csr_array(
             np.concatenate([Wm @ f0 + wext, f0])[:, None])], format="csr")
         C, w0 = split_affine(C_aff, d)
         D_aff = sp.hstack([Z, sp.csr_array(f0[:, None])], format="csr")
@@ -609,6 +614,13 @@ class NetworkPacking:
         E = sp.vstack([Wm @ F, F], format="csr")
         e0 = np.concatenate([wext, np.zeros(F.shape[0])])
         return slack_map(E, e0, C, w0)
+
+
+def _same_pattern(big, small) -> np.ndarray:
+    """``big``'s values at ``small``'s nonzeros (``small``'s pattern is a subset of ``big``'s), aligned with ``small.data``."""
+    small = sp.csr_array(small)
+    rows = np.repeat(np.arange(small.shape[0]), np.diff(small.indptr))
+    return np.asarray(sp.csr_array(big)[rows, small.indices]).ravel()
 
 
 @dataclass(frozen=True)
