@@ -46,8 +46,11 @@ def chain_means(tables, shape) -> np.ndarray:
 
 
 def _on_grid(values, grains, shape):
+    """``values`` of the recorded ``grains`` on the ``(L, M)`` grid; rows past it (a network's forces) left out."""
     full = np.full(shape[0] * shape[1], np.nan)
-    full[grains] = values
+    grains = np.asarray(grains)
+    keep = grains < full.size
+    full[grains[keep]] = np.asarray(values)[keep]
     return full.reshape(shape)
 
 

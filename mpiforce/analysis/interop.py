@@ -71,9 +71,11 @@ def _traces_by_layer(run) -> tuple[dict, np.ndarray]:
         draws = int(np.min(ens.chains.trace_draws))
         if draws < 1:
             raise SceneError("export-arviz: the run stored no trace draws yet")
-        if not np.array_equal(ens.chains.recorded_grains, ((depths - 1)[:, None] * M + np.arange(M)).ravel()):
+        grains = np.asarray(ens.chains.recorded_grains)
+        on_grid = grains < len(run.z) * M  # a network also records its forces, past the grid
+        if not np.array_equal(grains[on_grid], ((depths - 1)[:, None] * M + np.arange(M)).ravel()):
             raise SceneError("export-arviz: the run's recorded grains are not whole layers")
-        trace = ens.chains.trace[:, :draws]
+        trace = ens.chains.trace[:, :draws][:, :, on_grid]
         traces[name] = trace.reshape(trace.shape[0], draws, len(depths), M)
     if not traces:
         raise SceneError("export-arviz: the run has no stored traces (nothing was sampled)")

@@ -37,6 +37,8 @@ Z_LABEL = "depth z (layers)"
 
 def widths(run):
     """:func:`~mpiforce.analysis.response.clipped_width` of every depth and its batch-jackknife error; (L,) each."""
+    if run.network is not None:  # no depths, no lattice lines: no width
+        return np.full(len(run.z), np.nan), np.full(len(run.z), np.nan)
     overload = tomllib.loads(run.scene)["load"]["overload"]
     return BatchJackknife.from_run(run, overload).estimate(lambda G: clipped_width(G, run.x))
 
@@ -273,6 +275,9 @@ def _trace(run):
 
 def _label(run, g):
     M = run.x.shape[1]
+    if run.network is not None:
+        x, y = run.network.position[g]
+        return f"W of grain {g} at ({x:+.1f}, {y:+.1f})"
     return f"W at z = {g // M + 1}, x = {run.x.ravel()[g]:+.1f}"
 
 
@@ -331,10 +336,108 @@ def fig_autocorrelation(run):
 def report_figures(run, qmodel=False) -> tuple[list, list]:
     """``([(name, title, figure), ...], autocorrelation notes)``: every figure of the report, in order."""
     acf_fig, acf_notes = fig_autocorrelation(run)
+    if run.network is not None:
+        made = {"network_forces": fig_network(run, "f"), "network_G": fig_network(run, "G"),
+                "force_distribution": fig_force_distribution(run), "stress_map": fig_stress(run),
+                "traces_and_ranks": fig_traces(run), "autocorrelation": acf_fig}
+        return [(name, title, made[name]) for name, title in FIGURES if made.get(name) is not None], acf_notes
     made = {"G_profiles": fig_profiles(run, qmodel), "G_map": fig_field(run, "G"), "G_err_map": fig_field(run, "G_err"),
             "broadening": fig_broadening(run), "convergence_maps": fig_maps(run), "traces_and_ranks": fig_traces(run),
             "autocorrelation": acf_fig}
     return [(name, title, made[name]) for name, title in FIGURES if made[name] is not None], acf_notes
+
+
+def _grains(ax, run, values, cmap, label, norm=None):
+    """The network's grains as disks coloured by ``values`` (n,), its supports as short grey strokes."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+    net = run.network
+    disks = PatchCollection([Circle(p, r) for p, r in zip(net.position, net.radius)], cmap=cmap, norm=norm,
+                            edgecolor="0.3", linewidth=0.3)
+    disks.set_array(np.ma.masked_invalid(np.asarray(values, float)))
+    ax.add_collection(disks)
+    c = len(net.contacts)
+    for g, nu in zip(net.supports, np.asarray(net.normal)[c:]):
+        foot = net.position[g] - net.radius[g] * nu
+        ax.plot(*np.array([foot, foot - 0.4 * net.radius[g] * nu]).T, color="0.4", lw=1.5)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    if label is not None:
+        ax.figure.colorbar(disks, ax=ax, label=label)
+    return disks
+
+
+def fig_network(run, key="f"):
+    """The network: contacts as segments with width and colour by the loaded ``<N>`` (``key = "f"``), or the grains
+    coloured by ``G`` (``key = "G"``)."""
+    plt = _plt()
+    from matplotlib.collections import LineCollection
+    net = run.network
+    fig, ax = plt.subplots(figsize=PAGE)
+    if key == "G":
+        _grains(ax, run, run.G[0], "coolwarm", "G (per unit overload)")
+        ax.set_title("response G = (<W>_F - <W>_0) / F of every grain")
+    else:
+        _grains(ax, run, np.full(len(net.position), np.nan), "Greys", None)
+        c = len(net.contacts)
+        N = np.asarray(run.loaded.mean_f)[:c]
+        i, j = np.asarray(net.contacts).T
+        # along the normal by the sum of the radii: a periodic contact is drawn to its partner's image
+        ends = np.stack([net.position[i], net.position[i] + np.asarray(net.normal)[:c] *
+                         (net.radius[i] + net.radius[j])[:, None]], axis=1)
+        lines = LineCollection(ends, array=N, cmap="viridis", linewidths=0.5 + 4 * N / max(N.max(), 1e-300))
+        ax.add_collection(lines)
+        fig.colorbar(lines, ax=ax, label="<N> (force), loaded ensemble")
+        ax.set_title("mean normal force of every contact (loaded ensemble); width and colour by <N>")
+    fig.tight_layout()
+    return fig
+
+
+def fig_force_distribution(run):
+    """``P(f / <f>)`` on log-linear axes, both ensembles, with one-sigma error bars (spread between chains)."""
+    from .network import force_distribution
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=PAGE)
+    drawn = False
+    for name, ens in run.ensembles.items():
+        if ens.chains is None:
+            continue
+        edges, p, err = force_distribution(run, name)
+        mid = 0.5 * (edges[1:] + edges[:-1])
+        ok = p > 0
+        ax.errorbar(mid[ok], p[ok], yerr=np.nan_to_num(err[ok]), marker="o", ms=3, capsize=2, ls="none",
+                    label=f"{name} ensemble")
+        drawn = True
+    if not drawn:
+        plt.close(fig)
+        return None
+    f = np.linspace(0, edges[-1], 100)
+    ax.plot(f, np.exp(-f), ls="--", color="0.5", label="exp(-f / <f>), for comparison")
+    ax.set_yscale("log")
+    ax.set_xlabel("f / <f> (normal forces between grains)")
+    ax.set_ylabel("P(f / <f>)")
+    ax.set_title("distribution of the normal contact forces, pooled over contacts and stored draws; "
+                 "errors: spread between chains")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig_stress(run):
+    """The mean coarse-grained stress of every grain: pressure ``tr(sigma) / 2`` and shear ``(sxx - syy) / 2``."""
+    from .network import grain_stress
+    plt = _plt()
+    sigma = grain_stress(run, "loaded")
+    fig, axes = plt.subplots(1, 2, figsize=PAGE)
+    _grains(axes[0], run, 0.5 * (sigma[:, 0, 0] + sigma[:, 1, 1]), "magma", "tr(sigma) / 2 (force / length)")
+    axes[0].set_title("pressure of every grain (loaded ensemble)")
+    _grains(axes[1], run, 0.5 * (sigma[:, 0, 0] - sigma[:, 1, 1]), "coolwarm", "(sxx - syy) / 2")
+    axes[1].set_title("normal stress difference of every grain")
+    fig.suptitle("sigma_i = (1 / (pi r_i^2)) sum_c r_ic (x) f_c, compression positive, from the mean forces")
+    fig.tight_layout()
+    return fig
 
 
 LINES_PER_PAGE = 56
@@ -369,7 +472,11 @@ FIGURES = (("G_profiles", "G(x, z) at several depths"), ("G_map", "G(x, z) over 
            ("G_err_map", "G_err(x, z) over the packing"), ("broadening", "The width dx(z) with error bars"),
            ("convergence_maps", "R-hat and ESS over the packing"),
            ("traces_and_ranks", "Traces and rank plots of the slowest observables"),
-           ("autocorrelation", "Autocorrelation of the slowest observables"))
+           ("autocorrelation", "Autocorrelation of the slowest observables"),
+           ("network_forces", "The network, contacts drawn by their mean normal force"),
+           ("network_G", "The network, grains coloured by the response G"),
+           ("force_distribution", "P(f / <f>) of the normal forces between grains"),
+           ("stress_map", "Mean coarse-grained stress of every grain"))
 REPORT_FILES = ("summary.txt",) + tuple(f"{name}.png" for name, _ in FIGURES) + ("report.pdf", "report.html")
 
 

@@ -131,5 +131,6 @@ def _network_geometry(packing):
     if packing.kind != "network":
         return None
     net = packing.network
-    return NetworkGeometry(position=net.position, contacts=net.contacts, supports=net.supports,
-                           support_normal=net.support_normal, force=packing.force_labels())
+    return NetworkGeometry(position=net.position, radius=net.radius, external=net.external, contacts=net.contacts,
+                           supports=net.supports, support_normal=net.support_normal, normal=net.normals(),
+                           force=packing.force_labels())

@@ -160,9 +160,14 @@ class NetworkGeometry:
     ----------
     position : ndarray, shape (n, 2)
         Grain centres; grain ``g`` is ``j = g`` of the ``(1, n)`` datasets.
+    radius : ndarray, shape (n,)
+    external : ndarray, shape (n, 2)
+        The file's external force on each grain (the reference load).
     contacts : ndarray of int, shape (c, 2)
     supports : ndarray of int, shape (s,)
     support_normal : ndarray, shape (s, 2)
+    normal : ndarray, shape (c + s, 2)
+        Unit normal of every contact (from its ``i`` to its ``j``, minimum image) and support (into its grain).
     force : list of str, length n_f
         What each force is: ``"N c3 (4-9)"``, ``"T s0 (grain 2)"``: every
         contact's normal force, then every support's, then (with friction)
@@ -170,9 +175,12 @@ class NetworkGeometry:
     """
 
     position: np.ndarray
+    radius: np.ndarray
+    external: np.ndarray
     contacts: np.ndarray
     supports: np.ndarray
     support_normal: np.ndarray
+    normal: np.ndarray
     force: list
 
 
@@ -309,11 +317,17 @@ _DATASET_META = {
     "/end": ("1", "end of a contact: 0 = its grain i, 1 = its grain j; dimension scale", ("end",)),
     "/contact": ("1", "index of a contact between two grains, in file order; dimension scale", ("contact",)),
     "/support": ("1", "index of a fixed support, in file order; dimension scale", ("support",)),
+    "/site": ("1", "index of a contact (0..c-1) or of a support (c..c+s-1); dimension scale", ("site",)),
     "/force": ("1", "index of a force of the network (see /geometry/force); dimension scale", ("force",)),
     "/geometry/position": ("length (the network file's unit)", "centre (x, y) of grain j, y up", ("j", "xy")),
+    "/geometry/radius": ("length (the network file's unit)", "radius of grain j", ("j",)),
+    "/geometry/external": ("force", "the network file's external force (x, y) on grain j: the reference load",
+                           ("j", "xy")),
     "/geometry/contacts": ("1", "grains (i, j) of each contact; its normal runs from i to j", ("contact", "end")),
     "/geometry/supports": ("1", "grain each fixed support touches", ("support",)),
     "/geometry/support_normal": ("1", "unit normal of each support, pointing into its grain", ("support", "xy")),
+    "/geometry/normal": ("1", "unit normal of every contact (from its grain i to its grain j, minimum image), "
+                              "then of every support (into its grain)", ("site", "xy")),
     "/geometry/force": ("1", "what each force is: N or T, then the contact (c, grains i-j) or support (s, grain)",
                         ("force",)),
     "/ensembles/*/mean_f": ("force", "ensemble mean of every force of the network: the normal force of every "
@@ -323,7 +337,7 @@ _DATASET_META = {
                             ("force",)),
 }
 _SCALES = ("/z", "/j", "/chains/chain", "/chains/draw", "/chains/batch", "/chains/grain", "/chains/parameter",
-           "/xy", "/end", "/contact", "/support", "/force")
+           "/xy", "/end", "/contact", "/support", "/site", "/force")
 
 
 def describe_dataset(path: str) -> tuple:
@@ -356,7 +370,8 @@ def _scales(result: RunResult) -> dict:
     net = result.network
     if net is not None:
         out.update({"/xy": np.arange(2), "/end": np.arange(2), "/contact": np.arange(len(net.contacts)),
-                    "/support": np.arange(len(net.supports)), "/force": np.arange(len(net.force))})
+                    "/support": np.arange(len(net.supports)), "/site": np.arange(len(net.normal)),
+                    "/force": np.arange(len(net.force))})
     return out
 
 
@@ -416,8 +431,10 @@ def _layout(result: RunResult):
         groups[g] = attrs
     net = result.network
     if net is not None:
-        datasets.update({"/geometry/position": net.position, "/geometry/contacts": net.contacts,
+        datasets.update({"/geometry/position": net.position, "/geometry/radius": net.radius,
+                         "/geometry/external": net.external, "/geometry/contacts": net.contacts,
                          "/geometry/supports": net.supports, "/geometry/support_normal": net.support_normal,
+                         "/geometry/normal": net.normal,
                          "/geometry/force": np.array(list(net.force), dtype=h5py.string_dtype())})
     root = {key: getattr(result, key) for key in _ROOT_ATTRS}
     return datasets, per_chain, root, groups
@@ -666,7 +683,8 @@ def read_result(path) -> RunResult:
             network = None
             if "geometry/position" in f:
                 network = NetworkGeometry(**{key: f[f"geometry/{key}"][()] for key in
-                                             ("position", "contacts", "supports", "support_normal")},
+                                             ("position", "radius", "external", "contacts", "supports",
+                                              "support_normal", "normal")},
                                           force=_plain(f["geometry/force"][()]))
             return RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
                              recorded=f["geometry/recorded"][()] if "geometry/recorded" in f

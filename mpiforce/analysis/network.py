@@ -1,0 +1,100 @@
+"""What a network run's file says beyond ``W`` and ``G``: the distribution of contact forces and the grains' stress.
+
+Both are computed from the run file (:class:`~mpiforce.store.RunResult` with
+``network``), nothing else:
+
+- :func:`force_distribution`: ``P(f / <f>)`` of the normal forces between
+  grains (supports left out), pooled over contacts and over the stored
+  thinned draws of every chain; its error is the spread of the chains'
+  own histograms, ``std / sqrt(C)`` (chains are independent, so this counts
+  the correlation within each).  Few chains give a rough error.
+- :func:`grain_stress`: the mean coarse-grained stress of every grain,
+  ``sigma_i = (1 / A_i) sum_c r_ic (x) f_c``, with ``r_ic`` from the centre
+  of grain ``i`` to its contact ``c`` (``r_i`` along the normal) and
+  ``f_c`` the force grain ``i`` exerts there (the opposite of the one it
+  receives), so compression is positive; ``A_i = pi r_i^2``, the grain's own
+  area (divide by the packing fraction for the continuum stress).  It is
+  linear in the forces, so its mean is that of the mean forces, exact
+  from ``mean_f``.
+
+The force distribution of the frictionless force network ensemble falls
+faster than exponentially at large ``f`` (Snoeijer, Vlugt, van Hecke and
+van Saarloos, PRL 92, 054302 (2004)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _sites(run):
+    net = run.network
+    if net is None:
+        raise ValueError("not a network run")
+    return len(net.contacts), len(net.contacts) + len(net.supports)
+
+
+def normal_force_traces(run, ensemble: str = "loaded") -> np.ndarray:
+    """Stored draws of every grain-grain contact's normal force, shape (C, D, c); only real draws."""
+    c, _ = _sites(run)
+    ens = run.ensembles[ensemble]
+    if ens.chains is None:
+        raise ValueError(f"the {ensemble} ensemble has no stored traces")
+    n = run.x.shape[1]
+    rec = list(np.asarray(ens.chains.recorded_grains))
+    cols = [rec.index(n + k) for k in range(c)]
+    draws = int(np.min(ens.chains.trace_draws))
+    return np.asarray(ens.chains.trace)[:, :draws][:, :, cols]
+
+
+def force_distribution(run, ensemble: str = "loaded", bins: int = 30, f_max: float = 5.0):
+    """``P(f / <f>)`` of the grain-grain normal forces, with its error from the spread between chains.
+
+    Parameters
+    ----------
+    run : RunResult
+    ensemble : str
+    bins : int
+    f_max : float
+        Largest ``f / <f>`` binned (the last bin's draws beyond it are left out).
+
+    Returns
+    -------
+    edges : ndarray, shape (bins + 1,)
+    density : ndarray, shape (bins,)
+        Probability density of ``f / <f>``, ``<f>`` the mean normal force over contacts and draws.
+    error : ndarray, shape (bins,)
+        One-sigma error: standard deviation of the chains' densities over ``sqrt(C)`` (NaN with one chain).
+    """
+    f = normal_force_traces(run, ensemble)
+    mean = float(f.mean())
+    x = f / mean
+    edges = np.linspace(0.0, f_max, bins + 1)
+    width = np.diff(edges)
+    per_chain = np.array([np.histogram(xc.ravel(), edges)[0] / (xc.size * width) for xc in x])
+    density = np.histogram(x.ravel(), edges)[0] / (x.size * width)
+    C = len(per_chain)
+    error = per_chain.std(axis=0, ddof=1) / np.sqrt(C) if C > 1 else np.full(bins, np.nan)
+    return edges, density, error
+
+
+def grain_stress(run, ensemble: str = "loaded") -> np.ndarray:
+    """Mean coarse-grained stress of every grain from ``mean_f`` (compression positive); shape (n, 2, 2)."""
+    c, K = _sites(run)
+    net = run.network
+    mean_f = np.asarray(run.ensembles[ensemble].mean_f)
+    N = mean_f[:K]
+    T = mean_f[K:2 * K] if len(mean_f) == 2 * K else np.zeros(K)
+    nrm = np.asarray(net.normal)
+    tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])
+    force = N[:, None] * nrm + T[:, None] * tan  # on grain j of a contact, on the grain of a support
+    n = len(net.position)
+    sigma = np.zeros((n, 2, 2))
+    i, j = np.asarray(net.contacts).T if c else (np.zeros(0, int), np.zeros(0, int))
+    r = np.asarray(net.radius, float)
+    # grain i: branch +r_i n, exerts +force; grain j: branch -r_j n, exerts -force; support's grain: -r nu, -force
+    np.add.at(sigma, i, (r[i, None] * nrm[:c])[:, :, None] * force[:c, None, :])
+    np.add.at(sigma, j, (r[j, None] * nrm[:c])[:, :, None] * force[:c, None, :])
+    g = np.asarray(net.supports)
+    np.add.at(sigma, g, (r[g, None] * nrm[c:])[:, :, None] * force[c:, None, :])
+    return sigma / (np.pi * r ** 2)[:, None, None]
