@@ -32,19 +32,27 @@ def to_inference_data(run):
     run : RunResult
     """
     import arviz as az
-    traces, varying = _traces_by_layer(run)
+    forces = _force_traces(run)
+    traces, varying = _traces_by_layer(run, allow_constant=bool(forces))
     depths = np.asarray(run.z)[run.recorded]
-    posterior = {f"W_{name}": t[:, :, varying] for name, t in traces.items()}
+    posterior = {f"W_{name}": t[:, :, varying] for name, t in traces.items() if varying.any()}
+    posterior.update(forces)
     constant = _constant_data(run)
     idata = az.from_dict(posterior=posterior, constant_data=constant,
                          coords={"z": depths[varying], "j": np.arange(run.x.shape[1])},
-                         dims={**{k: ["z", "j"] for k in posterior}, **{k: ["z_all", "j"] for k in constant}})
-    idata.posterior = idata.posterior.assign_coords(x=(("z", "j"), run.x[run.recorded][varying]))
+                         dims={**{k: ["z", "j"] if k.startswith("W_") else ["force"] for k in posterior},
+                               **{k: ["z_all", "j"] for k in constant}})
+    if varying.any():
+        idata.posterior = idata.posterior.assign_coords(x=(("z", "j"), run.x[run.recorded][varying]))
+    if forces:
+        idata.posterior = idata.posterior.assign_coords(force_label=(("force",), list(run.network.force)))
     idata.constant_data = idata.constant_data.rename({"z_all": "z"}).assign_coords(z=np.asarray(run.z))
     units = describe_dataset("/chains/loaded/trace")[0]
     for name in posterior:
-        idata.posterior[name].attrs.update(units=units, description=f"thinned draws of W, the vertical force on "
-                                                                     f"grain (z, j) from above ({name[2:]} ensemble)")
+        what = ("W, the vertical force on grain (z, j) from above" if name.startswith("W_") else
+                "every force of the network (see the coordinate force_label)")
+        idata.posterior[name].attrs.update(units=units, description=f"thinned draws of {what} "
+                                                                     f"({name.split('_', 1)[1]} ensemble)")
     for name in constant:
         units, description, _ = describe_dataset(_CONSTANT_SOURCES[name])
         idata.constant_data[name].attrs.update(units=units, description=description)
@@ -60,7 +68,23 @@ _CONSTANT_SOURCES = {"G": "/response/G", "G_err": "/response/G_err", "x": "/geom
                      **{f"{key}_{name}": f"/ensembles/{name}/{key}" for name in ENSEMBLES for key in ("mean_W", "mcse_W")}}
 
 
-def _traces_by_layer(run) -> tuple[dict, np.ndarray]:
+def _force_traces(run) -> dict:
+    """A network run's stored draws of every force, ``{"f_<ensemble>": (chain, draw, force)}``; {} for a lattice."""
+    if run.network is None:
+        return {}
+    n = run.x.shape[0] * run.x.shape[1]
+    out = {}
+    for name, ens in run.ensembles.items():
+        if ens.chains is None:
+            continue
+        draws = int(np.min(ens.chains.trace_draws))
+        past = np.asarray(ens.chains.recorded_grains) >= n
+        if draws >= 1 and past.any():
+            out[f"f_{name}"] = ens.chains.trace[:, :draws][:, :, past]
+    return out
+
+
+def _traces_by_layer(run, allow_constant: bool = False) -> tuple[dict, np.ndarray]:
     """Each sampled ensemble's real trace draws as ``(chain, draw, recorded depth, j)``, and which depths vary."""
     M = run.x.shape[1]
     depths = np.asarray(run.z)[run.recorded]
@@ -82,7 +106,7 @@ def _traces_by_layer(run) -> tuple[dict, np.ndarray]:
     varying = np.zeros(len(depths), bool)
     for t in traces.values():
         varying |= np.ptp(t, axis=(0, 1)).max(axis=1) > 0
-    if not varying.any():
+    if not varying.any() and not allow_constant:
         raise SceneError("export-arviz: every recorded layer is constant; there is nothing to diagnose")
     return traces, varying
 

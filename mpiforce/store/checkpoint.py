@@ -176,7 +176,7 @@ class Checkpoint:
     def validate(self) -> None:
         """Refuse a checkpoint of another scene or another model version."""
         stored = self._meta()
-        for key in ("format", "model_version"):
+        for key in ("format", "model_version", "network_sha256"):  # the last: a network file's contents
             if stored.get(key) != self.identity.get(key):
                 raise CheckpointError(f"{self.directory}: checkpoint was written with {key} {stored.get(key)!r}, "
                                       f"this is {self.identity.get(key)!r}; it cannot be resumed")
