@@ -435,7 +435,8 @@ def _layout(result: RunResult):
                          "/geometry/external": net.external, "/geometry/contacts": net.contacts,
                          "/geometry/supports": net.supports, "/geometry/support_normal": net.support_normal,
                          "/geometry/normal": net.normal,
-                         "/geometry/force": np.array(list(net.force), dtype=h5py.string_dtype())})
+                         # fixed-length ASCII: parallel HDF5 (the mpio writer) cannot write variable-length strings
+                         "/geometry/force": np.array([str(v).encode() for v in net.force], dtype="S")})
     root = {key: getattr(result, key) for key in _ROOT_ATTRS}
     return datasets, per_chain, root, groups
 
