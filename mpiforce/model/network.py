@@ -58,7 +58,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ParameterError
-from .polytope import ForcePolytope, PolytopeSize, deepest_interior_point, slack_map, split_affine
+from .polytope import ForcePolytope, PolytopeSize, slack_map, split_affine
 
 # Arrays of a network file, and which are optional.
 FIELDS = ("position", "radius", "contacts", "supports", "support_normal", "external", "periodic_x")
@@ -492,17 +492,38 @@ class NetworkPacking:
         A.eliminate_zeros()
         return sp.csr_array(A), b
 
+    def _surely_bounded(self) -> bool:
+        """The virial argument, without an LP: bounded if not periodic and every support pushes along one side of
+        some direction ``u``, by more than friction can turn it (``nu.u > mu |tau.u|``).
+
+        A self-stress (no external force) then has zero total force along ``u``, which only supports give, and
+        they all push the same way: every support force is zero; the trace of the virial, ``sum_c N_c l_c =
+        sum_i r_i . F_i`` with no force from outside, then makes every contact force zero too.
+        """
+        net = self.network
+        if net.periodic_x is not None:
+            return False
+        nu = net.support_normal
+        if len(nu) == 0:
+            return True
+        u = nu.sum(axis=0)
+        if not np.hypot(*u) > 0:
+            return False
+        u = u / np.hypot(*u)
+        tangent_u = np.abs(-nu[:, 1] * u[0] + nu[:, 0] * u[1])
+        return bool(np.all(nu @ u > self.mu * tangent_u + 1e-12))
+
     def _check_bounded(self) -> None:
         """An LP: is there a nonzero ``t`` with ``A t >= 0`` (a self-stress of repulsive forces)?"""
         Z = self._basis().Z
         d = Z.shape[1]
-        if d == 0:
+        if d == 0 or self._surely_bounded():
             return
         A, _ = self._constraints(Z, np.zeros(Z.shape[0]))
         from scipy.optimize import linprog
         res = linprog(-np.asarray(A.sum(axis=0)).ravel(), A_ub=sp.vstack([-A, A], format="csr"),
                       b_ub=np.concatenate([np.zeros(A.shape[0]), np.ones(A.shape[0])]),
-                      bounds=[(None, None)] * d, method="highs")
+                      bounds=[(None, None)] * d, method="highs-ds")
         if res.status == 0 and -res.fun > 1e-9:
             f = Z @ res.x
             K = self.n_contacts
@@ -574,7 +595,7 @@ class NetworkPacking:
         if d == 0:
             t0, margin = np.zeros(0), (float(b.min()) if b.size else 0.0)
         else:
-            t0, margin = deepest_interior_point(A, b)
+            t0, margin = _deepest_point(A, b)
         if not margin > 1e-9 * scale:
             raise _bad("the ensemble is empty or flat: no force network with every N > 0"
                        + (" and |T| < mu N" if self.frictional else "")
@@ -614,6 +635,22 @@ class NetworkPacking:
         E = sp.vstack([Wm @ F, F], format="csr")
         e0 = np.concatenate([wext, np.zeros(F.shape[0])])
         return slack_map(E, e0, C, w0)
+
+
+def _deepest_point(A, b):
+    """:func:`~mpiforce.model.polytope.deepest_interior_point` by HiGHS's dual simplex, which is about twice as
+    fast as its interior point method on a network's dense constraints (measured on a 300-grain frictional one)."""
+    from scipy.optimize import linprog
+    m, d = A.shape
+    cost = np.zeros(d + 1)
+    cost[-1] = -1.0
+    lhs = sp.hstack([-sp.csr_array(A), sp.csr_array(np.ones((m, 1)))], format="csr")
+    res = linprog(cost, A_ub=lhs, b_ub=b, bounds=[(None, None)] * d + [(None, float(np.abs(b).max()))],
+                  method="highs-ds")
+    if res.status != 0:
+        return np.zeros(d), float("nan")
+    t = res.x[:d]
+    return t, float(np.min(A @ t + b))
 
 
 def _same_pattern(big, small) -> np.ndarray:
