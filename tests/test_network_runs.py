@@ -118,3 +118,21 @@ def test_report_and_exports_of_a_network_run(tmp_path, comm, network_scene, caps
         assert z["A"].shape == (24, 6) and z["D"].shape == (24, 6)
     edges, p, err = force_distribution(read_result(out))
     assert np.isclose((p * np.diff(edges)).sum(), 1.0, atol=0.02) and (err >= 0).all()
+
+
+def test_the_generator_writes_a_network_with_an_ensemble(tmp_path):
+    """scripts/generate_packing.py: a small FIRE packing under gravity, frictionless and frictional."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    from mpiforce.model import Network, NetworkLoad, network_packing
+    from mpiforce.store import read_network_file
+    script = Path(__file__).resolve().parents[1] / "scripts" / "generate_packing.py"
+    out = subprocess.run([sys.executable, str(script), "-n", "40", "--gravity", "0.02", "-o", str(tmp_path / "p.npz")],
+                         capture_output=True, text=True, check=True).stdout
+    grain = int(out.split("top-centre grain ")[1].split()[0])
+    net = Network.from_arrays(read_network_file(tmp_path / "p.npz"))
+    assert abs(net.external[:, 0].sum()) < 1e-15  # the walls' fixed forces cancel
+    for mu in (0.0, 0.5):
+        P = network_packing(net, mu=mu).polytope(NetworkLoad(0.01, grain))
+        assert P.dim > 0 and P.max_violation(P.t0) < 0
