@@ -344,7 +344,7 @@ def report_figures(run, qmodel=False) -> tuple[list, list]:
     made = {"G_profiles": fig_profiles(run, qmodel), "G_map": fig_field(run, "G"), "G_err_map": fig_field(run, "G_err"),
             "broadening": fig_broadening(run), "convergence_maps": fig_maps(run), "traces_and_ranks": fig_traces(run),
             "autocorrelation": acf_fig}
-    return [(name, title, made[name]) for name, title in FIGURES if made[name] is not None], acf_notes
+    return [(name, title, made[name]) for name, title in FIGURES if made.get(name) is not None], acf_notes
 
 
 def _grains(ax, run, values, cmap, label, norm=None):
