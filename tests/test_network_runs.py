@@ -46,10 +46,17 @@ def test_every_sampler_writes_the_network_layout(comm, network_scene, method):
     np.testing.assert_allclose(r.loaded.mean_W[0, :3], [1.0, 3.0, 1.0])
     np.testing.assert_allclose(r.G[0, :3], [0.0, 1.0, 0.0], atol=1e-12)
     with h5py.File(out) as f:
-        for name in ("geometry/position", "geometry/normal", "ensembles/loaded/mean_f", "ensembles/reference/mcse_f"):
+        for name in ("geometry/position", "geometry/normal", "ensembles/loaded/mean_f", "ensembles/reference/mcse_f",
+                     "ensembles/loaded/P_f", "ensembles/reference/stress"):
             ds = f[name]
             assert ds.attrs["units"] and len(ds.attrs["description"]) > 20
             assert all(len(d) == 1 and d.label for d in ds.dims), name
+    if method == "coordinate-hit-and-run":
+        import xarray as xr
+        tree = xr.open_datatree(out, engine="h5netcdf", phony_dims="sort")
+        assert not [d for node in tree.subtree for v in node.ds.variables.values() for d in v.dims
+                    if d.startswith("phony_dim")]
+        assert tree["ensembles/loaded"]["mean_f"].dims == ("force",)
 
 
 def test_a_frictionless_network_runs_and_its_forces_balance(comm, network_scene):
@@ -116,8 +123,15 @@ def test_report_and_exports_of_a_network_run(tmp_path, comm, network_scene, caps
     assert main(["export", str(scene), "-o", str(tmp_path / "p.npz")], comm=comm) == 0
     with np.load(tmp_path / "p.npz") as z:
         assert z["A"].shape == (24, 6) and z["D"].shape == (24, 6)
-    edges, p, err = force_distribution(read_result(out))
+    r = read_result(out)
+    edges, p, err = force_distribution(r)
     assert np.isclose((p * np.diff(edges)).sum(), 1.0, atol=0.02) and (err >= 0).all()
+    # The file's P_f and stress are the analysis' own, from the same traces and mean forces.
+    np.testing.assert_allclose(r.loaded.P_f, p)
+    np.testing.assert_allclose(r.loaded.P_f_err, err)
+    np.testing.assert_allclose(r.network.f_bin, 0.5 * (edges[1:] + edges[:-1]))
+    s = grain_stress(r, "reference")
+    np.testing.assert_allclose(r.reference.stress, np.column_stack([s[:, 0, 0], s[:, 1, 1], s[:, 0, 1]]), atol=1e-12)
 
 
 def test_the_generator_writes_a_network_with_an_ensemble(tmp_path):

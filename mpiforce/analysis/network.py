@@ -47,7 +47,24 @@ def normal_force_traces(run, ensemble: str = "loaded") -> np.ndarray:
     return np.asarray(ens.chains.trace)[:, :draws][:, :, cols]
 
 
-def force_distribution(run, ensemble: str = "loaded", bins: int = 30, f_max: float = 5.0):
+BINS, F_MAX = 30, 5.0
+
+
+def histograms(forces, bins: int = BINS, f_max: float = F_MAX):
+    """``(edges, density, error)`` of ``f / <f>`` from draws ``forces`` of shape (C, D, c): see :func:`force_distribution`."""
+    x = np.asarray(forces, float)
+    mean = float(x.mean()) if x.size else np.nan
+    x = x / mean
+    edges = np.linspace(0.0, f_max, bins + 1)
+    width = np.diff(edges)
+    per_chain = np.array([np.histogram(xc.ravel(), edges)[0] / max(xc.size, 1) / width for xc in x])
+    density = np.histogram(x.ravel(), edges)[0] / max(x.size, 1) / width
+    C = len(per_chain)
+    error = per_chain.std(axis=0, ddof=1) / np.sqrt(C) if C > 1 else np.full(bins, np.nan)
+    return edges, density, error
+
+
+def force_distribution(run, ensemble: str = "loaded", bins: int = BINS, f_max: float = F_MAX):
     """``P(f / <f>)`` of the grain-grain normal forces, with its error from the spread between chains.
 
     Parameters
@@ -66,23 +83,18 @@ def force_distribution(run, ensemble: str = "loaded", bins: int = 30, f_max: flo
     error : ndarray, shape (bins,)
         One-sigma error: standard deviation of the chains' densities over ``sqrt(C)`` (NaN with one chain).
     """
-    f = normal_force_traces(run, ensemble)
-    mean = float(f.mean())
-    x = f / mean
-    edges = np.linspace(0.0, f_max, bins + 1)
-    width = np.diff(edges)
-    per_chain = np.array([np.histogram(xc.ravel(), edges)[0] / (xc.size * width) for xc in x])
-    density = np.histogram(x.ravel(), edges)[0] / (x.size * width)
-    C = len(per_chain)
-    error = per_chain.std(axis=0, ddof=1) / np.sqrt(C) if C > 1 else np.full(bins, np.nan)
-    return edges, density, error
+    return histograms(normal_force_traces(run, ensemble), bins, f_max)
 
 
 def grain_stress(run, ensemble: str = "loaded") -> np.ndarray:
     """Mean coarse-grained stress of every grain from ``mean_f`` (compression positive); shape (n, 2, 2)."""
-    c, K = _sites(run)
-    net = run.network
-    mean_f = np.asarray(run.ensembles[ensemble].mean_f)
+    return stress(run.network, run.ensembles[ensemble].mean_f)
+
+
+def stress(net, mean_f) -> np.ndarray:
+    """:func:`grain_stress` of a :class:`~mpiforce.store.NetworkGeometry` and forces ``mean_f`` (n_f,)."""
+    c, K = len(net.contacts), len(net.contacts) + len(net.supports)
+    mean_f = np.asarray(mean_f)
     N = mean_f[:K]
     T = mean_f[K:2 * K] if len(mean_f) == 2 * K else np.zeros(K)
     nrm = np.asarray(net.normal)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..analysis import network as network_analysis
 from ..analysis.criteria import ensemble_warnings
 from ..analysis.response import response
 from ..store import (ENSEMBLES, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult, SamplingInfo,
@@ -117,13 +118,32 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
                 var_W=on(summary.var), sampled=not summary.exact, draws=summary.draws,
                 **_forces(summary, rows, (L, M))))
     on = _on_grid(rows, (L, M))
+    geometry = _network_geometry(plan.packing)
+    if geometry is not None:
+        _network_observables(geometry, results, pooled, plan.packing)
     return RunResult(
         x=polytope.x, z=np.arange(1, L + 1), recorded=np.isin(np.arange(1, L + 1), plan.sampler.depths),
         G=on(G), G_err=on(G_err), loaded=results[0], reference=results[1],
         scene=plan.scene.to_toml(), identity=identity_text(plan.identity()), version=__version__, ranks=comm.size,
         wall_seconds=wall_seconds, segments=segments, steps=int(steps), baseline=plan.sampler.baseline,
         writer=writer, estimator="exact" if polytope.is_single_point else "point", stop_reason=stop_reason,
-        method=plan.sampler.method, warnings=warnings, network=_network_geometry(plan.packing))
+        method=plan.sampler.method, warnings=warnings, network=geometry)
+
+
+def _network_observables(geometry, results, pooled, packing) -> None:
+    """Each ensemble's grain stress (from ``mean_f``) and, where sampled, ``P(f / <f>)`` from the pooled traces."""
+    n, c = packing.width, len(packing.network.contacts)
+    for e, ens in enumerate(results):
+        s = network_analysis.stress(geometry, ens.mean_f)
+        ens.stress = np.column_stack([s[:, 0, 0], s[:, 1, 1], 0.5 * (s[:, 0, 1] + s[:, 1, 0])])
+        chains = pooled.chains[e] if e < len(pooled.chains) else []
+        draws = min((ch.trace.n_draws for ch in chains), default=0)
+        if draws > 0 and c:
+            rows = np.asarray(packing.recorded_rows())
+            cols = np.flatnonzero((rows >= n) & (rows < n + c))
+            traces = np.array([ch.trace.values[:draws][:, cols] for ch in chains])
+            edges, ens.P_f, ens.P_f_err = network_analysis.histograms(traces)
+            geometry.f_bin = 0.5 * (edges[1:] + edges[:-1])
 
 
 def _network_geometry(packing):

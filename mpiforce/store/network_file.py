@@ -19,6 +19,7 @@ Dependency rule: numpy, h5py and ``mpiforce.errors``.
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +46,8 @@ def read_network_file(path) -> dict:
     suffix = path.suffix.lower()
     try:
         if suffix == ".npz":
+            if not zipfile.is_zipfile(path):
+                raise SceneError(f"{path}: not a .npz file (numpy's zip of arrays)")
             with np.load(path, allow_pickle=False) as z:
                 return {k: z[k] for k in z.files}
         if suffix == ".csv":
@@ -59,7 +62,7 @@ def read_network_file(path) -> dict:
             return out
     except SceneError:
         raise
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise SceneError(f"{path}: not a readable {suffix[1:]} network file ({exc.__class__.__name__}: "
                          f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
 

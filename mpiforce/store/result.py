@@ -147,6 +147,9 @@ class EnsembleResult:
     chains: ChainTables | None = None
     mean_f: np.ndarray | None = None
     mcse_f: np.ndarray | None = None
+    P_f: np.ndarray | None = None
+    P_f_err: np.ndarray | None = None
+    stress: np.ndarray | None = None
 
 
 @dataclass
@@ -154,7 +157,11 @@ class NetworkGeometry:
     """``/geometry`` of a network run (docs/networks.md): the network itself, beside the ``(1, n)`` grid of ``W``.
 
     With it, each :class:`EnsembleResult` has ``mean_f`` and ``mcse_f``,
-    shape (n_f,): every force in the order of ``force``.
+    shape (n_f,): every force in the order of ``force``; ``stress`` (n, 3),
+    the mean coarse-grained stress of every grain (``sxx, syy, sxy``); and,
+    where sampled, ``P_f`` and ``P_f_err`` (bins,), the distribution of
+    ``f / <f>`` over the grain-grain normal forces on bins centred at ``f_bin``
+    (``mpiforce.analysis.network``).
 
     Attributes
     ----------
@@ -182,6 +189,7 @@ class NetworkGeometry:
     support_normal: np.ndarray
     normal: np.ndarray
     force: list
+    f_bin: np.ndarray | None = None
 
 
 @dataclass
@@ -318,7 +326,7 @@ _DATASET_META = {
     "/contact": ("1", "index of a contact between two grains, in file order; dimension scale", ("contact",)),
     "/support": ("1", "index of a fixed support, in file order; dimension scale", ("support",)),
     "/site": ("1", "index of a contact (0..c-1) or of a support (c..c+s-1); dimension scale", ("site",)),
-    "/force": ("1", "index of a force of the network (see /geometry/force); dimension scale", ("force",)),
+    "/force": ("1", "index of a force of the network (see /geometry/force_label); dimension scale", ("force",)),
     "/geometry/position": ("length (the network file's unit)", "centre (x, y) of grain j, y up", ("j", "xy")),
     "/geometry/radius": ("length (the network file's unit)", "radius of grain j", ("j",)),
     "/geometry/external": ("force", "the network file's external force (x, y) on grain j: the reference load",
@@ -328,16 +336,25 @@ _DATASET_META = {
     "/geometry/support_normal": ("1", "unit normal of each support, pointing into its grain", ("support", "xy")),
     "/geometry/normal": ("1", "unit normal of every contact (from its grain i to its grain j, minimum image), "
                               "then of every support (into its grain)", ("site", "xy")),
-    "/geometry/force": ("1", "what each force is: N or T, then the contact (c, grains i-j) or support (s, grain)",
-                        ("force",)),
+    "/geometry/force_label": ("1", "what each force is: N or T, then the contact (c, grains i-j) or support "
+                                   "(s, grain)", ("force",)),
     "/ensembles/*/mean_f": ("force", "ensemble mean of every force of the network: the normal force of every "
                                      "contact, then every support; then the tangential ones (frictional)",
                             ("force",)),
+    "/f_bin": ("1", "centre of a bin of f / <f> (bins of equal width from 0); dimension scale", ("f_bin",)),
+    "/stress_component": ("1", "component of a grain's stress: 0 = sigma_xx, 1 = sigma_yy, 2 = sigma_xy; "
+                               "dimension scale", ("stress_component",)),
+    "/ensembles/*/P_f": ("1", "probability density of f / <f>, the normal forces between grains (supports left "
+                              "out) over <f>, pooled over contacts and stored draws", ("f_bin",)),
+    "/ensembles/*/P_f_err": ("1", "one-sigma error of P_f: standard deviation of the chains' densities over "
+                                  "sqrt(chains)", ("f_bin",)),
+    "/ensembles/*/stress": ("force / length", "mean coarse-grained stress of grain j, (1 / pi r^2) sum_c r_c (x) "
+                                              "f_c, compression positive (from mean_f)", ("j", "stress_component")),
     "/ensembles/*/mcse_f": ("force", "Monte Carlo standard error of mean_f (batch means, pooled over chains)",
                             ("force",)),
 }
 _SCALES = ("/z", "/j", "/chains/chain", "/chains/draw", "/chains/batch", "/chains/grain", "/chains/parameter",
-           "/xy", "/end", "/contact", "/support", "/site", "/force")
+           "/xy", "/end", "/contact", "/support", "/site", "/force", "/f_bin", "/stress_component")
 
 
 def describe_dataset(path: str) -> tuple:
@@ -371,7 +388,9 @@ def _scales(result: RunResult) -> dict:
     if net is not None:
         out.update({"/xy": np.arange(2), "/end": np.arange(2), "/contact": np.arange(len(net.contacts)),
                     "/support": np.arange(len(net.supports)), "/site": np.arange(len(net.normal)),
-                    "/force": np.arange(len(net.force))})
+                    "/force": np.arange(len(net.force)), "/stress_component": np.arange(3)})
+        if net.f_bin is not None:
+            out["/f_bin"] = np.asarray(net.f_bin)
     return out
 
 
@@ -413,7 +432,7 @@ def _layout(result: RunResult):
         g = f"/ensembles/{name}"
         for key in _ESTIMATES:
             datasets[f"{g}/{key}"] = getattr(ens, key)
-        for key in ("mean_f", "mcse_f"):
+        for key in ("mean_f", "mcse_f", "P_f", "P_f_err", "stress"):
             if getattr(ens, key) is not None:
                 datasets[f"{g}/{key}"] = getattr(ens, key)
         attrs = {"sampled": ens.sampled, "draws": ens.draws}
@@ -436,7 +455,7 @@ def _layout(result: RunResult):
                          "/geometry/supports": net.supports, "/geometry/support_normal": net.support_normal,
                          "/geometry/normal": net.normal,
                          # fixed-length ASCII: parallel HDF5 (the mpio writer) cannot write variable-length strings
-                         "/geometry/force": np.array([str(v).encode() for v in net.force], dtype="S")})
+                         "/geometry/force_label": np.array([str(v).encode() for v in net.force], dtype="S")})
     root = {key: getattr(result, key) for key in _ROOT_ATTRS}
     return datasets, per_chain, root, groups
 
@@ -686,7 +705,8 @@ def read_result(path) -> RunResult:
                 network = NetworkGeometry(**{key: f[f"geometry/{key}"][()] for key in
                                              ("position", "radius", "external", "contacts", "supports",
                                               "support_normal", "normal")},
-                                          force=_plain(f["geometry/force"][()]))
+                                          force=_plain(f["geometry/force_label"][()]),
+                                          f_bin=f["f_bin"][()] if "f_bin" in f else None)
             return RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
                              recorded=f["geometry/recorded"][()] if "geometry/recorded" in f
                              else np.ones(len(f["geometry/z"]), bool),
@@ -701,7 +721,8 @@ def read_result(path) -> RunResult:
 def _read_ensemble(f, name) -> EnsembleResult:
     g = f[f"ensembles/{name}"]
     values = {key: g[key][()] for key in _ESTIMATES}
-    values.update({key: g[key][()] for key in _DIAGNOSTICS + ("mean_f", "mcse_f") if key in g})
+    values.update({key: g[key][()] for key in _DIAGNOSTICS + ("mean_f", "mcse_f", "P_f", "P_f_err", "stress")
+                   if key in g})
     attrs = {k: _plain(v) for k, v in g.attrs.items()}
     info = None
     if "tau_status" in attrs:
