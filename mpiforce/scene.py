@@ -1,4 +1,4 @@
-"""Scene files (TOML): the schema, its defaults, and the canonical text (INTERFACE.md).
+"""Scene files (TOML): the schema, its defaults, and the canonical text (docs/reference.md).
 
 A scene is one packing under one load with one sampler set-up.  This module
 checks the schema: unknown keys, keys of the other packing, wrong types,
@@ -47,6 +47,7 @@ SCHEMA = {
         "lateral_sum": ((str,), None),  # the packing's default for its sides ("layer" if periodic), filled in by the plan
         "mu": (_NUM, _model_default(RectangularPacking, "mu")),
         "angle": (_NUM, _model_default(RectangularPacking, "angle")),
+        "floor": ((str,), _model_default(HexagonalPacking, "floor")),
         "file": ((str,), REQUIRED),  # network: the network file (docs/networks.md)
     },
     "load": {
@@ -77,13 +78,17 @@ SCHEMA = {
     "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
 KINDS = tuple(PACKINGS)
+# Integers of a scene fit in 63 bits (numpy, numba and HDF5 hold them as int64); sweep counts, summed, in 2**53.
+INT_LIMIT = 2 ** 63 - 1
+SWEEP_LIMIT = 2 ** 53
 LATTICES = ("hexagonal", "rectangular")
-# A packing key that only one kind has (the others are refused on the other kind).
-ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width", "mu")
+# A packing key that only one kind has (the others are refused on the other kind); ``floor`` both lattices have.
+ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width", "floor", "mu")
             for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
 # Keys that some kinds only have, by dotted key: the others refuse them, and a REQUIRED one is required of
 # these kinds only.  A network's load is its file's external forces plus F on load.grain; its mu has no default.
-KIND_KEYS = {"packing.layers": LATTICES, "packing.width": LATTICES, "packing.mu": ("rectangular", "network"),
+KIND_KEYS = {"packing.layers": LATTICES, "packing.width": LATTICES, "packing.floor": LATTICES,
+             "packing.mu": ("rectangular", "network"),
              "load.pressure": LATTICES, "load.gravity": LATTICES, "load.grain": ("network",),
              "sampler.layers": LATTICES}
 REQUIRED_FOR = {"network": ("packing.mu",)}
@@ -91,7 +96,10 @@ BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
-LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer"}
+LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs"}
+# Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
+# in tests/golden) stays what it was before them; reading the text back gives the same value.
+QUIET_KEYS = {"packing.floor": "pegs"}
 # The model's parameter names, and the scene keys that set them.
 PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
 
@@ -123,8 +131,11 @@ class Scene:
         return Scene({**self.values, **changes})
 
     def to_toml(self) -> str:
-        """The scene as TOML text, with every default filled in."""
-        return toml_text({section: {k: self.values.get(f"{section}.{k}" if section else k) for k in keys}
+        """The scene as TOML text, with every default filled in (but :data:`QUIET_KEYS` at their values)."""
+        def value(key):
+            v = self.values.get(key)
+            return None if key in QUIET_KEYS and v == QUIET_KEYS[key] else v
+        return toml_text({section: {k: value(f"{section}.{k}" if section else k) for k in keys}
                           for section, keys in SCHEMA.items()})
 
 
@@ -158,13 +169,26 @@ def parse_override(text: str) -> tuple[str, object]:
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise SceneError(f"--set {text!r}: expected KEY=VALUE, for example sampler.sweeps=500")
+        raise SceneError(f"--set {short_repr(text)}: expected KEY=VALUE, for example sampler.sweeps=500")
     raw = raw.strip()
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw  # a bare word is a string: --set sampler.method=ball-walk
+    except RecursionError:
+        raise SceneError(f"--set {key}: the value is nested too deeply to be read") from None
     return key, value
+
+
+def short_repr(value) -> str:
+    """``repr(value)`` cut to a readable length and nesting depth (for messages about any input)."""
+    import reprlib
+    r = reprlib.Repr()
+    r.maxlevel, r.maxstring, r.maxother, r.maxlist, r.maxdict = 3, 60, 60, 6, 6
+    try:
+        return r.repr(value)
+    except (RecursionError, ValueError):
+        return f"a {type(value).__name__}"
 
 
 def read_scene(path, overrides=(), allow_reference=False) -> Scene:
@@ -194,6 +218,8 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
         raise SceneError(f"{path}: not a text file (scene files are TOML)") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneError(f"{path}: not a scene file: arrays or tables nested too deeply to be read") from None
     flat = _flatten(data)
     if isinstance(flat.get("packing.file"), str):  # a network file is found beside its scene
         flat["packing.file"] = str((path.parent / flat["packing.file"]).absolute())
@@ -203,15 +229,23 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
     return validate(flat, default_name=path.stem, allow_reference=allow_reference)
 
 
+# The model's symbols (docs/model.md's F, p, L, ...), and the keys that set them: ``load.F`` is ``load.overload``.
+SYMBOLS = {"F": "load.overload", "p": "load.pressure", "g": "load.gravity", "w": "load.gravity",
+           "L": "packing.layers", "M": "packing.width", "k": "packing.lateral", "theta": "packing.angle"}
+
+
 def did_you_mean(word: str, candidates) -> str:
     """``"; did you mean 'x'?"`` for the closest candidate (difflib's ratio of at least 0.6), else ``""``.
 
     A key in the wrong section (``sampler.kind``) finds ``packing.kind``
-    first: the same last part in another section.
+    first: the same last part in another section.  A symbol of the model
+    (``load.F``) finds the key that sets it (:data:`SYMBOLS`).
     """
     import difflib
     candidates = list(candidates)
     tail = word.rsplit(".", 1)[-1]
+    if tail in SYMBOLS and SYMBOLS[tail] in candidates and word != SYMBOLS[tail]:
+        return f"; did you mean {SYMBOLS[tail]!r}? ({tail} is {SYMBOLS[tail].split('.')[1]})"
     close = [c for c in candidates if "." in word and c != word and c.rsplit(".", 1)[-1] == tail][:2]
     close = close or difflib.get_close_matches(word, candidates, n=1)
     return "; did you mean " + " or ".join(repr(c) for c in close) + "?" if close else ""
@@ -242,7 +276,8 @@ def _kind_has(kind, key: str) -> bool:
 
 def _check_choice(key: str, value: str, choices) -> None:
     if value not in choices:
-        raise SceneError(f"{key} must be one of {', '.join(choices)}, got {value!r}{did_you_mean(value, choices)}")
+        raise SceneError(f"{key} must be one of {', '.join(choices)}, got {short_repr(value)}"
+                         f"{did_you_mean(value, choices)}")
 
 
 def validate(flat: dict, default_name: str = "scene", allow_reference: bool = False) -> Scene:
@@ -250,16 +285,26 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     known = {(f"{s}.{k}" if s else k): spec for s, keys in SCHEMA.items() for k, spec in keys.items()}
     for key in flat:
         if key not in known:
-            raise SceneError(f"unknown key {key!r}{did_you_mean(key, known)}")
+            raise SceneError(f"unknown key {short_repr(key)}{did_you_mean(key, known)}")
     values = {}
     for key, (types, default) in known.items():
         if key in flat:
             v = flat[key]
+            if types == (int,) and isinstance(v, float) and math.isfinite(v) and v.is_integer():
+                v = int(v)  # sweeps = 1e4 is 10000
+            if types == (int,) and isinstance(v, float):
+                near = f"; a whole number, such as {round(v)}" if math.isfinite(v) else ""
+                raise SceneError(f"{key} must be int, got {v!r}{near}")
             if isinstance(v, bool) or not isinstance(v, types):
                 want = " or ".join(t.__name__ for t in types)
-                raise SceneError(f"{key} must be {want}, got {v!r}")
+                raise SceneError(f"{key} must be {want}, got {short_repr(v)}")
             if isinstance(v, str) and any(ord(ch) < 32 or ord(ch) == 127 for ch in v):
-                raise SceneError(f"{key} must not contain control characters, got {v!r}")
+                raise SceneError(f"{key} must not contain control characters, got {short_repr(v)}")
+            if isinstance(v, int) and not -INT_LIMIT <= v <= INT_LIMIT:
+                raise SceneError(f"{key} = {short_repr(v)} is beyond {INT_LIMIT} in magnitude (counts and seeds "
+                                 "are kept exactly as 64-bit integers and doubles)")
+            if types == _NUM:
+                v = float(v)  # one spelling of each number: 10 and 10.0 are the same scene (a run's identity)
             values[key] = v
         elif default is REQUIRED and _kind_has(flat.get("packing.kind"), key):
             raise SceneError(f"missing required key {key!r}")
@@ -314,12 +359,21 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     depths = values.get("sampler.layers")
     if depths is not None:
         if not depths or not all(isinstance(z, int) and not isinstance(z, bool) and 1 <= z <= L for z in depths):
-            raise SceneError(f"sampler.layers must be a non-empty list of depths between 1 and {L}, got {depths!r}")
+            raise SceneError(f"sampler.layers must be a non-empty list of depths between 1 and {L}, "
+                             f"got {short_repr(depths)}")
         values["sampler.layers"] = sorted(set(depths))
     if values["name"] is None:
         values["name"] = default_name  # a file stem: it may hold any character but NUL
         if any(ord(ch) < 32 or ord(ch) == 127 for ch in default_name):
             raise SceneError(f"name: the scene file's name {default_name!r} has control characters; set name")
+    name = values["name"]
+    if values["output.path"] is None and ("/" in name or "\\" in name or name in ("", ".", "..")):
+        # The default output is runs/NAME.h5: a name that is a path would write outside runs/.
+        raise SceneError(f"name = {short_repr(name)} is not a plain file name (it gives the default output "
+                         "runs/NAME.h5); drop the '/' (or set output.path)")
+    for key in ("sampler.burn_in", "sampler.sweeps", "sampler.max_sweeps"):
+        if values[key] is not None and values[key] > SWEEP_LIMIT:
+            raise SceneError(f"{key} = {values[key]} is beyond {SWEEP_LIMIT} sweeps (2**53, counted exactly)")
     if values["output.path"] is None:
         values["output.path"] = f"runs/{values['name']}.h5"
     return Scene(values)

@@ -1,4 +1,4 @@
-"""The loads on a packing (MODEL.md, "Top loads" and "Gravity")."""
+"""The loads on a packing (docs/model.md, "Loads and units" and "Gravity")."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import ParameterError
+from .lattice import check_magnitude
 
 
 @dataclass(frozen=True)
@@ -21,7 +22,7 @@ class Load:
     Attributes
     ----------
     overload, pressure, gravity : float
-        ``F``, ``p`` and ``w`` of MODEL.md.
+        ``F``, ``p`` and ``w`` of docs/model.md.
     """
 
     overload: float
@@ -33,7 +34,7 @@ class Load:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ParameterError(name, f"{{{name}}} must be a finite number, got {value!r}")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, check_magnitude(name, float(value)))
         p, F, w = self.pressure, self.overload, self.gravity
         if p < 0:
             raise ParameterError("pressure", f"{{pressure}} must be >= 0, got {p!r}")

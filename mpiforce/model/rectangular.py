@@ -1,4 +1,4 @@
-"""Rectangular packing of frictional grains (MODEL.md, "Rectangular packing").
+"""Rectangular packing of frictional grains (docs/model.md, "Rectangular packing").
 
 Free parameter: the tangential force ``Ta`` of every grain's lower-left
 contact (the paper's ``T_4``).  Dimension ``L M``; two Coulomb rows per
@@ -35,12 +35,16 @@ class RectangularPacking:
         ``tan(angle)``).  At ``mu = 0`` the ensemble is the single point ``t = 0``.
     angle : float
         Contact angle from the horizontal, in degrees, strictly in (0, 90).
+    floor : str
+        ``"pegs"`` only: a flat frictionless floor is refused, because it is
+        not well-posed for this packing (docs/boundaries.md, "Flat floor").
     """
 
     layers: int
     width: int | None = None
     mu: float = 0.5
     angle: float = 45.0
+    floor: str = "pegs"
 
     kind: ClassVar[str] = "rectangular"
     force_names: ClassVar[tuple] = ("Na", "Ta", "Nb", "Tb")
@@ -52,6 +56,10 @@ class RectangularPacking:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(value):
                 raise ParameterError(name, f"{{{name}}} must be a finite number, got {value!r}")
             object.__setattr__(self, name, float(value))
+        if self.floor != "pegs":
+            raise ParameterError("floor", "{floor} = %r: a flat floor is not well-posed for the rectangular packing "
+                                 "(a bottom grain has 3 balance equations and one vertical reaction, and no side "
+                                 "contacts; docs/boundaries.md, 'Flat floor'); only 'pegs'" % (self.floor,))
         if not 0 < self.angle < 90:
             raise ParameterError("angle", f"{{angle}} must lie strictly between 0 and 90 degrees, got {self.angle!r}")
         if self.mu < 0:
@@ -148,7 +156,7 @@ class RectangularPacking:
 
         ``N = (s0 + s1) / (2 mu)`` and ``T = (s1 - s0) / 2`` for a contact's
         rows ``s0 = mu N - T``, ``s1 = mu N + T``; then ``W = s Nb_UL - c Tb_UL
-        + s Na_UR + c Ta_UR`` (MODEL.md).
+        + s Na_UR + c Ta_UR`` (docs/model.md).
         """
         if self.mu < self.SLACK_W_MIN_MU:
             return None
@@ -169,9 +177,10 @@ class RectangularPacking:
 
 
 def rectangular_packing(layers: int, width: int | None = None, *, mu: float = 0.5, angle: float = 45.0,
-                        pressure: float = 1.0, overload: float = 3.0, gravity: float = 0.0) -> ForcePolytope:
+                        pressure: float = 1.0, overload: float = 3.0, gravity: float = 0.0,
+                        floor: str = "pegs") -> ForcePolytope:
     """Force network ensemble of a periodic rectangular frictional packing.
 
     Shorthand for ``RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))``.
     """
-    return RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))
+    return RectangularPacking(layers, width, mu, angle, floor).polytope(Load(overload, pressure, gravity))

@@ -40,7 +40,7 @@ class RunOutcome:
 
 
 def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
-              should_stop=None) -> RunOutcome:
+              should_stop=None, resume_command=None) -> RunOutcome:
     """Run a scene on all ranks of ``comm`` and write its output file.
 
     Parameters
@@ -62,6 +62,10 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
         of sweeps.  When it turns true on any rank, every rank checkpoints
         its chains at its next block boundary (:class:`~mpiforce.run.collective.JobStop`)
         and the run stops with ``stop_reason = "signal"``.
+    resume_command : callable, optional
+        ``resume_command({key: (old, new)})``: the command line that resumes a
+        checkpoint or output of other values, for the refusal's message
+        (:func:`~mpiforce.run.output.mismatch_message`).
 
     Notes
     -----
@@ -70,13 +74,19 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
     their chains and stop once :func:`~mpiforce.analysis.criteria.target_verdict`
     says so.  Round ends are fixed sweep counts, so the decision, and the
     result, do not depend on the ranks or on interruptions.
+
+    ``resume`` with more sweeps (a larger ``sampler.sweeps``, a smaller
+    ``target_G_err`` or a larger ``max_sweeps``) extends the run: the same
+    chains continue from their checkpoint, which a finished run keeps, and
+    the result is bit for bit that of a run asked for the larger number
+    from the start (:func:`~mpiforce.run.output.extension_refused`).
     """
     if out_path is not None:
         plan = plan.with_output(out_path)
     progress = RunProgress(comm, stream)
     lock = OutputLock(plan.output.path)
     try:
-        status = on_root(comm, lambda: prepare_output(plan, force, resume, lock))
+        status = on_root(comm, lambda: prepare_output(plan, force, resume, lock, resume_command))
         if status == "complete":
             return RunOutcome("already-complete", plan.output.path)
         # Built before a new checkpoint exists, so that a scene with no ensemble (walls too weak for the
@@ -86,7 +96,7 @@ def run_scene(plan, comm, out_path=None, force=False, resume=False, stream=None,
                 [plan.polytope(reference=True)] if plan.sampler.baseline == "sampled" else []))
         if status == "fresh":
             on_root(comm, lambda: create_checkpoint(plan))
-        return _sample(plan, polytopes, progress, comm, status == "resume", should_stop)
+        return _sample(plan, polytopes, progress, comm, status, should_stop)
     finally:
         lock.release()
 
@@ -101,9 +111,10 @@ def choose_writer(wanted: str, comm) -> str:
     return wanted
 
 
-def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcome:
+def _sample(plan, polytopes, progress, comm, status, should_stop) -> RunOutcome:
     """The body of :func:`run_scene`, once the output is locked and checked; ``polytopes``: loaded[, reference]."""
     out_path = plan.output.path
+    resuming = status in ("resume", "extend")
     ckpt = Checkpoint(checkpoint_dir(out_path), plan.identity())
     writer = on_every_rank(comm, lambda: choose_writer(plan.output.writer, comm))
     s = plan.sampler
@@ -119,12 +130,16 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
         furthest = max([ens.furthest() for ens in sampled], default=0)
         ends = [e for e in ends if e >= furthest] or ends[-1:]
     progress.start(sampled, s.burn_in, ends[-1])
+    if status == "extend":
+        progress.note(f"extending the run: the same chains continue from their checkpoint to {_extended_to(plan)}")
 
     stop = JobStop(comm, should_stop)
     comm.barrier()
     start = time.perf_counter()
     stop_reason, pooled = "sweeps", None  # pooled: the chains of the last completed round (target runs)
+    all_ends = s.round_ends()
     for until in ends:
+        round_no = all_ends.index(until) + 1  # counted from the run's start, also when resumed
         for ens in ensembles:
             if ens.sampled:
                 ens.run(until, stop, progress.on_block)
@@ -135,13 +150,17 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
         if s.target_run:
             pooled = pool(ensembles, rows, exact_reference)
             reached, line, worst_err = _target_verdict(plan, pooled, rows)
-            progress.note(f"round at {until - s.burn_in} sweeps: {line}")
-            _show_target(progress, plan, worst_err, until, ends, len(sampled))
+            progress.note(f"round {round_no} at {until - s.burn_in} sweeps: {line}")
+            _show_target(progress, plan, worst_err, until, ends, len(sampled), round_no)
             if reached:
                 stop_reason = "target"
+                progress.finish_target(f"target reached: worst G_err {worst_err:.3g} <= {s.target_G_err:g} "
+                                       f"after round {round_no} ({until - s.burn_in} sweeps a chain)")
                 break
             if until == ends[-1]:
                 stop_reason = "max_sweeps"
+                progress.finish_target(f"max_sweeps reached: worst G_err {worst_err:.3g} (target "
+                                       f"{s.target_G_err:g}) after {until - s.burn_in} sweeps a chain")
     progress.close()
     stop.close()
     wall = max_over_ranks(comm, time.perf_counter() - start)
@@ -165,7 +184,7 @@ def _sample(plan, polytopes, progress, comm, resuming, should_stop) -> RunOutcom
         if stopped:
             ckpt.add_segment(wall)
         else:
-            ckpt.remove()
+            ckpt.finish(wall)  # kept: the chains' states, to extend the run later
     return RunOutcome("stopped" if stopped else "complete", out_path, result)
 
 
@@ -177,9 +196,17 @@ def _target_verdict(plan, pooled, rows):
         deep = plan.packing.response_rows(rows)  # every grain's W; not the forces
     else:
         deep = rows >= plan.packing.width  # depth 1 is the load itself
-    worst_err = float(np.nanmax(G_err[deep])) if deep.any() else 0.0
+    worst_err = float(np.max(G_err[deep])) if deep.any() else 0.0  # NaN where one cannot be computed: not reached
     rhats, ess = rhats_and_bulk_ess(pooled)
     return (*target_verdict(worst_err, plan.sampler.target_G_err, rhats, ess), worst_err)
+
+
+def _extended_to(plan) -> str:
+    """What an extended run now asks for, in its scene's keys."""
+    s = plan.sampler
+    if s.target_run:
+        return f"sampler.target_G_err = {s.target_G_err:g}, sampler.max_sweeps = {s.max_sweeps}"
+    return f"sampler.sweeps = {s.sweeps}"
 
 
 def _model_stage(plan) -> str:
@@ -190,9 +217,9 @@ def _model_stage(plan) -> str:
     return f"building the model ({plan.scene.kind} L = {p.layers}, M = {p.width})"
 
 
-def _show_target(progress, plan, worst_err, until, ends, n_sampled) -> None:
-    """A target run's precision against its target, on the progress display."""
+def _show_target(progress, plan, worst_err, until, ends, n_sampled, round_no) -> None:
+    """A target run's round and precision against its target, on the progress display."""
     s = plan.sampler
     later = [e for e in ends if e > until]
     progress.target(worst_err, s.target_G_err, until - s.burn_in, s.burn_in, later[0] if later else until, ends[-1],
-                    n_sampled * s.chains)
+                    n_sampled * s.chains, round_no)

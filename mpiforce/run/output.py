@@ -2,94 +2,98 @@
 
 from __future__ import annotations
 
-import fcntl
-import os
-import socket
 from pathlib import Path
 
 from ..errors import SceneError
-from ..store import Checkpoint, check_writable, checkpoint_dir, file_fingerprint, identity_text, parent_problem, read_status
+from ..store import Checkpoint, check_writable, checkpoint_dir, file_fingerprint, identity_text, read_status
+from ..store.files import OutputLock
+from ..store.result import verify_digest
+
+__all__ = ["OutputLock", "create_checkpoint", "prepare_output"]
 
 
-class OutputLock:
-    """An exclusive ``flock`` on ``OUT.h5.lock``, held by rank 0 for the whole run.
+# The keys a resumed run may change to run the same chains further, bit for bit as if asked from the start.
+EXTENDING = ("sampler.sweeps", "sampler.target_G_err", "sampler.max_sweeps")
 
-    The kernel releases it when the process ends, however it ends, so a
-    killed run never leaves a stale lock; a second run aimed at the same
-    output is refused while the first is alive.  :meth:`release` removes
-    the file (a clean exit leaves none), while still holding the lock; so
-    :meth:`acquire` checks, once it has the lock, that the file it locked
-    is still the one at the path (else it locked a file just removed, and
-    tries again on the new one).  Only a run killed outright leaves the
-    file, unlocked and harmless.
+
+def extension_refused(differ: dict) -> str | None:
+    """Why the changes ``{key: (old, new)}`` do not run the same chains further, or None if they do.
+
+    A run of fixed length may ask more ``sampler.sweeps``; a target run a
+    smaller ``target_G_err`` or a larger ``max_sweeps`` (its rounds, of
+    ``sweeps`` each, stay the same).  Anything else is another run.
     """
-
-    def __init__(self, out_path):
-        self.path = Path(str(out_path) + ".lock")
-        self.fh = None
-
-    def acquire(self) -> "OutputLock":
-        while True:
-            fh = self._open()
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                fh.seek(0)
-                holder = fh.read().strip() or "another process"
-                fh.close()
-                raise SceneError(f"{self.path.with_suffix('')}: another mpiforce run ({holder}) is writing this output")
-            if self._still_at_path(fh):
-                break
-            fh.close()  # its holder removed it before we locked it: lock the new one
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"pid {os.getpid()} on {socket.gethostname()}")
-        fh.flush()
-        self.fh = fh
-        return self
-
-    def _open(self):
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            return open(self.path, "a+")
-        except OSError as exc:
-            cause = parent_problem(self.path) or exc.strerror or str(exc)
-            raise SceneError(f"{self.path.with_suffix('')}: cannot create the output's lock file {self.path.name} "
-                             f"({cause})") from None
-
-    def _still_at_path(self, fh) -> bool:
-        try:
-            here, held = os.stat(self.path), os.fstat(fh.fileno())
-            return (here.st_dev, here.st_ino) == (held.st_dev, held.st_ino)
-        except FileNotFoundError:
-            return False
-
-    def release(self) -> None:
-        if self.fh is not None:
-            try:
-                self.path.unlink()
-            except OSError:
-                pass  # the lock is released below all the same
-            self.fh.close()
-            self.fh = None
+    others = [k for k in differ if k not in EXTENDING]
+    if others or not differ:
+        return None if not differ else "they are not an extension"
+    old = {k: v[0] for k, v in differ.items()}
+    new = {k: v[1] for k, v in differ.items()}
+    target = differ.get("sampler.target_G_err")
+    if target is not None and (target[0] is None) != (target[1] is None):
+        return "a run of fixed length and a target run are different runs"
+    if "sampler.target_G_err" not in differ and "sampler.max_sweeps" not in differ:
+        return None if new["sampler.sweeps"] > old["sampler.sweeps"] else "only more sampler.sweeps extend a run"
+    if "sampler.sweeps" in differ:
+        return "a target run's sampler.sweeps is its round length; keep it to extend the run"
+    smaller = "sampler.target_G_err" not in differ or new["sampler.target_G_err"] <= old["sampler.target_G_err"]
+    larger = "sampler.max_sweeps" not in differ or new["sampler.max_sweeps"] >= old["sampler.max_sweeps"]
+    return None if smaller and larger else "a target run extends with a smaller target_G_err or a larger max_sweeps"
 
 
-def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
+def _value(v) -> str:
+    from ..scene import _toml_value as toml_value
+    return "unset" if v is None else toml_value(v)
+
+
+def mismatch_message(what: str, differ: dict, resume_command=None, verb="resume it") -> str:
+    """``what`` belongs to another scene: every key that differs, old against new, and the command that resumes.
+
+    ``resume_command(differ)`` (from the command line) gives that command
+    with the old values; ``--force`` is named only as the way to discard.
+    """
+    listed = ", ".join(f"{k} = {_value(old)} there, {_value(new)} here" for k, (old, new) in differ.items())
+    if resume_command is not None:
+        how = resume_command(differ)
+    else:
+        how = "set " + ", ".join(f"{k} = {_value(old)}" for k, (old, _) in differ.items()) + " and --resume"
+    why = extension_refused(differ) if set(differ) & set(EXTENDING) else None
+    note = (f" (not an extension: {why}; only a larger sampler.sweeps, a smaller sampler.target_G_err or a larger "
+            "sampler.max_sweeps continue the same chains)") if why else ""
+    return (f"{what} belongs to another scene: it differs in {listed}{note}; to {verb}: {how}; "
+            "to discard it and start over: the same command with --force in place of --resume")
+
+
+def _output_scene(existing) -> dict | None:
+    """The scene values of an existing output's identity, or None if it has none readable."""
+    import json
+    try:
+        scene = json.loads(existing.get("identity") or "").get("scene")
+    except (ValueError, AttributeError):
+        return None
+    return scene if isinstance(scene, dict) else None
+
+
+def prepare_output(plan, force: bool, resume: bool, lock: OutputLock, resume_command=None) -> str:
     """Rank 0: lock, check the output and the checkpoint.
 
     ``--resume`` acts only on an output of the same scene: it continues a
     checkpoint of this scene, or finds the output finished, or (the
-    checkpoint lost) starts the same scene over from its seeds.  An output
-    or checkpoint of another scene is refused unless ``force`` discards it.
-    A resumed checkpoint may replace the output its run was started over
-    (with ``--force``), and nothing else.
+    checkpoint lost) starts the same scene over from its seeds; or it
+    extends a run (:func:`extension_refused`: more sweeps, a smaller target)
+    from its checkpoint, which a finished run keeps.  An output or
+    checkpoint of another scene is refused, with every key that differs and
+    the command that resumes it (``resume_command``, given the differences),
+    unless ``force`` discards it.  A resumed checkpoint may replace the
+    output its run was started over (with ``--force``), or, extending, the
+    output of the run it extends, and nothing else.
 
     Returns
     -------
     str
         ``"fresh"`` (the caller creates the new checkpoint once the ensembles
-        are built), ``"resume"`` or ``"complete"`` (the output is finished and
-        belongs to this scene).
+        are built), ``"resume"``, ``"extend"`` (resume, the same chains run
+        further) or ``"complete"`` (the output is finished and belongs to
+        this scene).
     """
     out_path = plan.output.path
     if Path(out_path).is_dir():
@@ -97,35 +101,85 @@ def prepare_output(plan, force: bool, resume: bool, lock: OutputLock) -> str:
     lock.acquire()
     ckpt = Checkpoint(checkpoint_dir(out_path), plan.identity())
     ckpt.check_place()
+    ckpt.clear_temporaries()
     exists = Path(out_path).exists()
     existing = read_status(out_path) if exists else None
-    same = existing is not None and existing.get("identity") == identity_text(plan.identity())
+    same = existing is not None and same_identity(existing.get("identity"), plan.identity())
     finished = same and existing.get("stop_reason") != "signal"
     if resume:
-        ours = False
+        ours, extending = False, False
         if ckpt.exists():
             try:
-                ckpt.validate()
-                ours = True
+                differ = ckpt.differences()
+                if differ and extension_refused(differ) is not None:
+                    raise SceneError(mismatch_message(f"{ckpt.directory}: checkpoint", differ, resume_command))
+                ours, extending = True, bool(differ)
             except SceneError as exc:
                 if not force:
-                    raise SceneError(f"{exc}; pass --force to discard it") from None
-        if finished:
-            if ours:
-                ckpt.remove()  # killed after the output was complete: nothing left to resume
+                    text = str(exc)
+                    raise SceneError(text if "--force" in text else f"{text}; pass --force to discard it") from None
+        if finished and not extending:
+            damaged = verify_digest(out_path)
+            if damaged:
+                raise SceneError(f"{out_path}: the finished output of this scene is damaged ({damaged}); not calling "
+                                 "it complete: run again with --force to replace it")
+            if ours and not ckpt.is_finished():
+                ckpt.finish()  # killed after the output was complete: the chains' states are kept to extend it
             return "complete"
-        if exists and not same and not force and not (ours and ckpt.may_replace(file_fingerprint(out_path))):
-            what = "belongs to another scene" if existing is not None else "is not an mpiforce run file"
-            raise SceneError(f"{out_path}: output exists and {what}; not resuming over it "
-                             "(pass --force to replace it)")
+        if exists and not same and not force:
+            own_output = ours and extending and existing is not None and \
+                existing.get("identity") == identity_text(ckpt.stored_identity())
+            if not (own_output or (ours and ckpt.may_replace(file_fingerprint(out_path)))):
+                raise SceneError(_foreign_output(out_path, existing, plan, ckpt, resume_command))
         if ours:
             check_writable(out_path, force=True)
+            if extending:
+                ckpt.extend(replacing=file_fingerprint(out_path))
+                return "extend"
             return "resume"
-    elif ckpt.has_chains() and not force:
+        if ckpt.has_chains() and not force and not ckpt.exists():
+            # Chain files without their run's record: whose they are cannot be told, so they are not discarded.
+            raise SceneError(f"{ckpt.directory}: holds chain checkpoints but no readable meta.json (the record of "
+                             "the run they belong to); not resuming or discarding them (pass --force to discard "
+                             "them, or restore meta.json)")
+    elif ckpt.has_chains() and not ckpt.is_finished() and not force:
         raise SceneError(f"{ckpt.directory}: a checkpoint of an unfinished run exists; "
                          "pass --resume to continue it or --force to start over")
     check_writable(out_path, force=force or (resume and same))
     return "fresh"
+
+
+def same_identity(stored, identity: dict) -> bool:
+    """Whether a run file's stored identity text is ``identity``, numbers compared as numbers.
+
+    Files written before the scene's numbers were canonical hold ``10``
+    where a scene now says ``10.0``; they are the same scene.
+    """
+    import json
+    if stored == identity_text(identity):
+        return True
+    try:
+        return json.loads(stored) == identity
+    except (TypeError, ValueError, RecursionError):
+        return False
+
+
+def _foreign_output(out_path, existing, plan, ckpt, resume_command) -> str:
+    """Why ``--resume`` does not write over an existing output, with its differences where it is a run file."""
+    if existing is None:
+        return f"{out_path}: output exists and is not an mpiforce run file; not resuming over it (pass --force to replace it)"
+    scene = _output_scene(existing)
+    new = plan.identity()["scene"]
+    differ = {k: (scene.get(k), new.get(k)) for k in sorted(set(scene) | set(new)) if scene.get(k) != new.get(k)} \
+        if scene is not None else {}
+    if not differ:
+        return f"{out_path}: output exists and belongs to another scene; not resuming over it (pass --force to replace it)"
+    if extension_refused(differ) is None and not ckpt.exists():
+        return (f"{out_path}: output is a run with " + ", ".join(f"{k} = {_value(o)}" for k, (o, _) in differ.items())
+                + f"; it cannot be extended to " + ", ".join(f"{k} = {_value(n)}" for k, (_, n) in differ.items())
+                + f": the chains' checkpoint {ckpt.directory.name} is gone (deleted, or written by a version that "
+                  "removed it); pass --force to discard the output and start over")
+    return mismatch_message(f"{out_path}: output exists and", differ, resume_command, verb="keep it")
 
 
 def create_checkpoint(plan) -> None:

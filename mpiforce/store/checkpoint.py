@@ -17,6 +17,15 @@ it against the run and against the file's own name, so a chain file copied
 over another chain's, one of another scene, of another shape, or damaged in
 any byte, is refused with one line naming the file and what it belongs to,
 never resumed into a wrong result.
+
+A finished run keeps its checkpoint, marked ``finished`` in ``meta.json``:
+the chains' last states (or, where a run's end cut a block of sweeps short,
+the states at that block's start) are what an extension of the run (more
+sweeps, a smaller target) continues from.  Deleting the directory loses
+nothing of the result, only the means to extend it.  When a run is
+extended, :meth:`Checkpoint.extend` takes the new identity and keeps the
+hashes of the earlier ones, so that chain files written before are still
+its own.
 """
 
 from __future__ import annotations
@@ -24,12 +33,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import secrets
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SceneError
+from .files import OutputFileError, create_exclusive, not_regular, open_regular
 from .result import identity_text
 
 ENSEMBLE_NAMES = ("loaded", "reference")
@@ -57,19 +68,25 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
+    """Write ``path`` through a temporary name unique to this process, created exclusively, never through a link."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp")
     try:
-        with open(tmp, "wb") as fh:
+        with os.fdopen(create_exclusive(tmp), "wb") as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
+        kind = not_regular(path)
+        if kind is not None:
+            raise CheckpointError(f"{path}: is {kind}, not a checkpoint file; move it away")
         os.replace(tmp, path)
         _fsync_dir(path.parent)
-    except OSError as exc:
+    except BaseException as exc:
         try:
             tmp.unlink(missing_ok=True)
         except OSError:
             pass
+        if not isinstance(exc, OSError):
+            raise
         raise CheckpointError(f"{path}: checkpoint write failed ({exc.strerror or exc}); "
                               "the previous checkpoint is still valid") from None
 
@@ -135,6 +152,17 @@ class Checkpoint:
             if strangers:
                 raise CheckpointError(f"{d}: holds {strangers[0]!r}, which is not part of an mpiforce checkpoint; "
                                       "move it away")
+            for n in sorted(names):
+                kind = not_regular(d / n)  # a FIFO would block its reader forever, a link lead elsewhere
+                if kind is not None:
+                    raise CheckpointError(f"{d / n}: is {kind}, not a checkpoint file; move it away")
+
+    def clear_temporaries(self) -> None:
+        """Remove the temporary files that writers killed mid-write left (``*.tmp``; call under the run's lock)."""
+        if self.directory.is_dir() and not self.directory.is_symlink():
+            for tmp in self.directory.glob("*.tmp"):
+                if not_regular(tmp) is None:
+                    tmp.unlink(missing_ok=True)
 
     def exists(self) -> bool:
         return (self.directory / "meta.json").is_file()
@@ -165,8 +193,11 @@ class Checkpoint:
 
     def _meta(self) -> dict:
         try:
-            meta = json.loads((self.directory / "meta.json").read_text())
-        except (OSError, ValueError) as exc:
+            with open_regular(self.directory / "meta.json", "a checkpoint's meta.json") as fh:
+                meta = json.loads(fh.read().decode())
+        except OutputFileError as exc:
+            raise CheckpointError(str(exc)) from None
+        except (OSError, ValueError, RecursionError) as exc:
             raise CheckpointError(f"{self.directory}: checkpoint metadata unreadable "
                                   f"({exc.__class__.__name__})") from None
         if not isinstance(meta, dict):
@@ -175,17 +206,72 @@ class Checkpoint:
 
     def validate(self) -> None:
         """Refuse a checkpoint of another scene or another model version."""
+        differ = self.differences()
+        if differ:
+            raise CheckpointError(f"{self.directory}: checkpoint belongs to another scene "
+                                  f"(differs in {', '.join(differ)}); it cannot be resumed")
+
+    def differences(self) -> dict:
+        """``{key: (stored value, this run's value)}`` of the scene keys in which the checkpoint differs.
+
+        Raises
+        ------
+        CheckpointError
+            For a checkpoint of another format or model version (no scene value makes it resumable).
+        """
         stored = self._meta()
         for key in ("format", "model_version", "network_sha256"):  # the last: a network file's contents
             if stored.get(key) != self.identity.get(key):
                 raise CheckpointError(f"{self.directory}: checkpoint was written with {key} {stored.get(key)!r}, "
                                       f"this is {self.identity.get(key)!r}; it cannot be resumed")
-        if not isinstance(stored.get("scene", {}), dict):
+        scene = stored.get("scene", {})
+        if not isinstance(scene, dict):
             raise CheckpointError(f"{self.directory}: checkpoint metadata is not an mpiforce record")
-        differ = self._differ(stored.get("scene", {}))
-        if differ:
-            raise CheckpointError(f"{self.directory}: checkpoint belongs to another scene "
-                                  f"(differs in {', '.join(differ)}); it cannot be resumed")
+        new = self.identity["scene"]
+        return {k: (scene.get(k), new.get(k)) for k in self._differ(scene)}
+
+    def stored_identity(self) -> dict:
+        """The identity of the run that wrote the checkpoint (as :meth:`differences` compares it)."""
+        meta = self._meta()
+        return {k: meta.get(k) for k in ("format", "model_version", "scene")}
+
+    def is_finished(self) -> bool:
+        """True once the run that owns it has written its complete output (the checkpoint is kept to extend it)."""
+        try:
+            return bool(self.exists() and self._meta().get("finished"))
+        except CheckpointError:
+            return False
+
+    def finish(self, seconds: float | None = None) -> None:
+        """Mark the checkpoint as that of a finished run (and count the last segment's ``seconds``)."""
+        if seconds is not None:
+            self.add_segment(seconds)
+        self._write_meta({**self._meta(), "finished": True})
+
+    def extend(self, replacing: dict | None = None) -> None:
+        """Take this run's identity for a checkpoint of the same chains asked to run further.
+
+        The chain files keep the identity hash they were written with; the
+        earlier hashes are kept in ``meta.json`` (``extends``) and accepted
+        by :meth:`load`.  ``replacing``: the output the extension may replace.
+        """
+        meta = self._meta()
+        earlier = list(meta.get("extends", [])) + [scene_hash(self.stored_identity())]
+        self._write_meta({**self.identity, "replacing": replacing, "extends": earlier, "finished": False})
+
+    def _write_meta(self, meta: dict) -> None:
+        _atomic_write(self.directory / "meta.json", lambda fh: fh.write(json.dumps(meta, indent=1).encode()))
+        self._accepted = None
+
+    def accepted_hashes(self) -> set:
+        """This run's identity hash and those of the runs it extends (read once from ``meta.json``)."""
+        if getattr(self, "_accepted", None) is None:
+            try:
+                extends = self._meta().get("extends", []) if self.exists() else []
+            except CheckpointError:
+                extends = []
+            self._accepted = {self.hash} | {h for h in extends if isinstance(h, str)}
+        return self._accepted
 
     def _differ(self, scene: dict) -> list[str]:
         """The scene keys in which ``scene`` differs from this run's."""
@@ -199,9 +285,10 @@ class Checkpoint:
     def segments(self) -> list[float]:
         """Sampling seconds of the earlier segments of this run (each ended by a signal)."""
         try:
-            done = json.loads((self.directory / "segments.json").read_text())
+            with open_regular(self.directory / "segments.json", "a checkpoint's segments.json") as fh:
+                done = json.loads(fh.read().decode())
             return [float(s) for s in done]
-        except (OSError, ValueError, TypeError):
+        except (OSError, ValueError, TypeError, RecursionError, OutputFileError):
             return []
 
     def add_segment(self, seconds: float) -> None:
@@ -237,13 +324,14 @@ class Checkpoint:
             version, ensemble, chain or shape.
         """
         path = self.chain_path(ensemble, index)
-        if not path.exists():
+        if not os.path.lexists(path):
             return None
         arrays, record = self._read(path)
         what = f"chain {record.get('chain')} of the {_ensemble_name(record.get('ensemble'))} ensemble of scene " \
                f"{record.get('scene_name')!r} (#{record.get('scene_hash')})"
-        if (record.get("scene_hash"), record.get("model_version"), record.get("format")) != \
-                (self.hash, self.identity.get("model_version"), self.identity.get("format")):
+        same_scene = record.get("scene_hash") in self.accepted_hashes() or record.get("scene") == self.identity.get("scene")
+        if not same_scene or (record.get("model_version"), record.get("format")) != \
+                (self.identity.get("model_version"), self.identity.get("format")):
             scene = record.get("scene")
             differ = self._differ(scene) if isinstance(scene, dict) else []
             because = f" (differs in {', '.join(differ)})" if differ else ""
@@ -266,7 +354,11 @@ class Checkpoint:
             return CheckpointError(f"{path}: checkpoint file is damaged ({reason}); "
                                    "delete it to restart that chain from its seed")
         try:
-            with np.load(path, allow_pickle=False) as z:
+            fh = open_regular(path, "a chain checkpoint")  # never blocks on a FIFO, never reads a device
+        except OutputFileError as exc:
+            raise CheckpointError(f"{exc}; move it away to restart that chain from its seed") from None
+        try:
+            with fh, np.load(fh, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
             record = json.loads(bytes(arrays.pop("identity")).decode())
         except KeyError:
