@@ -46,15 +46,22 @@ def to_inference_data(run):
     run : RunResult
     """
     import arviz as az
-    traces, varying = _traces_by_layer(run)
+    forces = _force_traces(run)
+    traces, varying = _traces_by_layer(run, allow_constant=bool(forces))
     depths = np.asarray(run.z)[run.recorded]
-    posterior = {f"W_{name}": t[:, :, varying] for name, t in traces.items()}
-    posterior["G"] = _G_draws(run, traces)[:, :, varying]
+    posterior = {f"W_{name}": t[:, :, varying] for name, t in traces.items() if varying.any()}
+    if varying.any():
+        posterior["G"] = _G_draws(run, traces)[:, :, varying]
+    posterior.update(forces)  # a network's every force
     constant = _constant_data(run)
     idata = az.from_dict(posterior=posterior, constant_data=constant,
                          coords={"z": depths[varying], "j": np.arange(run.x.shape[1])},
-                         dims={**{k: ["z", "j"] for k in posterior}, **{k: ["z_all", "j"] for k in constant}})
-    idata.posterior = idata.posterior.assign_coords(x=(("z", "j"), run.x[run.recorded][varying]))
+                         dims={**{k: ["force"] if k.startswith("f_") else ["z", "j"] for k in posterior},
+                               **{k: ["z_all", "j"] for k in constant}})
+    if varying.any():
+        idata.posterior = idata.posterior.assign_coords(x=(("z", "j"), run.x[run.recorded][varying]))
+    if forces:
+        idata.posterior = idata.posterior.assign_coords(force_label=(("force",), list(run.network.force)))
     idata.constant_data = idata.constant_data.rename({"z_all": "z"}).assign_coords(z=np.asarray(run.z))
     units = describe_dataset("/chains/loaded/trace")[0]
     thin = _thin(run)
@@ -63,6 +70,9 @@ def to_inference_data(run):
             idata.posterior[name].attrs.update(units=describe_dataset("/response/G")[0], description=(
                 "the response of one draw, (W_loaded - W_reference) / F, the reference's draw of the same chain "
                 "and index, or the exact reference mean where the baseline is exact"))
+        elif name.startswith("f_"):
+            idata.posterior[name].attrs.update(units=units, description=(
+                f"draws of every force of the network (see the coordinate force_label), {name[2:]} ensemble"))
         else:
             idata.posterior[name].attrs.update(units=units, description=(
                 f"draws of W, the vertical force on grain (z, j) from above ({name[2:]} ensemble), every "
@@ -127,7 +137,23 @@ _CONSTANT_SOURCES = {"G": "/response/G", "G_err": "/response/G_err", "x": "/geom
                      **{f"{key}_{name}": f"/ensembles/{name}/{key}" for name in ENSEMBLES for key in ("mean_W", "mcse_W")}}
 
 
-def _traces_by_layer(run) -> tuple[dict, np.ndarray]:
+def _force_traces(run) -> dict:
+    """A network run's stored draws of every force, ``{"f_<ensemble>": (chain, draw, force)}``; {} for a lattice."""
+    if run.network is None:
+        return {}
+    n = run.x.shape[0] * run.x.shape[1]
+    out = {}
+    for name, ens in run.ensembles.items():
+        if ens.chains is None:
+            continue
+        draws = int(np.min(ens.chains.trace_draws))
+        past = np.asarray(ens.chains.recorded_grains) >= n
+        if draws >= 1 and past.any():
+            out[f"f_{name}"] = ens.chains.trace[:, :draws][:, :, past]
+    return out
+
+
+def _traces_by_layer(run, allow_constant: bool = False) -> tuple[dict, np.ndarray]:
     """Each sampled ensemble's real trace draws as ``(chain, draw, recorded depth, j)``, and which depths vary."""
     M = run.x.shape[1]
     depths = np.asarray(run.z)[run.recorded]
@@ -138,16 +164,18 @@ def _traces_by_layer(run) -> tuple[dict, np.ndarray]:
         draws = int(np.min(ens.chains.trace_draws))
         if draws < 1:
             raise SceneError("export-arviz: the run stored no trace draws yet")
-        if not np.array_equal(ens.chains.recorded_grains, ((depths - 1)[:, None] * M + np.arange(M)).ravel()):
+        grains = np.asarray(ens.chains.recorded_grains)
+        on_grid = grains < len(run.z) * M  # a network also records its forces, past the grid
+        if not np.array_equal(grains[on_grid], ((depths - 1)[:, None] * M + np.arange(M)).ravel()):
             raise SceneError("export-arviz: the run's recorded grains are not whole layers")
-        trace = ens.chains.trace[:, :draws]
+        trace = ens.chains.trace[:, :draws][:, :, on_grid]
         traces[name] = trace.reshape(trace.shape[0], draws, len(depths), M)
     if not traces:
         raise SceneError("export-arviz: the run has no stored traces (nothing was sampled)")
     varying = np.zeros(len(depths), bool)
     for t in traces.values():
         varying |= np.ptp(t, axis=(0, 1)).max(axis=1) > 0
-    if not varying.any():
+    if not varying.any() and not allow_constant:
         raise SceneError("export-arviz: every recorded layer is constant; there is nothing to diagnose")
     return traces, varying
 

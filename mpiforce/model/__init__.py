@@ -1,7 +1,9 @@
 """Model layer: a packing under a load, as a sparse H-polytope.
 
 Dependency rule: numpy, scipy.sparse (and scipy.optimize for the walled box's
-interior point) and ``mpiforce.errors`` only.  Nothing
+and a network's interior point, scipy.linalg for a network's null space) and
+``mpiforce.errors`` only.  A network's arrays are read by ``mpiforce.store``
+and checked here (:class:`~mpiforce.model.Network`).  Nothing
 here knows about sampling, MPI, files, scene keys or the command line.  Each
 packing validates its own parameters and names them as it spells them
 (:class:`~mpiforce.errors.ParameterError`); it also answers the physics
@@ -16,11 +18,13 @@ MODEL_VERSION = 1
 from .hexagonal import HexagonalPacking, hexagonal_packing  # noqa: E402
 from .lattice import grain_positions  # noqa: E402
 from .load import Load  # noqa: E402
+from .network import Network, NetworkLoad, NetworkPacking, NetworkPolytope, network_packing  # noqa: E402
 from .observables import horizontal_fluctuation  # noqa: E402
 from .polytope import ForcePolytope, PolytopeSize  # noqa: E402
 from .rectangular import RectangularPacking, rectangular_packing  # noqa: E402
 
-PACKINGS = {cls.kind: cls for cls in (HexagonalPacking, RectangularPacking)}
+PACKINGS = {cls.kind: cls for cls in (HexagonalPacking, RectangularPacking, NetworkPacking)}
 
-__all__ = ["MODEL_VERSION", "PACKINGS", "ForcePolytope", "HexagonalPacking", "PolytopeSize", "Load", "RectangularPacking",
-           "grain_positions", "hexagonal_packing", "horizontal_fluctuation", "rectangular_packing"]
+__all__ = ["MODEL_VERSION", "PACKINGS", "ForcePolytope", "HexagonalPacking", "PolytopeSize", "Load", "Network",
+           "NetworkLoad", "NetworkPacking", "NetworkPolytope", "RectangularPacking", "grain_positions",
+           "hexagonal_packing", "horizontal_fluctuation", "network_packing", "rectangular_packing"]

@@ -146,6 +146,51 @@ class EnsembleResult:
     tau_W: np.ndarray | None = None
     info: SamplingInfo | None = None
     chains: ChainTables | None = None
+    mean_f: np.ndarray | None = None
+    mcse_f: np.ndarray | None = None
+    P_f: np.ndarray | None = None
+    P_f_err: np.ndarray | None = None
+    stress: np.ndarray | None = None
+
+
+@dataclass
+class NetworkGeometry:
+    """``/geometry`` of a network run (docs/networks.md): the network itself, beside the ``(1, n)`` grid of ``W``.
+
+    With it, each :class:`EnsembleResult` has ``mean_f`` and ``mcse_f``,
+    shape (n_f,): every force in the order of ``force``; ``stress`` (n, 3),
+    the mean coarse-grained stress of every grain (``sxx, syy, sxy``); and,
+    where sampled, ``P_f`` and ``P_f_err`` (bins,), the distribution of
+    ``f / <f>`` over the grain-grain normal forces on bins centred at ``f_bin``
+    (``mpiforce.analysis.network``).
+
+    Attributes
+    ----------
+    position : ndarray, shape (n, 2)
+        Grain centres; grain ``g`` is ``j = g`` of the ``(1, n)`` datasets.
+    radius : ndarray, shape (n,)
+    external : ndarray, shape (n, 2)
+        The file's external force on each grain (the reference load).
+    contacts : ndarray of int, shape (c, 2)
+    supports : ndarray of int, shape (s,)
+    support_normal : ndarray, shape (s, 2)
+    normal : ndarray, shape (c + s, 2)
+        Unit normal of every contact (from its ``i`` to its ``j``, minimum image) and support (into its grain).
+    force : list of str, length n_f
+        What each force is: ``"N c3 (4-9)"``, ``"T s0 (grain 2)"``: every
+        contact's normal force, then every support's, then (with friction)
+        the tangential ones in the same order.
+    """
+
+    position: np.ndarray
+    radius: np.ndarray
+    external: np.ndarray
+    contacts: np.ndarray
+    supports: np.ndarray
+    support_normal: np.ndarray
+    normal: np.ndarray
+    force: list
+    f_bin: np.ndarray | None = None
 
 
 @dataclass
@@ -194,6 +239,7 @@ class RunResult:
     stop_reason: str
     method: str
     warnings: list = field(default_factory=list)
+    network: NetworkGeometry | None = None
 
     @property
     def ensembles(self) -> dict:
@@ -275,8 +321,41 @@ _DATASET_META = {
                                  "not samples", ("chain", "draw", "grain")),
     "/chains/*/final_t": ("force", "each chain's last point t (the free contact forces)", ("chain", "parameter")),
     "/chains/*/radius": ("force", "the ball walk's radius, frozen after burn-in", _PER_CHAIN_ROW),
+    # A network run's (docs/networks.md): the grid is one layer of every grain, j = the grain's index.
+    "/xy": ("1", "component of a vector: 0 = x, 1 = y (up); dimension scale", ("xy",)),
+    "/end": ("1", "end of a contact: 0 = its grain i, 1 = its grain j; dimension scale", ("end",)),
+    "/contact": ("1", "index of a contact between two grains, in file order; dimension scale", ("contact",)),
+    "/support": ("1", "index of a fixed support, in file order; dimension scale", ("support",)),
+    "/site": ("1", "index of a contact (0..c-1) or of a support (c..c+s-1); dimension scale", ("site",)),
+    "/force": ("1", "index of a force of the network (see /geometry/force_label); dimension scale", ("force",)),
+    "/geometry/position": ("length (the network file's unit)", "centre (x, y) of grain j, y up", ("j", "xy")),
+    "/geometry/radius": ("length (the network file's unit)", "radius of grain j", ("j",)),
+    "/geometry/external": ("force", "the network file's external force (x, y) on grain j: the reference load",
+                           ("j", "xy")),
+    "/geometry/contacts": ("1", "grains (i, j) of each contact; its normal runs from i to j", ("contact", "end")),
+    "/geometry/supports": ("1", "grain each fixed support touches", ("support",)),
+    "/geometry/support_normal": ("1", "unit normal of each support, pointing into its grain", ("support", "xy")),
+    "/geometry/normal": ("1", "unit normal of every contact (from its grain i to its grain j, minimum image), "
+                              "then of every support (into its grain)", ("site", "xy")),
+    "/geometry/force_label": ("1", "what each force is: N or T, then the contact (c, grains i-j) or support "
+                                   "(s, grain)", ("force",)),
+    "/ensembles/*/mean_f": ("force", "ensemble mean of every force of the network: the normal force of every "
+                                     "contact, then every support; then the tangential ones (frictional)",
+                            ("force",)),
+    "/f_bin": ("1", "centre of a bin of f / <f> (bins of equal width from 0); dimension scale", ("f_bin",)),
+    "/stress_component": ("1", "component of a grain's stress: 0 = sigma_xx, 1 = sigma_yy, 2 = sigma_xy; "
+                               "dimension scale", ("stress_component",)),
+    "/ensembles/*/P_f": ("1", "probability density of f / <f>, the normal forces between grains (supports left "
+                              "out) over <f>, pooled over contacts and stored draws", ("f_bin",)),
+    "/ensembles/*/P_f_err": ("1", "one-sigma error of P_f: standard deviation of the chains' densities over "
+                                  "sqrt(chains)", ("f_bin",)),
+    "/ensembles/*/stress": ("force / length", "mean coarse-grained stress of grain j, (1 / pi r^2) sum_c r_c (x) "
+                                              "f_c, compression positive (from mean_f)", ("j", "stress_component")),
+    "/ensembles/*/mcse_f": ("force", "Monte Carlo standard error of mean_f (batch means, pooled over chains)",
+                            ("force",)),
 }
-_SCALES = ("/z", "/j", "/chains/chain", "/chains/draw", "/chains/batch", "/chains/grain", "/chains/parameter")
+_SCALES = ("/z", "/j", "/chains/chain", "/chains/draw", "/chains/batch", "/chains/grain", "/chains/parameter",
+           "/xy", "/end", "/contact", "/support", "/site", "/force", "/f_bin", "/stress_component")
 
 
 def describe_dataset(path: str) -> tuple:
@@ -306,6 +385,13 @@ def _scales(result: RunResult) -> dict:
         out.update({"/chains/chain": np.arange(C), "/chains/draw": np.arange(tables.trace.shape[1]),
                     "/chains/batch": np.arange(B), "/chains/grain": np.asarray(tables.recorded_grains),
                     "/chains/parameter": np.arange(tables.final_t.shape[1])})
+    net = result.network
+    if net is not None:
+        out.update({"/xy": np.arange(2), "/end": np.arange(2), "/contact": np.arange(len(net.contacts)),
+                    "/support": np.arange(len(net.supports)), "/site": np.arange(len(net.normal)),
+                    "/force": np.arange(len(net.force)), "/stress_component": np.arange(3)})
+        if net.f_bin is not None:
+            out["/f_bin"] = np.asarray(net.f_bin)
     return out
 
 
@@ -347,6 +433,9 @@ def _layout(result: RunResult):
         g = f"/ensembles/{name}"
         for key in _ESTIMATES:
             datasets[f"{g}/{key}"] = getattr(ens, key)
+        for key in ("mean_f", "mcse_f", "P_f", "P_f_err", "stress"):
+            if getattr(ens, key) is not None:
+                datasets[f"{g}/{key}"] = getattr(ens, key)
         attrs = {"sampled": ens.sampled, "draws": ens.draws}
         if ens.chains is not None:
             for key in _DIAGNOSTICS:
@@ -360,6 +449,14 @@ def _layout(result: RunResult):
                 per_chain[f"{c}/{key}"] = getattr(ens.chains, key)
             attrs.update(dataclasses.asdict(ens.info))
         groups[g] = attrs
+    net = result.network
+    if net is not None:
+        datasets.update({"/geometry/position": net.position, "/geometry/radius": net.radius,
+                         "/geometry/external": net.external, "/geometry/contacts": net.contacts,
+                         "/geometry/supports": net.supports, "/geometry/support_normal": net.support_normal,
+                         "/geometry/normal": net.normal,
+                         # fixed-length ASCII: parallel HDF5 (the mpio writer) cannot write variable-length strings
+                         "/geometry/force_label": np.array([str(v).encode() for v in net.force], dtype="S")})
     root = {key: getattr(result, key) for key in _ROOT_ATTRS}
     return datasets, per_chain, root, groups
 
@@ -718,12 +815,19 @@ def read_result(path) -> RunResult:
             ensembles = {name: _read_ensemble(f, name) for name in ENSEMBLES}
             root = {key: _plain(f.attrs.get(key)) for key in _ROOT_ATTRS}
             warnings = root.pop("warnings")
+            network = None
+            if "geometry/position" in f:
+                network = NetworkGeometry(**{key: f[f"geometry/{key}"][()] for key in
+                                             ("position", "radius", "external", "contacts", "supports",
+                                              "support_normal", "normal")},
+                                          force=_plain(f["geometry/force_label"][()]),
+                                          f_bin=f["f_bin"][()] if "f_bin" in f else None)
             result = RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
                              recorded=f["geometry/recorded"][()] if "geometry/recorded" in f
                              else np.ones(len(f["geometry/z"]), bool),
                              G=f["response/G"][()], G_err=f["response/G_err"][()], **ensembles,
                              warnings=[] if warnings is None else ([warnings] if isinstance(warnings, str) else
-                                                                   list(warnings)), **root)
+                                                                   list(warnings)), network=network, **root)
         except (KeyError, ValueError, TypeError, OSError, AttributeError, IndexError) as exc:
             raise OutputFileError(f"{path}: damaged or incomplete mpiforce run file ({exc.__class__.__name__}: "
                                   f"{str(exc).splitlines()[0][:200] if str(exc) else ''})") from None
@@ -777,7 +881,8 @@ def _inconsistency(r: RunResult) -> str | None:
                     or np.shape(c.final_t)[0] != C:
                 return f"chains/{ens_name}/trace or final_t does not match its {C} chains and {n} grains"
             grains = np.asarray(c.recorded_grains)
-            if grains.dtype.kind not in "iu" or (grains.size and (grains.min() < 0 or grains.max() >= L * M)):
+            rows = L * M + (len(r.network.force) if r.network is not None else 0)  # a network's forces follow
+            if grains.dtype.kind not in "iu" or (grains.size and (grains.min() < 0 or grains.max() >= rows)):
                 return f"chains/{ens_name}/recorded_grains are not grains of the {L} x {M} packing"
             if np.asarray(c.trace_draws).dtype.kind not in "iu" or np.any(np.asarray(c.trace_draws) < 0) \
                     or np.any(np.asarray(c.trace_draws) > np.shape(c.trace)[1]):
@@ -804,7 +909,8 @@ def _inconsistency(r: RunResult) -> str | None:
 def _read_ensemble(f, name) -> EnsembleResult:
     g = f[f"ensembles/{name}"]
     values = {key: g[key][()] for key in _ESTIMATES}
-    values.update({key: g[key][()] for key in _DIAGNOSTICS if key in g})
+    values.update({key: g[key][()] for key in _DIAGNOSTICS + ("mean_f", "mcse_f", "P_f", "P_f_err", "stress")
+                   if key in g})
     attrs = {k: _plain(v) for k, v in g.attrs.items()}
     info = None
     if "tau_status" in attrs:
