@@ -46,6 +46,8 @@ def drift_warnings_of(pooled, polytope, rows) -> list[str]:
     """
     out = []
     x = polytope.x.ravel()
+    keep = [i for i, r in enumerate(rows) if r < x.size]  # the grains' W (a network also records its forces)
+    rows = [rows[i] for i in keep]
     labels = [f"z = {r // polytope.width + 1}, x = {x[r]:g}" for r in rows]
     start = polytope.C[rows] @ polytope.t0 + polytope.w0[rows]
     for e, (name, s) in enumerate(zip(ENSEMBLES, pooled.summaries)):
@@ -53,7 +55,7 @@ def drift_warnings_of(pooled, polytope, rows) -> list[str]:
         if s.exact or not chains or len({c.trace.thin for c in chains}) != 1:
             continue
         draws = min(c.trace.n_draws for c in chains)
-        traces = np.stack([c.trace.values[:draws] for c in chains])
+        traces = np.stack([c.trace.values[:draws][:, keep] for c in chains])
         out += drift_warnings(name, traces, start=start if e == 0 else None, labels=labels)
     return out
 
