@@ -142,7 +142,26 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
-class StopFlag:
+class _SignalHandlers:
+    """Handlers ``_handle`` for the signals named in ``SIGNALS``; :meth:`restore` puts the previous ones back."""
+
+    SIGNALS: tuple = ()
+
+    def install(self):
+        import signal
+        for name in self.SIGNALS:
+            sig = getattr(signal, name)
+            self.previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def restore(self) -> None:
+        import signal
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        self.previous = {}
+
+
+class StopFlag(_SignalHandlers):
     """Set by SIGTERM, SIGINT, SIGHUP, SIGUSR1 or SIGUSR2; polled by the chains between blocks of sweeps.
 
     Installed by :func:`main` before anything heavy is imported, so a signal
@@ -175,18 +194,6 @@ class StopFlag:
         if self.signum is None:
             self.signum = signum
 
-    def install(self) -> "StopFlag":
-        import signal
-        for name in self.SIGNALS:
-            sig = getattr(signal, name)
-            self.previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def restore(self) -> None:
-        import signal
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
-        self.previous = {}
 
 
 def os_write_stderr(text: str) -> None:
@@ -198,7 +205,7 @@ def os_write_stderr(text: str) -> None:
         pass
 
 
-class InterruptOnSignal:
+class InterruptOnSignal(_SignalHandlers):
     """For the commands that only read and write files: SIGTERM and SIGHUP interrupt them as Ctrl-C does."""
 
     SIGNALS = ("SIGTERM", "SIGHUP")
@@ -209,18 +216,6 @@ class InterruptOnSignal:
     def _handle(self, signum, frame):
         raise Interrupted(signum)
 
-    def install(self) -> "InterruptOnSignal":
-        import signal
-        for name in self.SIGNALS:
-            sig = getattr(signal, name)
-            self.previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def restore(self) -> None:
-        import signal
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
-        self.previous = {}
 
 
 def _checked_plan(args):
