@@ -43,7 +43,7 @@ HUGE = {  # scenes that pass the schema and the physics, then would exhaust the 
     "batches": {"sampler": {"batches": 1000000001}},
     "trace_draws": {"sampler": {"trace_draws": 1000000000000}},
     "chains": {"sampler": {"chains": 100000000}},
-    "width": {"packing": {"width": 200001}},
+    "width": {"packing": {"width": 100001}},  # the largest width the schema accepts
     "layers": {"packing": {"layers": 2000}},
 }
 
