@@ -110,7 +110,19 @@ TABLE_NOTES = ("rhat: split R-hat from the Welford batches; rank rhat, tail rhat
 
 def verdict_line(run) -> str:
     """The run's verdict (the same line the run ended with), with how to extend it where it did not converge."""
+    return report_verdict(run)[1]
+
+
+def report_verdict(run):
+    """``(Verdict, line)`` of a run, from its warnings and those its stored data shows (:func:`verdict_warnings`).
+
+    The summary, the HTML banner and the figures' mark all read this one verdict.
+    """
     v = run_verdict(run, verdict_warnings(run))
+    return v, _verdict_text(run, v)
+
+
+def _verdict_text(run, v) -> str:
     if v.converged:
         return v.line()
     if run.stop_reason == "signal":
@@ -429,8 +441,8 @@ def report_figures(run, qmodel=False) -> tuple[list, list]:
         made = {"G_profiles": fig_profiles(run, qmodel), "G_map": fig_field(run, "G"),
                 "G_err_map": fig_field(run, "G_err"), "broadening": fig_broadening(run),
                 "convergence_maps": fig_maps(run), "traces_and_ranks": fig_traces(run), "autocorrelation": acf_fig}
-    if not run_verdict(run).converged:
-        line = verdict_line(run)
+    verdict, line = report_verdict(run)
+    if not verdict.converged:
         for fig in made.values():
             if fig is not None:
                 mark_not_converged(fig, line)
@@ -654,8 +666,8 @@ def _html(run, text, figures, images, acf_notes) -> str:
         + _cell(r["ess_bulk"], ".0f", bulk_ess_too_small(r["ess_bulk"]))
         + f"<td>{_fmt(r['tau'], '.1f')}</td><td>{_width(r)}</td></tr>" for r in rows)
     ident = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in identity(run))
-    verdict = run_verdict(run, verdict_warnings(run))
-    line = html.escape(verdict_line(run))
+    verdict, line = report_verdict(run)
+    line = html.escape(line)
     banner = f"<p class='ok' id='verdict'><b>{line}</b></p>" if verdict.converged else \
         f"<div class='warn' id='verdict'><b>{line}</b></div>"
     if warn:
