@@ -48,6 +48,7 @@ SCHEMA = {
         "mu": (_NUM, _model_default(RectangularPacking, "mu")),
         "angle": (_NUM, _model_default(RectangularPacking, "angle")),
         "floor": ((str,), _model_default(HexagonalPacking, "floor")),
+        "free_variable": ((str,), _model_default(RectangularPacking, "free_variable")),
         "file": ((str,), REQUIRED),  # network: the network file (docs/networks.md)
     },
     "load": {
@@ -97,7 +98,8 @@ BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
-LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs"}
+LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
+              "packing.free_variable": "Ta"}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.
 QUIET_KEYS = {"packing.floor": "pegs"}

@@ -191,8 +191,28 @@ def test_matrices_stay_sparse_at_L20_with_the_known_column_counts():
     for Q in (P, R):
         assert sp.issparse(Q.A) and Q.A.format == "csc" and sp.issparse(Q.C) and sp.issparse(Q.D)
     assert np.diff(P.A.indptr).mean() == pytest.approx(84.95)
-    assert np.diff(R.A.indptr).mean() == pytest.approx(194.0)
+    assert np.diff(R.A.indptr).mean() == pytest.approx(308.0)  # the half-difference's cone: wider than Ta's
+    assert np.diff(rectangular_packing(20, free_variable="Ta").A.indptr).mean() == pytest.approx(194.0)
+    for Q in (R, rectangular_packing(20, free_variable="Ta")):  # size() estimates the count within 5%
+        assert abs(Q.packing.size().nnz_A / Q.A.nnz - 1) < 0.05
     assert P.A.nnz < 0.05 * P.A.shape[0] * P.A.shape[1]
+
+
+def test_both_free_variables_give_the_same_forces_at_the_same_point():
+    """``u = (Ta - Tb)/2`` and ``Ta`` are two coordinates of one polytope: the map between them is triangular.
+
+    Map a random interior point of the ``Ta`` system to the half-difference system (``u = (Ta - Tb)/2`` read
+    from its forces) and check every force and slack agrees; a wrong map (``u = Ta``) must not.
+    """
+    A = rectangular_packing(4, mu=0.5, free_variable="Ta")
+    B = rectangular_packing(4, mu=0.5)
+    rng = np.random.default_rng(3)
+    t = 0.05 * rng.standard_normal(A.dim)
+    f = A.D @ t + A.d0
+    u = 0.5 * (f[1::4] - f[3::4])
+    np.testing.assert_allclose(B.D @ u + B.d0, f, atol=1e-12)
+    np.testing.assert_allclose(B.slack(u), A.slack(t), atol=1e-12)
+    assert np.abs(B.D @ t + B.d0 - f).max() > 1e-3  # the wrong map
 
 
 def test_a_parameter_moves_only_forces_at_or_below_its_layer():

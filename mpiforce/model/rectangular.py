@@ -1,8 +1,12 @@
 """Rectangular packing of frictional grains (docs/model.md, "Rectangular packing").
 
-Free parameter: the tangential force ``Ta`` of every grain's lower-left
-contact (the paper's ``T_4``).  Dimension ``L M``; two Coulomb rows per
-contact, so ``4 L M`` rows.
+Free parameter of every grain, by default, the half-difference
+``u = (Ta - Tb) / 2`` of its two tangential forces (``free_variable =
+"half-difference"``), or the tangential force ``Ta`` of its lower-left contact
+(the paper's ``T_4``; ``free_variable = "Ta"``).  Both describe the same
+polytope and the same uniform measure; they differ in which forces a
+coordinate step moves (docs/model.md, "The free variable").  Dimension
+``L M``; two Coulomb rows per contact, so ``4 L M`` rows.
 """
 
 from __future__ import annotations
@@ -38,6 +42,14 @@ class RectangularPacking:
     floor : str
         ``"pegs"`` only: a flat frictionless floor is refused, because it is
         not well-posed for this packing (docs/boundaries.md, "Flat floor").
+    free_variable : str
+        Each grain's coordinate: ``"half-difference"`` (``u = (Ta - Tb)/2``, the
+        default) or ``"Ta"``.  With ``u`` a coordinate step changes one grain's
+        two tangential forces in opposite directions and leaves their sum, the
+        tangential thrust the grains below feel, unchanged; with ``Ta`` the sum
+        changes too and the step spreads down a cone of grains, so its chord is
+        cut by every constraint in that cone.  ``studies/results/`` holds the
+        measured autocorrelation times of both.
     """
 
     layers: int
@@ -45,9 +57,11 @@ class RectangularPacking:
     mu: float = 0.5
     angle: float = 45.0
     floor: str = "pegs"
+    free_variable: str = "half-difference"
 
     kind: ClassVar[str] = "rectangular"
     force_names: ClassVar[tuple] = ("Na", "Ta", "Nb", "Tb")
+    FREE_VARIABLES: ClassVar[tuple] = ("half-difference", "Ta")
 
     def __post_init__(self):
         object.__setattr__(self, "width", lattice_width(self.layers, self.width))
@@ -61,6 +75,9 @@ class RectangularPacking:
             raise ParameterError("floor", "{floor} = %r: a flat floor is not well-posed for the rectangular packing "
                                  "(a bottom grain has 3 balance equations and one vertical reaction, and no side "
                                  "contacts; docs/boundaries.md, 'Flat floor'); only 'pegs'" % (self.floor,))
+        if self.free_variable not in self.FREE_VARIABLES:
+            raise ParameterError("free_variable", "{free_variable} = %r: must be one of %s"
+                                 % (self.free_variable, ", ".join(map(repr, self.FREE_VARIABLES))))
         if not 0 < self.angle < 90:
             raise ParameterError("angle", f"{{angle}} must lie strictly between 0 and 90 degrees, got {self.angle!r}")
         if self.mu < 0:
@@ -88,11 +105,13 @@ class RectangularPacking:
         return math.tan(math.radians(self.angle)) / 2
 
     def size(self) -> PolytopeSize:
-        """``d = L M``, ``m = 4 L M``; a change of ``Ta`` spreads in a cone below it, so ``A`` has about
-        ``(3.3 L^2 + 0.33 L^3) M`` nonzeros (at most ``m d``); ``C`` and ``D`` have fewer."""
+        """``d = L M``, ``m = 4 L M``; a change of a grain's free variable spreads in a cone below it, so ``A``
+        has about ``(3.3 L^2 + 0.33 L^3) M`` nonzeros with ``Ta`` and ``(2.2 L^2 + 0.66 L^3) M`` with the
+        half-difference (fitted to the counts at L = 10 and 20; at most ``m d``); ``C`` and ``D`` have fewer."""
         L, M = self.layers, self.width
         d, m = L * M, 4 * L * M
-        nnz = min(round((3.3 * L * L + 0.33 * L ** 3) * M), m * d)
+        a, b = (3.3, 0.33) if self.free_variable == "Ta" else (2.2, 0.66)
+        nnz = min(round((a * L * L + b * L ** 3) * M), m * d)
         return PolytopeSize(dim=d, n_constraints=m, n_grains=L * M, n_forces=m, nnz_A=nnz, nnz_C=nnz, nnz_D=nnz)
 
     def polytope(self, load: Load) -> ForcePolytope:
@@ -112,7 +131,7 @@ class RectangularPacking:
         per_grain, w_rows = [], []
         up = None
         for i in range(L):
-            Ta = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
+            free = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
             if i == 0:
                 W = AffineLayer.constant(load.top(M), d)
                 Ux = tau = AffineLayer.constant(np.zeros(M), d)
@@ -125,6 +144,11 @@ class RectangularPacking:
                 tau = TbUL + TaUR
             w_rows.append(W.mat)
             passed = W + AffineLayer.constant(np.full(M, w), d) if w else W
+            # Torque balance fixes Ta + Tb = -tau; the free variable sets the rest.
+            if self.free_variable == "Ta":
+                Ta = free
+            else:  # u = (Ta - Tb) / 2
+                Ta = free - 0.5 * tau
             Tb = -tau - Ta
             diff = (-Ux - s * tau) * (1 / c)
             total = (passed - c * (Ta - Tb)) * (1 / s)
@@ -179,9 +203,11 @@ class RectangularPacking:
 
 def rectangular_packing(layers: int, width: int | None = None, *, mu: float = 0.5, angle: float = 45.0,
                         pressure: float = 1.0, overload: float = 3.0, gravity: float = 0.0,
-                        floor: str = "pegs") -> ForcePolytope:
+                        floor: str = "pegs", free_variable: str = "half-difference") -> ForcePolytope:
     """Force network ensemble of a periodic rectangular frictional packing.
 
-    Shorthand for ``RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))``.
+    Shorthand for ``RectangularPacking(layers, width, mu, angle, floor, free_variable).polytope(Load(overload,
+    pressure, gravity))``.
     """
-    return RectangularPacking(layers, width, mu, angle, floor).polytope(Load(overload, pressure, gravity))
+    return RectangularPacking(layers, width, mu, angle, floor, free_variable).polytope(
+        Load(overload, pressure, gravity))
