@@ -65,7 +65,7 @@ def main():
     ap.add_argument("--choices", nargs="+", default=["Ta", "Tb", "Na", "Nb", "Ta-Tb"])
     args = ap.parse_args()
     L = args.layers
-    P0 = rectangular_packing(L, overload=3.0, mu=0.5)
+    P0 = rectangular_packing(L, overload=3.0, mu=0.5, free_variable="Ta")  # the choices are built from Ta's system
     rows = np.arange(P0.width, P0.layers * P0.width)
     rows = rows[np.diff(P0.C.indptr)[rows] > 0]
     lines = [f"Command: `nice -n 10 .venv/bin/python studies/free_variables.py --layers {L} --sweeps {args.sweeps} "

@@ -28,7 +28,9 @@ package before overrelaxation), ``overrelaxed`` (the package's default
 slow directions learned from each replica's burn-in: the rectangular default), ``random`` (random scan, plain), ``hopsy`` (hopsy's
 UniformCoordinateHitAndRunProposal on the polytope of ``mpiforce export``;
 benchmark only), ``dense`` (dense numpy hit-and-run), ``har``, ``ballwalk``.
-Ratios are taken within this one run.  Writes
+Rectangular only: ``overrelaxed_Ta``, ``slow_Ta``, ``hopsy_Ta`` run the same
+methods in the former coordinates (``packing.free_variable = "Ta"``; the
+default is the half-difference ``(Ta - Tb)/2``).  Ratios are taken within this one run.  Writes
 ``studies/results/speed_vs_error_{packing}_L{L}[_{tag}].{md,json,png}``.
 """
 
@@ -210,6 +212,14 @@ def main():
                  "dense": ("dense HAR", lambda: dense_runner(P)),
                  "har": ("mpiforce HAR", lambda: mpiforce_runner(P, "hit-and-run")),
                  "ballwalk": ("mpiforce ball walk", lambda: mpiforce_runner(P, "ball-walk"))}
+    if args.packing == "rectangular":  # the same methods in the former coordinates (packing.free_variable = "Ta")
+        P_Ta = rectangular_packing(L, overload=3.0, mu=0.5, free_variable="Ta")
+        factories.update({
+            "overrelaxed_Ta": (f"mpiforce CHRR in Ta (q = {q})",
+                               lambda: mpiforce_runner(P_Ta, chrr, overrelaxation=q)),
+            "slow_Ta": (f"mpiforce CHRR in Ta (q = {q}, {K} slow directions; 0.2.0's default)",
+                        lambda: mpiforce_runner(P_Ta, chrr, overrelaxation=q, slow_directions=K)),
+            "hopsy_Ta": ("hopsy CHRR in Ta", lambda: hopsy_runner(P_Ta))})
     rows = observables(P)
     results = {}
     for key in args.methods:

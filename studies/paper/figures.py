@@ -66,7 +66,8 @@ def fig1(runs, out, precision):
         pk = dict(run.scene["packing"])
         P = (hexagonal_packing(run.L, pk.get("width"), lateral=pk.get("lateral", 1.0), overload=run.F)
              if kind == "hexagonal" else
-             rectangular_packing(run.L, pk.get("width"), mu=pk["mu"], angle=pk.get("angle", 45.0), overload=run.F))
+             rectangular_packing(run.L, pk.get("width"), mu=pk["mu"], angle=pk.get("angle", 45.0), overload=run.F,
+                                 free_variable=pk.get("free_variable", "Ta")))  # absent: written before 0.3.0
         f = P.forces(run.final_t[0])
         dz = P.packing.layer_spacing
         X, Y = P.x, -np.arange(P.layers)[:, None] * dz * np.ones((1, P.width))
