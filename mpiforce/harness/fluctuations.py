@@ -40,6 +40,7 @@ import scipy.sparse as sp
 
 from ..analysis.profile import centre, crossing, first_sign_change, lattice_line
 from ..chains import merge_many, run_chains
+from ..errors import SceneError
 from ..model import ForcePolytope, horizontal_fluctuation
 
 # Spawn key of these chains, apart from the loaded (0) and reference (1) chains of ``mpiforce run``;
@@ -50,12 +51,10 @@ DELTA_READINGS = {"std": 1.0, "range": 2.0 * np.sqrt(3.0)}
 
 
 def horizontal_forces(P):
-    """``(D_h, d0_h)``: the horizontal contact force ``h`` of every grain (hexagonal), flat over ``(i, j)``;
-    shapes (L*M, d) and (L*M,), NaN in ``d0_h`` where a slot holds no grain; ``None`` for packings without ``h``."""
-    if "h" not in P.force_names:
-        return None
-    rows = np.arange(P.layers * P.width) * len(P.force_names) + P.force_names.index("h")
-    return sp.csr_array(P.D[rows]), P.d0[rows]
+    """``(D_h, d0_h)``: the horizontal contact force between neighbours in a layer of every grain (hexagonal: ``h``),
+    flat over ``(i, j)``; shapes (L*M, d) and (L*M,), NaN in ``d0_h`` where a slot holds no grain; ``None`` for
+    packings without one (:meth:`~mpiforce.model.Packing.horizontal_forces`)."""
+    return P.packing.horizontal_forces(P)
 
 
 def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progress=None):
@@ -69,7 +68,11 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     """
     P = plan.polytope(reference=reference)
     h = horizontal_forces(P)
-    blocks = [(P.C, P.w0), horizontal_fluctuation(P)] + ([h] if h is not None else [])
+    fluctuation = horizontal_fluctuation(P)
+    if fluctuation is None:
+        raise SceneError(f"the horizontal-force fluctuation is not defined for a {P.packing.describe()} (only for "
+                         "the lattices)")
+    blocks = [(P.C, P.w0), fluctuation] + ([h] if h is not None else [])
     both = P.with_observables(sp.vstack([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]))
     settings = dataclasses.replace(plan.sampler.chain_settings(), sweeps=sweeps, burn_in=max(1, sweeps // 10))
     rows = np.flatnonzero(np.isfinite(both.w0))

@@ -10,7 +10,7 @@ import numpy as np
 from ..analysis.bootstrap import BatchJackknife, ChainBootstrap
 from ..analysis.criteria import finite_max, finite_min
 from ..model import PACKINGS
-from ..store import read_result
+from ..store import read_network_file, read_result
 
 
 class RunFile:
@@ -65,9 +65,9 @@ class RunFile:
 
     @property
     def packing(self):
-        """The run's packing (:class:`~mpiforce.model.HexagonalPacking` or ``RectangularPacking``), from its scene."""
+        """The run's packing (a :class:`~mpiforce.model.Packing`), from its scene (a network's file read again)."""
         values = dict(self.scene["packing"])
-        return PACKINGS[values.pop("kind")](**values)
+        return PACKINGS[values.pop("kind")].from_parameters(values, read_network_file)
 
     def bootstrap(self, fn, n: int, rng):
         """``fn(G)`` and its standard deviation over ``n`` chain-bootstrap resamples."""

@@ -20,11 +20,13 @@ from .lattice import grain_positions  # noqa: E402
 from .load import Load  # noqa: E402
 from .network import Network, NetworkLoad, NetworkPacking, NetworkPolytope, network_packing  # noqa: E402
 from .observables import horizontal_fluctuation  # noqa: E402
+from .packing import Packing, missing_members  # noqa: E402
 from .polytope import ForcePolytope, PolytopeSize  # noqa: E402
 from .rectangular import RectangularPacking, rectangular_packing  # noqa: E402
 
+# Every packing, by its scene's packing.kind; each meets the Packing protocol (tests/test_packing.py).
 PACKINGS = {cls.kind: cls for cls in (HexagonalPacking, RectangularPacking, NetworkPacking)}
 
 __all__ = ["MODEL_VERSION", "PACKINGS", "ForcePolytope", "HexagonalPacking", "PolytopeSize", "Load", "Network",
-           "NetworkLoad", "NetworkPacking", "NetworkPolytope", "RectangularPacking", "grain_positions",
-           "hexagonal_packing", "horizontal_fluctuation", "network_packing", "rectangular_packing"]
+           "NetworkLoad", "NetworkPacking", "NetworkPolytope", "Packing", "RectangularPacking", "grain_positions",
+           "hexagonal_packing", "horizontal_fluctuation", "missing_members", "network_packing", "rectangular_packing"]

@@ -35,6 +35,8 @@ from ..errors import ParameterError
 from .lattice import (check_choice, check_magnitude, check_positive, grain_positions, lattice_width,
                       translation_invariant_baseline)
 from .load import Load
+from .observables import force_rows, side_force_difference, walled_side_forces
+from .packing import LatticeMembers
 from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, deepest_interior_point, slack_map, split_affine
 
 SQRT3 = math.sqrt(3.0)
@@ -44,7 +46,7 @@ FLOORS = ("pegs", "flat")
 
 
 @dataclass(frozen=True)
-class HexagonalPacking:
+class HexagonalPacking(LatticeMembers):
     """A hexagonal packing of frictionless grains, validated.
 
     Attributes
@@ -120,11 +122,6 @@ class HexagonalPacking:
         """Forces owned by one grain: ``h, a, b``; between walls ``wall`` (the wall's push on an edge grain);
         on a flat floor ``floor`` (its vertical reaction on a bottom grain)."""
         return ("h", "a", "b") + (("wall",) if self.walls else ()) + (("floor",) if self.flat else ())
-
-    @property
-    def dim(self) -> int:
-        """Number of free parameters ``d``."""
-        return self.size().dim
 
     def grains(self) -> np.ndarray:
         """Which slots of the ``(L, M)`` grid hold a grain, shape (L, M): all but ``j = M-1`` of odd walled layers."""
@@ -473,6 +470,15 @@ class HexagonalPacking:
         vals += [1.0] * int(side.sum())
         S = sp.csr_array((vals, (rows, cols)), shape=(M, 3 * M))
         return AffineLayer(S @ sp.vstack([h.mat, a.mat, b.mat], format="csr"))
+
+    def horizontal_fluctuation(self, polytope) -> tuple:
+        """``h[i, j] - h[i, j-1]`` of every grain; between walls, ``right - left`` with a wall's force standing in
+        for an edge grain's missing neighbour (:func:`~mpiforce.model.horizontal_fluctuation`)."""
+        return walled_side_forces(polytope) if self.walls else side_force_difference(polytope)
+
+    def horizontal_forces(self, polytope) -> tuple:
+        """``h``, the contact of every grain with its right-hand neighbour in its layer (NaN where none)."""
+        return force_rows(polytope, "h")
 
     def contacts(self) -> np.ndarray:
         """Which of each grain's forces exist, shape (L, M, len(force_names)).

@@ -29,8 +29,8 @@ not in a grain's light cone has a zero coefficient); coefficients below
 
 The packing interface
 ---------------------
-:class:`NetworkPacking` answers what the lattices' packings answer, so the
-run, the store and the analysis take it unchanged:
+:class:`NetworkPacking` meets the :class:`~mpiforce.model.Packing` protocol the
+lattices meet, so the run, the store and the analysis take it unchanged:
 
 - ``kind`` (``"network"``), ``force_names`` (``("N",)`` or ``("N", "T")``);
 - ``layers`` (1) and ``width`` (``n``): the run's ``(L, M)`` grid of ``W`` is
@@ -41,8 +41,13 @@ run, the store and the analysis take it unchanged:
   built), ``is_single_point()``, ``exact_baseline(load)`` (None: no
   symmetry fixes ``<W>``; the reference ensemble is sampled);
 - ``polytope(load)`` -> :class:`NetworkPolytope`;
-- ``recorded_rows()``: every grain's ``W``, then every force, and
-  ``response_rows()``: the ``W`` rows a target run's ``G_err`` is judged on.
+- ``recorded_rows(depths)``: every grain's ``W``, then every force, and
+  ``response_rows()``: the ``W`` rows a target run's ``G_err`` is judged on;
+- ``network`` (the arrays, stored with the run), ``identity()`` (the file's
+  digest, which a checkpoint must match), ``from_parameters`` (the scene's
+  ``file`` read by the store's reader), ``load_class`` (:class:`NetworkLoad`);
+- ``horizontal_fluctuation`` and ``horizontal_forces``: None (the paper's
+  variable is defined on its lattices).
 """
 
 from __future__ import annotations
@@ -339,8 +344,40 @@ class NetworkPacking:
         names += [f"s{k} (grain {g})" for k, g in enumerate(net.supports)]
         return [f"{q} {name}" for q in self.force_names for name in names]
 
+    load_class: ClassVar[type] = NetworkLoad
+
+    @classmethod
+    def from_parameters(cls, parameters: dict, read_file) -> "NetworkPacking":
+        """The network of ``parameters["file"]``, read by ``read_file`` (the store's reader), with its ``mu``."""
+        path = str(parameters["file"])
+        return cls(file=path, mu=parameters["mu"], network=Network.from_arrays(read_file(path)))
+
+    def describe(self) -> str:
+        return f"network of {self.width} grains, {self.n_contacts} contacts and supports, mu = {self.mu:g}"
+
+    @property
+    def dim(self) -> int:
+        """Number of free parameters ``d`` (the null space of the equilibrium equations)."""
+        return self._basis().Z.shape[1]
+
     def grains(self) -> np.ndarray:
         return np.ones((1, self.width), bool)
+
+    def contacts(self) -> np.ndarray:
+        """Every force of ``D`` exists (one per contact and support, and a tangential one with friction), (n_forces,)."""
+        return np.ones(self.n_forces, bool)
+
+    def identity(self) -> dict:
+        """The file's contents, not only its name: a checkpoint of another network is refused."""
+        return {"network_sha256": self.network.digest()}
+
+    def horizontal_fluctuation(self, polytope) -> None:
+        """None: the paper's variable is defined on its lattices only."""
+        return None
+
+    def horizontal_forces(self, polytope) -> None:
+        """None: a network's contacts are not arranged in layers."""
+        return None
 
     def positions(self) -> np.ndarray:
         """``x`` of every grain, shape (1, n)."""
@@ -354,8 +391,8 @@ class NetworkPacking:
         """None: no symmetry fixes ``<W>`` of a network; the reference ensemble is sampled."""
         return None
 
-    def recorded_rows(self) -> np.ndarray:
-        """Every grain's ``W`` (rows ``0..n-1``), then every force (rows ``n..n+n_f-1``)."""
+    def recorded_rows(self, depths=(1,)) -> np.ndarray:
+        """Every grain's ``W`` (rows ``0..n-1``), then every force (rows ``n..n+n_f-1``); ``depths`` is (1,)."""
         return np.arange(self.width + self.n_forces)
 
     def response_rows(self, rows) -> np.ndarray:

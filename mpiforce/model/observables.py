@@ -18,6 +18,9 @@ def horizontal_fluctuation(polytope):
       even layer's edge grain, and an odd layer's edge grain has one side contact only;
     - rectangular: ``Ta[i, j]``, the tangential force of its lower-left contact.
 
+    The packing defines it (:meth:`~mpiforce.model.Packing.horizontal_fluctuation`);
+    a packing that defines none (a contact network) gives None.
+
     Returns
     -------
     D_fl : scipy.sparse.csr_array, shape (L*M, d)
@@ -25,22 +28,31 @@ def horizontal_fluctuation(polytope):
         The variable is ``D_fl t + d0_fl``, flat over ``(i, j)``; NaN in
         ``d0_fl`` where a slot holds no grain.
     """
-    P = polytope
+    return polytope.packing.horizontal_fluctuation(polytope)
+
+
+def force_rows(P, name: str):
+    """``(D_q, d0_q)``: the force ``name`` of every grain slot, flat over ``(i, j)``; shapes (L*M, d), (L*M,).
+
+    For a packing whose rows of ``D`` are its grain slots' forces in the order of ``force_names``
+    (the lattices); NaN in ``d0_q`` where the slot has no such force.
+    """
+    rows = np.arange(P.layers * P.width) * len(P.force_names) + P.force_names.index(name)
+    return sp.csr_array(P.D[rows]), P.d0[rows]
+
+
+def side_force_difference(P):
+    """``h[i, j] - h[i, j-1]`` of every grain of a periodic hexagonal packing (docs/model.md)."""
     n = P.layers * P.width
     per = len(P.force_names)
-    if P.packing.kind == "hexagonal" and "wall" in P.force_names:
-        return _walled_side_forces(P)
-    if P.packing.kind == "hexagonal":
-        h = P.D[np.arange(n) * per]
-        h0 = P.d0[np.arange(n) * per]
-        left = ((np.arange(n).reshape(P.layers, P.width) - 1) % P.width + np.arange(P.layers)[:, None] * P.width)
-        left = left.ravel()
-        return sp.csr_array(h - h[left]), h0 - h0[left]
-    ta = P.force_names.index("Ta")
-    return sp.csr_array(P.D[np.arange(n) * per + ta]), P.d0[np.arange(n) * per + ta]
+    h = P.D[np.arange(n) * per]
+    h0 = P.d0[np.arange(n) * per]
+    left = ((np.arange(n).reshape(P.layers, P.width) - 1) % P.width + np.arange(P.layers)[:, None] * P.width)
+    left = left.ravel()
+    return sp.csr_array(h - h[left]), h0 - h0[left]
 
 
-def _walled_side_forces(P):
+def walled_side_forces(P):
     """``right - left`` side force of every grain of a walled box (docs/boundaries.md)."""
     L, M, per = P.layers, P.width, len(P.force_names)
     row = np.arange(L * M * per).reshape(L, M, per)

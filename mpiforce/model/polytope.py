@@ -10,9 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
+
+if TYPE_CHECKING:
+    from .packing import Packing
 
 
 @dataclass(frozen=True)
@@ -44,8 +48,9 @@ class ForcePolytope:
         A strictly interior point.
     x : ndarray, shape (L, M)
         Horizontal position of each grain relative to the loaded one; NaN in an empty slot.
-    packing : HexagonalPacking or RectangularPacking
-    load : Load
+    packing : Packing
+        The packing that built it (:class:`~mpiforce.model.Packing`).
+    load : Load or NetworkLoad
     W_from_slack : tuple or None
         ``(E, e0)`` with ``W = E (A t + b) + e0``, ``E`` a sparse CSR of
         shape (L*M, m) with a few nonzeros per row (the forces just above a
@@ -62,7 +67,7 @@ class ForcePolytope:
     d0: np.ndarray
     t0: np.ndarray
     x: np.ndarray
-    packing: object
+    packing: Packing
     load: object
     W_from_slack: tuple | None = None
 

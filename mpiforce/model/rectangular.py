@@ -17,11 +17,13 @@ import scipy.sparse as sp
 from ..errors import ParameterError
 from .lattice import check_magnitude, grain_positions, lattice_width, translation_invariant_baseline
 from .load import Load
+from .observables import force_rows
+from .packing import LatticeMembers
 from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, slack_map, split_affine
 
 
 @dataclass(frozen=True)
-class RectangularPacking:
+class RectangularPacking(LatticeMembers):
     """A periodic rectangular packing of frictional grains, validated.
 
     Attributes
@@ -77,6 +79,18 @@ class RectangularPacking:
     def grains(self) -> np.ndarray:
         """Every slot of the ``(L, M)`` grid holds a grain (periodic sides), shape (L, M)."""
         return np.ones((self.layers, self.width), bool)
+
+    def positions(self) -> np.ndarray:
+        """``x`` of every grain relative to the loaded one, shape (L, M)."""
+        return grain_positions(self.layers, self.width)
+
+    def contacts(self) -> np.ndarray:
+        """Every grain has its four forces ``(Na, Ta, Nb, Tb)``, shape (L, M, 4)."""
+        return np.ones((self.layers, self.width, len(self.force_names)), bool)
+
+    def horizontal_fluctuation(self, polytope) -> tuple:
+        """``Ta[i, j]``, the tangential force of every grain's lower-left contact (the paper's ``T_4``)."""
+        return force_rows(polytope, "Ta")
 
     def exact_baseline(self, load: Load) -> np.ndarray:
         """``<W[i, j]>_p = p + i w``: translation invariance of the periodic packing; shape (L, M)."""

@@ -177,7 +177,7 @@ def _network_observables(geometry, results, pooled, packing) -> None:
         chains = pooled.chains[e] if e < len(pooled.chains) else []
         draws = min((ch.trace.n_draws for ch in chains), default=0)
         if draws > 0 and c:
-            rows = np.asarray(packing.recorded_rows())
+            rows = np.asarray(packing.recorded_rows((1,)))
             cols = np.flatnonzero((rows >= n) & (rows < n + c))
             traces = np.array([ch.trace.values[:draws][:, cols] for ch in chains])
             edges, ens.P_f, ens.P_f_err = network_analysis.histograms(traces)
@@ -186,7 +186,7 @@ def _network_observables(geometry, results, pooled, packing) -> None:
 
 def _network_geometry(packing):
     """A network run's :class:`~mpiforce.store.NetworkGeometry`; None for a lattice."""
-    if packing.kind != "network":
+    if packing.network is None:
         return None
     net = packing.network
     return NetworkGeometry(position=net.position, radius=net.radius, external=net.external, contacts=net.contacts,

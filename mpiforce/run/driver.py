@@ -196,10 +196,7 @@ def _target_verdict(plan, pooled, rows):
     """Whether a target run may stop after this round, a one-line account of why not, and the worst ``G_err``."""
     loaded, reference = pooled.summaries
     _, G_err = response(loaded, reference, plan.load.overload)
-    if plan.packing.kind == "network":
-        deep = plan.packing.response_rows(rows)  # every grain's W; not the forces
-    else:
-        deep = rows >= plan.packing.width  # depth 1 is the load itself
+    deep = plan.packing.response_rows(rows)  # a lattice: below depth 1 (the load itself); a network: every W
     worst_err = float(np.max(G_err[deep])) if deep.any() else 0.0  # NaN where one cannot be computed: not reached
     rhats, ess = rhats_and_bulk_ess(pooled)
     return (*target_verdict(worst_err, plan.sampler.target_G_err, rhats, ess), worst_err)
@@ -215,10 +212,7 @@ def _extended_to(plan) -> str:
 
 def _model_stage(plan) -> str:
     """What the first start-up stage says: the packing being built."""
-    p = plan.packing
-    if p.kind == "network":
-        return f"building the model (network of {p.width} grains, {p.n_contacts} contacts and supports, mu = {p.mu:g})"
-    return f"building the model ({plan.scene.kind} L = {p.layers}, M = {p.width})"
+    return f"building the model ({plan.packing.describe()})"
 
 
 def _show_target(progress, plan, worst_err, until, ends, n_sampled, round_no) -> None:

@@ -16,14 +16,15 @@ import numpy as np
 
 from ..chains import ChainSettings
 from ..errors import ParameterError, SceneError
-from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, Network, NetworkLoad, NetworkPacking
+from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, NetworkPacking, Packing
 from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
 from ..store import read_network_file
 
 # sampler.slow_directions by packing, chosen by measurement (studies/results/overrelaxation.md): with
 # q = 0.95, 8 tICA directions gave 3.25x (L = 10) and 2.2x (L = 14) the worst grain's efficiency on the
 # rectangular packing, but 1.24x (L = 10) and 0.80x (L = 20) on the hexagonal one.
-SLOW_DIRECTIONS = {"rectangular": 8, "hexagonal": 0, "network": 0}  # network: not measured yet
+# A kind not listed (the network, or a new packing) has none until measured.
+SLOW_DIRECTIONS = {"rectangular": 8, "hexagonal": 0}
 
 # Bumped whenever the checkpoint's contents change.
 CHECKPOINT_FORMAT = 2  # 2: chains carry their slow directions and burn-in pilot
@@ -154,8 +155,9 @@ class RunPlan:
     Attributes
     ----------
     name : str
-    packing : HexagonalPacking or RectangularPacking
-    load : Load
+    packing : Packing
+        Any packing (:class:`~mpiforce.model.Packing`); the plan asks only its protocol's members.
+    load : Load or NetworkLoad
     sampler : SamplerPlan
     output : OutputPlan
     scene : Scene
@@ -163,7 +165,7 @@ class RunPlan:
     """
 
     name: str
-    packing: object
+    packing: Packing
     load: Load
     sampler: SamplerPlan
     output: OutputPlan
@@ -187,11 +189,7 @@ class RunPlan:
 
         A network records every grain's ``W``, then every force (rows ``n..``; :class:`~mpiforce.model.NetworkPacking`).
         """
-        if self.packing.kind == "network":
-            return self.packing.recorded_rows()
-        M = self.packing.width
-        present = self.packing.grains()
-        return np.concatenate([(z - 1) * M + np.flatnonzero(present[z - 1]) for z in self.sampler.depths])
+        return self.packing.recorded_rows(self.sampler.depths)
 
     def identity(self) -> dict:
         """What a checkpoint or a finished output must match to belong to this run.
@@ -201,10 +199,8 @@ class RunPlan:
         """
         values = {k: v for k, v in self.scene.values.items()
                   if not k.startswith("output.") and not (k in LATER_KEYS and v == LATER_KEYS[k])}
-        out = {"format": CHECKPOINT_FORMAT, "model_version": MODEL_VERSION, "scene": values}
-        if self.packing.kind == "network":  # the file's contents, not only its name
-            out["network_sha256"] = self.packing.network.digest()
-        return out
+        return {"format": CHECKPOINT_FORMAT, "model_version": MODEL_VERSION, "scene": values,
+                **self.packing.identity()}
 
     def memory_need(self, ranks: int = 1) -> MemoryNeed:
         """What one of ``ranks`` ranks needs, from the scene alone (nothing is built).
@@ -216,7 +212,7 @@ class RunPlan:
         size = self.packing.size()
         s = self.sampler
         sampled = 0 if self.packing.is_single_point() else (2 if s.baseline == "sampled" else 1)
-        n_obs = len(self.recorded_rows) if self.packing.kind == "network" else len(s.depths) * self.packing.width
+        n_obs = len(self.recorded_rows)
         local = -(-s.chains // ranks)
         f8 = 8
         point = (3 * size.dim + 2 * size.n_constraints) * f8 + 4096  # t, slack, work arrays, the Chain object
@@ -256,24 +252,20 @@ def plan_scene(scene: Scene) -> RunPlan:
     SceneError
         For physics no ensemble satisfies, naming the scene's key.
     """
-    if scene.kind == "network":
-        packing = _model(lambda: network_from_file(scene["packing.file"], scene["packing.mu"]))
-        load = _model(lambda: NetworkLoad(**scene.section("load")))
-        return _resolved(scene, packing, load, {})
     cls = PACKINGS[scene.kind]
     packing_values = scene.section("packing")
     packing_values.pop("kind")
-    packing = _model(lambda: cls(**packing_values))
-    load = _model(lambda: Load(**scene.section("load")))
-    filled = {"packing.width": packing.width}
-    if scene.kind == "hexagonal":
-        filled["packing.lateral_sum"] = packing.lateral_sum
+    packing = _model(lambda: cls.from_parameters(packing_values, read_network_file))
+    load = _model(lambda: cls.load_class(**scene.section("load")))
+    # The packing's own defaults (width 2L + 1, the lateral sum of its sides) go into the scene's text.
+    filled = {f"packing.{key}": getattr(packing, key) for key, value in packing_values.items()
+              if value is None and getattr(packing, key, None) is not None}
     return _resolved(scene, packing, load, filled)
 
 
 def network_from_file(path, mu) -> NetworkPacking:
     """The network packing of a network file (:func:`~mpiforce.store.read_network_file`), checked by the model."""
-    return NetworkPacking(file=str(path), mu=mu, network=Network.from_arrays(read_network_file(path)))
+    return NetworkPacking.from_parameters({"file": path, "mu": mu}, read_network_file)
 
 
 def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
@@ -284,7 +276,7 @@ def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
     if baseline == "auto":
         baseline = "exact-symmetry" if packing.exact_baseline(load) is not None else "sampled"
     if s["slow_directions"] is None:
-        s["slow_directions"] = SLOW_DIRECTIONS[packing.kind] if s["method"] == "coordinate-hit-and-run" else 0
+        s["slow_directions"] = SLOW_DIRECTIONS.get(packing.kind, 0) if s["method"] == "coordinate-hit-and-run" else 0
         scene = scene.with_values(**{"sampler.slow_directions": s["slow_directions"]})
     depths = tuple(range(1, packing.layers + 1)) if s.get("layers") is None else tuple(s["layers"])
     sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
