@@ -23,7 +23,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from .chains import METHODS, SCANS, ChainSettings
+from .chains import DEFAULT_METHOD, METHODS, ChainSettings, all_options
 from .errors import SceneError
 from .model import PACKINGS, HexagonalPacking, Load, RectangularPacking
 
@@ -57,7 +57,7 @@ SCHEMA = {
         "grain": ((int,), REQUIRED),  # network: the loaded grain
     },
     "sampler": {
-        "method": ((str,), "coordinate-hit-and-run"),
+        "method": ((str,), DEFAULT_METHOD),
         "chains": ((int,), 4),
         "sweeps": ((int,), 2000),
         "burn_in": ((int,), 200),
@@ -68,15 +68,17 @@ SCHEMA = {
         "refresh_every": ((int,), _model_default(ChainSettings, "refresh_every")),
         "trace_draws": ((int,), _model_default(ChainSettings, "trace_draws")),
         "checkpoint_every": ((int,), 1000),
-        "scan": ((str,), _model_default(ChainSettings, "scan")),
-        "overrelaxation": (_NUM, _model_default(ChainSettings, "overrelaxation")),
-        "slow_directions": ((int,), None),  # by packing (mpiforce.run.plan.SLOW_DIRECTIONS), filled in by the plan
-        "slow_lag": ((int,), _model_default(ChainSettings, "slow_lag")),
+        # Then every sampler's own options, as it declares them (mpiforce.chains.samplers), and:
         "target_G_err": (_NUM, None),
         "max_sweeps": ((int,), None),
     },
     "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
+# The samplers' options (a None default is filled in by the plan: slow_directions by packing), by dotted key.
+SAMPLER_OPTIONS = {f"sampler.{name}": (option, methods) for name, (option, methods) in all_options().items()}
+_generic = list(SCHEMA["sampler"].items())
+SCHEMA["sampler"] = dict(_generic[:-2] + [(k[8:], (o.types, o.default)) for k, (o, _) in SAMPLER_OPTIONS.items()]
+                         + _generic[-2:])
 KINDS = tuple(PACKINGS)
 # Integers of a scene fit in 63 bits (numpy, numba and HDF5 hold them as int64); sweep counts, summed, in 2**53.
 INT_LIMIT = 2 ** 63 - 1
@@ -97,10 +99,11 @@ BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
-LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs"}
+LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
+              **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.
-QUIET_KEYS = {"packing.floor": "pegs"}
+QUIET_KEYS = {"packing.floor": "pegs", **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # The model's parameter names, and the scene keys that set them.
 PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
 
@@ -281,6 +284,18 @@ def _check_choice(key: str, value: str, choices) -> None:
                          f"{did_you_mean(value, choices)}")
 
 
+def _check_sampler_options(flat: dict, values: dict) -> None:
+    """Each sampler option as its sampler declares it: given only to a method that has it, and in its range."""
+    method = values["sampler.method"]
+    for key, (option, methods) in SAMPLER_OPTIONS.items():
+        if key in flat and method not in methods:
+            raise SceneError(f"{key} applies to {', '.join(methods)} only")
+        problem = option.problem(values[key])
+        if problem is not None:
+            did = did_you_mean(values[key], option.choices) if option.choices else ""
+            raise SceneError(f"{key} {problem}, got {short_repr(values[key])}{did}")
+
+
 def validate(flat: dict, default_name: str = "scene", allow_reference: bool = False) -> Scene:
     """Check a flat ``{dotted key: value}`` mapping and fill in defaults."""
     known = {(f"{s}.{k}" if s else k): spec for s, keys in SCHEMA.items() for k, spec in keys.items()}
@@ -333,18 +348,11 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
         raise SceneError("load.overload must not be 0: the response G needs F != 0")
     for key, low in (("sampler.chains", 1), ("sampler.sweeps", 1), ("sampler.burn_in", 0),
                      ("sampler.batches", 2), ("sampler.refresh_every", 1), ("sampler.seed", 0),
-                     ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1), ("sampler.slow_directions", 0),
-                     ("sampler.slow_lag", 1)):
+                     ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1)):
         if values[key] is not None and values[key] < low:
             raise SceneError(f"{key} must be >= {low}, got {values[key]}")
     _check_choice("sampler.method", values["sampler.method"], METHODS)
-    _check_choice("sampler.scan", values["sampler.scan"], SCANS)
-    for key in ("sampler.scan", "sampler.overrelaxation", "sampler.slow_directions", "sampler.slow_lag"):
-        if key in flat and values["sampler.method"] != "coordinate-hit-and-run":
-            raise SceneError(f"{key} applies to coordinate-hit-and-run only")
-    q = values["sampler.overrelaxation"]
-    if not math.isfinite(q) or not 0 <= q < 1:
-        raise SceneError(f"sampler.overrelaxation must lie in [0, 1) (the probability of a reflected step), got {q!r}")
+    _check_sampler_options(flat, values)
     _check_choice("sampler.baseline", values["sampler.baseline"], BASELINES)
     _check_choice("output.writer", values["output.writer"], WRITERS)
     for key in ("sampler.trace_draws",):

@@ -71,11 +71,11 @@ def main():
         lines.append(case(f"hex L=10 F={F}", P, args.sweeps))
         print(lines[-1], flush=True)
     for k in (0.01, 100.0):
-        lines.append(case(f"hex L=10 lateral={k}", hexagonal_packing(10, lateral=k), args.sweeps))
+        lines.append(case(f"hex L=10 lateral={k}", hexagonal_packing(10, lateral=k, overload=10.0), args.sweeps))
         print(lines[-1], flush=True)
     for L in (40, 60):
-        for build in (hexagonal_packing, rectangular_packing):
-            P = build(L)
+        for build, F in ((hexagonal_packing, 10.0), (rectangular_packing, 3.0)):
+            P = build(L, overload=F)
             lines.append(case(f"{P.packing.kind} L={L}", P, 200))
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             lines.append(f"| (peak RSS so far: {rss:.0f} MB; A has {P.A.nnz} nonzeros, {P.A.nnz / P.A.shape[0] / P.A.shape[1]:.2%} of m x d) "

@@ -198,7 +198,7 @@ def main():
         P, label = hexagonal_packing(L, overload=10.0), f"hexagonal L={L} F=10"
     else:
         P, label = rectangular_packing(L, overload=3.0, mu=0.5), f"rectangular L={L} F=3 mu=0.5"
-    q = ChainSettings("coordinate-hit-and-run", 1, 0, 0).overrelaxation
+    q = ChainSettings("coordinate-hit-and-run", 1, 0, 0).options["overrelaxation"]
     K = 8
     chrr = "coordinate-hit-and-run"
     factories = {"plain": ("mpiforce CHRR (q = 0)", lambda: mpiforce_runner(P, chrr)),

@@ -24,7 +24,7 @@ WALL_CASES = [dict(layers=4, width=9), dict(layers=5, width=7, lateral=1.5, over
 
 
 def walls(**kw):
-    return hexagonal_packing(sides="walls", **kw)
+    return hexagonal_packing(sides="walls", **{"overload": 10.0, **kw})
 
 
 def grain_sites(P):
@@ -152,7 +152,7 @@ def test_walled_dimension(L, M):
 
 def test_boundary_interior_points_are_strictly_interior():
     for P in (walls(layers=20, overload=10.0), walls(layers=5, width=9, gravity=0.3, overload=0.0),
-              hexagonal_packing(6, lateral_sum="global", gravity=0.3)):
+              hexagonal_packing(6, lateral_sum="global", gravity=0.3, overload=10.0)):
         assert np.min(P.slack(P.t0)) > 0.1
 
 
@@ -160,9 +160,9 @@ def test_walls_too_weak_to_hold_the_edges_are_refused():
     with pytest.raises(SceneError, match="lateral = 0.5 is too small for the walls"):
         walls(layers=6, width=13, lateral=0.5)
     with pytest.raises(SceneError, match="lateral_sum applies to periodic sides only"):
-        hexagonal_packing(3, sides="walls", lateral_sum="layer")
+        hexagonal_packing(3, sides="walls", lateral_sum="layer", overload=10.0)
     with pytest.raises(SceneError, match="sides must be one of"):
-        hexagonal_packing(3, sides="open")
+        hexagonal_packing(3, sides="open", overload=10.0)
     with pytest.raises(SceneError, match="no free force"):
         walls(layers=1, width=3)
 
@@ -182,7 +182,7 @@ def test_walled_exact_centroid_is_mirror_symmetric(kw):
         np.testing.assert_allclose(f[i, :n, 3], f[i, :n, 3][::-1], rtol=1e-9, atol=1e-9, equal_nan=True)
 
 
-@pytest.mark.parametrize("kw", [dict(layers=4), dict(layers=3, width=7, lateral=0.3, overload=-0.5),
+@pytest.mark.parametrize("kw", [dict(layers=4, overload=10.0), dict(layers=3, width=7, lateral=0.3, overload=-0.5),
                                 dict(layers=5, width=5, lateral=3.0, overload=100.0, gravity=0.5)])
 def test_global_lateral_sum_balance_and_one_sum(kw):
     P = hexagonal_packing(lateral_sum="global", **kw)

@@ -144,7 +144,7 @@ def test_force_starts_over(tmp_path, comm, scene_at):
 def test_chain_state_round_trips_through_arrays():
     from mpiforce import hexagonal_packing
     from mpiforce.chains import Chain, ChainRunner, ChainSettings
-    P = hexagonal_packing(3)
+    P = hexagonal_packing(3, overload=10.0)
     runner = ChainRunner(P, ChainSettings("ball-walk", 50, 10, 3, trace_draws=8), 0, np.arange(21))
     chain = runner.new_chain(2)
     runner.advance(chain, until=37)

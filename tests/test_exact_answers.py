@@ -40,8 +40,10 @@ def with_force_observables(P):
 def z_scores(P, exact, method, seed, sweeps, scan="systematic", overrelaxation=0.0, slow_directions=0,
              burn_in=500):
     rows = np.arange(P.C.shape[0])
-    settings = ChainSettings(method, sweeps, burn_in, seed, scan=scan, overrelaxation=overrelaxation,
-                             slow_directions=slow_directions)
+    # Options of coordinate moves only: the other methods have none (ChainSettings refuses them).
+    options = dict(scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions) \
+        if method == "coordinate-hit-and-run" else {}
+    settings = ChainSettings(method, sweeps, burn_in, seed, **options)
     res = run_chains(P, settings, range(4), 0, rows)
     s = summarize_chains(res)
     varying = s.mcse > 0
@@ -108,7 +110,7 @@ class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
 @pytest.mark.parametrize("seed", [11, 12])
 def test_negative_control_biased_sampler_is_caught(case, seed, monkeypatch):
     name, P, exact = case
-    monkeypatch.setitem(samplers_mod._SAMPLERS, "coordinate-hit-and-run", _BiasedCoordinate)
+    monkeypatch.setitem(samplers_mod.SAMPLERS, "coordinate-hit-and-run", _BiasedCoordinate)
     z, _ = z_scores(P, exact, "coordinate-hit-and-run", seed, 20000)
     assert np.max(np.abs(z)) > K_SIGMA, f"{name}: a biased sampler passed the 4-sigma test"
 

@@ -232,13 +232,13 @@ def test_flat_floor_sampled_mean_matches_the_exact_centroid():
 
 def test_flat_floor_refusals():
     with pytest.raises(SceneError, match="floor must be one of"):
-        hexagonal_packing(3, floor="sand")
+        hexagonal_packing(3, floor="sand", overload=10.0)
     with pytest.raises(SceneError, match="no free force"):
-        hexagonal_packing(1, floor="flat")
+        hexagonal_packing(1, floor="flat", overload=10.0)
     with pytest.raises(SceneError, match="no force network lies strictly inside"):
         hexagonal_packing(3, 7, floor="flat", overload=60.0)
     with pytest.raises(SceneError, match="a flat floor is not well-posed for the rectangular packing"):
-        rectangular_packing(4, floor="flat")
+        rectangular_packing(4, floor="flat", overload=3.0)
 
 
 def test_flat_floor_scene_key_identity_and_run(write_scene, tmp_path):

@@ -91,9 +91,10 @@ def test_rectangular_large_F_and_gravity():
     assert max(c.max_violation for c in out) <= VIOLATION_TOL and max(c.max_drift for c in out) <= DRIFT_TOL
 
 
-@pytest.mark.parametrize("build", [hexagonal_packing, rectangular_packing])
-def test_L60_stays_sparse_and_samples(build):
-    P = build(60)
+@pytest.mark.parametrize("build,F", [(hexagonal_packing, 10.0), (rectangular_packing, 3.0)],
+                         ids=["hexagonal_packing", "rectangular_packing"])
+def test_L60_stays_sparse_and_samples(build, F):
+    P = build(60, overload=F)
     assert P.dim > 3000
     nnz = np.diff(P.A.indptr)
     assert nnz.mean() < 0.05 * P.n_constraints  # a column is a light cone, not all m rows

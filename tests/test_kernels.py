@@ -31,7 +31,7 @@ def test_coordinate_step_lands_on_the_known_chord_point():
 
 
 def test_coordinate_step_touches_only_its_column():
-    P = hexagonal_packing(6)
+    P = hexagonal_packing(6, overload=10.0)
     A = P.A
     t = P.t0.copy()
     slack = P.slack(t)
@@ -111,7 +111,7 @@ def test_split_kernel_makes_the_same_moves_as_the_plain_one():
     """Positives-first columns and -1/a multipliers: the same chain up to rounding."""
     from mpiforce.chains.samplers import CoordinateHitAndRun
     from mpiforce.kernels.coordinate import coordinate_hit_and_run_split
-    P = rectangular_packing(5, mu=0.4)
+    P = rectangular_packing(5, mu=0.4, overload=3.0)
     s = CoordinateHitAndRun(P)
     rng = np.random.default_rng(0)
     coords, u = rng.integers(0, P.dim, 200), rng.random(200)  # rounding differences grow along a chain
@@ -141,7 +141,8 @@ def test_overrelaxed_step_reflects_through_the_chord_midpoint_and_is_its_own_inv
     np.testing.assert_allclose(t, [0.3, 0.5], atol=1e-15)
 
 
-@pytest.mark.parametrize("build", [lambda: hexagonal_packing(4, overload=8.0), lambda: rectangular_packing(4, mu=0.6)])
+@pytest.mark.parametrize("build", [lambda: hexagonal_packing(4, overload=8.0),
+                                   lambda: rectangular_packing(4, mu=0.6, overload=3.0)])
 def test_each_reflection_stays_inside_and_a_second_one_undoes_it(build):
     """At 300 points along a chain, on a random coordinate each: reflect, check, reflect back."""
     from mpiforce.chains import make_sampler
@@ -167,7 +168,7 @@ def test_each_reflection_stays_inside_and_a_second_one_undoes_it(build):
 
 def test_direction_chords_stay_inside_and_a_second_reflection_undoes_the_first():
     from mpiforce.kernels import direction_chords
-    P = rectangular_packing(4, mu=0.6)
+    P = rectangular_packing(4, mu=0.6, overload=3.0)
     rng = np.random.default_rng(3)
     U = rng.standard_normal((3, P.dim))
     U /= np.linalg.norm(U, axis=1)[:, None]

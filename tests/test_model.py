@@ -12,9 +12,9 @@ from mpiforce import SceneError, hexagonal_packing, rectangular_packing
 from mpiforce.analysis import lattice_line_response
 from mpiforce.harness import exact_centroid
 
-HEX_CASES = [dict(layers=4), dict(layers=3, width=7, lateral=0.3, overload=-0.5),
+HEX_CASES = [dict(layers=4, overload=10.0), dict(layers=3, width=7, lateral=0.3, overload=-0.5),
              dict(layers=5, width=5, lateral=3.0, overload=100.0, gravity=0.5)]
-RECT_CASES = [dict(layers=4), dict(layers=3, width=7, mu=0.9, angle=45.0, overload=-0.5),
+RECT_CASES = [dict(layers=4, overload=3.0), dict(layers=3, width=7, mu=0.9, angle=45.0, overload=-0.5),
               dict(layers=5, width=5, mu=0.2, angle=60.0, overload=100.0, gravity=0.5)]
 
 
@@ -90,7 +90,7 @@ def test_rectangular_balance_and_torque_on_sampled_networks(kw):
 
 def test_negative_control_balance_check_catches_a_wrong_sign():
     """The balance check fails for a network whose h sign is flipped."""
-    P = hexagonal_packing(3)
+    P = hexagonal_packing(3, overload=10.0)
     t = interior_points(P, 1)[0]
     D = P.D.tolil()
     D[0::3] = -D[0::3]  # flip every h
@@ -109,8 +109,8 @@ def test_sum_rule_every_layer(build, kw):
         np.testing.assert_allclose(sums, expect, rtol=1e-12, atol=1e-12 * (M * p + abs(F)))
 
 
-@pytest.mark.parametrize("build,kw,d", [(hexagonal_packing, dict(layers=3, width=3), 6),
-                                        (rectangular_packing, dict(layers=2, width=3, mu=0.5), 6),
+@pytest.mark.parametrize("build,kw,d", [(hexagonal_packing, dict(layers=3, width=3, overload=10.0), 6),
+                                        (rectangular_packing, dict(layers=2, width=3, mu=0.5, overload=3.0), 6),
                                         (hexagonal_packing, dict(layers=2, width=3, overload=-0.7, lateral=2.0), 4)])
 def test_exact_centroid_is_mirror_symmetric(build, kw, d):
     """The ensemble maps to itself under x -> -x, so the exact mean W does."""
@@ -126,11 +126,12 @@ def test_exact_centroid_is_mirror_symmetric(build, kw, d):
             assert W[i, j] == pytest.approx(W[i, k], rel=1e-9, abs=1e-9)
 
 
-@pytest.mark.parametrize("P", [hexagonal_packing(3, lateral=0.5), rectangular_packing(3, mu=0.9),
-                               rectangular_packing(2, mu=0.999, angle=45.0),
+@pytest.mark.parametrize("P", [hexagonal_packing(3, lateral=0.5, overload=10.0),
+                               rectangular_packing(3, mu=0.9, overload=3.0),
+                               rectangular_packing(2, mu=0.999, angle=45.0, overload=3.0),
                                hexagonal_packing(3, 5, overload=2.0, sides="walls"),
                                hexagonal_packing(4, 3, overload=0.5, sides="walls"),
-                               hexagonal_packing(3, 5, lateral_sum="global")],
+                               hexagonal_packing(3, 5, lateral_sum="global", overload=10.0)],
                          ids=["hex", "rect", "rect-mu-near-tan", "hex-walls-L3", "hex-walls-L4-M3", "hex-global"])
 def test_bounded_in_every_coordinate_direction(P):
     A = P.A.toarray()
@@ -143,7 +144,8 @@ def test_bounded_in_every_coordinate_direction(P):
 
 
 def test_interior_points_are_strictly_interior():
-    for P in (hexagonal_packing(6, gravity=0.3), rectangular_packing(6), hexagonal_packing(4, pressure=0.0, gravity=1.0)):
+    for P in (hexagonal_packing(6, gravity=0.3, overload=10.0), rectangular_packing(6, overload=3.0),
+              hexagonal_packing(4, pressure=0.0, gravity=1.0, overload=10.0)):
         assert np.min(P.slack(P.t0)) > 0
 
 
@@ -179,15 +181,15 @@ def test_overload_near_minus_p_leaves_the_loaded_grain_almost_unloaded():
 
 
 def test_dimensions_and_constraint_counts_follow_model():
-    P = hexagonal_packing(5, 9)
+    P = hexagonal_packing(5, 9, overload=10.0)
     assert P.A.shape == (3 * 5 * 9, 5 * 8) and P.C.shape == (45, 40) and P.D.shape == (135, 40)
-    R = rectangular_packing(5, 9)
+    R = rectangular_packing(5, 9, overload=3.0)
     assert R.A.shape == (4 * 5 * 9, 5 * 9) and R.D.shape == (180, 45)
 
 
 def test_matrices_stay_sparse_at_L20_with_the_known_column_counts():
-    P = hexagonal_packing(20)
-    R = rectangular_packing(20)
+    P = hexagonal_packing(20, overload=10.0)
+    R = rectangular_packing(20, overload=3.0)
     for Q in (P, R):
         assert sp.issparse(Q.A) and Q.A.format == "csc" and sp.issparse(Q.C) and sp.issparse(Q.D)
     assert np.diff(P.A.indptr).mean() == pytest.approx(84.95)
@@ -196,7 +198,7 @@ def test_matrices_stay_sparse_at_L20_with_the_known_column_counts():
 
 
 def test_a_parameter_moves_only_forces_at_or_below_its_layer():
-    P = hexagonal_packing(6)
+    P = hexagonal_packing(6, overload=10.0)
     rows_per_layer = 3 * P.width
     for k in range(P.dim):
         layer = k // (P.width - 1)
@@ -205,17 +207,17 @@ def test_a_parameter_moves_only_forces_at_or_below_its_layer():
 
 
 @pytest.mark.parametrize("call,match", [
-    (lambda: rectangular_packing(3, mu=1.0), "tan"),
-    (lambda: rectangular_packing(3, mu=0.6, angle=30.0), "tan"),
-    (lambda: rectangular_packing(3, angle=90.0), "angle"),
+    (lambda: rectangular_packing(3, mu=1.0, overload=3.0), "tan"),
+    (lambda: rectangular_packing(3, mu=0.6, angle=30.0, overload=3.0), "tan"),
+    (lambda: rectangular_packing(3, angle=90.0, overload=3.0), "angle"),
     (lambda: hexagonal_packing(3, overload=-1.0), "overload"),
     (lambda: hexagonal_packing(3, overload=-2.0), "overload"),
-    (lambda: hexagonal_packing(3, width=6), "odd"),
-    (lambda: hexagonal_packing(3, width=1), "odd"),
-    (lambda: hexagonal_packing(0), "layers"),
-    (lambda: hexagonal_packing(3, lateral=0.0), "lateral"),
-    (lambda: rectangular_packing(3, pressure=0.0, gravity=0.0), "both zero"),
-    (lambda: rectangular_packing(3, mu=-0.1), "mu"),
+    (lambda: hexagonal_packing(3, width=6, overload=10.0), "odd"),
+    (lambda: hexagonal_packing(3, width=1, overload=10.0), "odd"),
+    (lambda: hexagonal_packing(0, overload=10.0), "layers"),
+    (lambda: hexagonal_packing(3, lateral=0.0, overload=10.0), "lateral"),
+    (lambda: rectangular_packing(3, pressure=0.0, gravity=0.0, overload=3.0), "both zero"),
+    (lambda: rectangular_packing(3, mu=-0.1, overload=3.0), "mu"),
 ])
 def test_impossible_scenes_are_refused_with_the_reason(call, match):
     with pytest.raises(SceneError, match=match):

@@ -41,7 +41,7 @@ def test_model_errors_name_the_scene_key(tmp_path):
     """The model names its parameters its own way; the scene says them as keys."""
     from mpiforce import ParameterError, rectangular_packing
     with pytest.raises(ParameterError, match=r"^mu = 1.0 must be < tan\(angle\)") as caught:
-        rectangular_packing(3, mu=1.0)
+        rectangular_packing(3, mu=1.0, overload=3.0)
     assert caught.value.parameter == "mu"
     with pytest.raises(SceneError, match=r"^packing.mu = 1.0 must be < tan\(packing.angle\)"):
         load_scene(write(tmp_path, BASE.format(kind="rectangular", extra="mu = 1.0")))

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..chains import describe_options
 from ..store import OutputFileError, OutputLock, check_writable, read_result, written_together
 from .convergence import autocorrelation, integrated_time
 from .criteria import (RHAT_LIMIT, TARGET_MIN_ESS, WARN_MIN_ESS, bulk_ess_too_small, ess_too_small, rhat_too_large,
@@ -92,6 +93,15 @@ def scene_name(run) -> str:
         return "?"
 
 
+def sampler_line(run) -> str:
+    """The method and its own options' values, as its sampler declares them (``describe_options``)."""
+    try:
+        values = tomllib.loads(str(run.scene)).get("sampler", {})
+    except tomllib.TOMLDecodeError:
+        values = {}
+    return describe_options(str(run.method), values) if run.method else "?"
+
+
 def identity(run) -> list[tuple[str, str]]:
     """``(label, value)`` pairs that say which run this is: the report's header in every format."""
     segments = f" in {run.segments} segments" if run.segments and run.segments > 1 else ""
@@ -99,7 +109,7 @@ def identity(run) -> list[tuple[str, str]]:
             ("ranks", f"{run.ranks} rank" + ("s" if run.ranks != 1 else "")),
             ("writer", str(run.writer or "?")), ("stop reason", str(run.stop_reason)),
             ("wall time", f"{run.wall_seconds:.2f} s sampling{segments}"), ("steps", f"{run.steps:,}"),
-            ("method", str(run.method or "?")), ("baseline", str(run.baseline)), ("estimator", str(run.estimator))]
+            ("method", sampler_line(run)), ("baseline", str(run.baseline)), ("estimator", str(run.estimator))]
 
 
 TABLE_NOTES = ("rhat: split R-hat from the Welford batches; rank rhat, tail rhat, bulk ess: arviz's estimators on "

@@ -6,9 +6,12 @@ never talks MPI (the run layer spreads chains over ranks and gathers them).
 
 from .accumulate import BatchWelford, ThinnedTrace, merge_many, merge_welford
 from .chain import Chain, ChainRunner, ChainSettings, chain_seed, chains_of_rank, run_chains
-from .samplers import METHODS, SCANS, ChainState, StepInfo, make_sampler
+from .samplers import (DEFAULT_METHOD, METHODS, SAMPLERS, SCANS, ChainState, Option, StepInfo, all_options,
+                       describe_options, make_sampler, resolve_options, sampler_class)
 
 __all__ = [
-    "BatchWelford", "Chain", "ChainRunner", "ChainSettings", "ChainState", "METHODS", "SCANS", "StepInfo",
-    "ThinnedTrace", "chain_seed", "chains_of_rank", "make_sampler", "merge_many", "merge_welford", "run_chains",
+    "BatchWelford", "Chain", "ChainRunner", "ChainSettings", "ChainState", "DEFAULT_METHOD", "METHODS", "Option",
+    "SAMPLERS", "SCANS", "StepInfo", "ThinnedTrace", "all_options", "chain_seed", "chains_of_rank",
+    "describe_options", "make_sampler", "merge_many", "merge_welford", "resolve_options", "run_chains",
+    "sampler_class",
 ]

@@ -13,18 +13,21 @@ gathering itself is the run layer's: ``mpiforce.run.collective``).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .accumulate import BatchWelford, ThinnedTrace
 from .directions import slow_directions
 from ..kernels import Recorder
-from .samplers import ChainState, make_sampler
+from .samplers import ChainState, make_sampler, resolve_options
 
 ENSEMBLES = ("loaded", "reference")
+# Options of coordinate moves the chains use themselves (they learn the slow directions in burn-in).
+CHAIN_OPTIONS = ("slow_directions", "slow_lag")
 
 
 def chain_seed(seed: int, ensemble: int, chain: int) -> np.random.SeedSequence:
@@ -42,22 +45,28 @@ def chains_of_rank(n_chains: int, rank: int, size: int) -> range:
     return range(start, start + base + (1 if rank < extra else 0))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class ChainSettings:
     """Sampler settings of a scene, as the chains need them.
 
-    ``overrelaxation`` (coordinate moves) defaults to 0.95, chosen by
-    measurement (studies/results/overrelaxation.md): against plain moves it
-    cuts the slowest ``W``'s variance x tau by 2-3.3x at the same cost per
-    step, and 0.9-0.98 do about equally well.
+    Built by keyword: ``ChainSettings(method, sweeps, burn_in, seed, n_batches=..., **options)``,
+    where ``options`` are the method's own (:attr:`~mpiforce.chains.samplers._Sampler.options`, for
+    coordinate moves ``scan``, ``overrelaxation``, ``slow_directions``, ``slow_lag``), each with its
+    declared default when not given; an option of another method is refused (ValueError).
 
     ``slow_directions`` (coordinate moves): ``K`` tICA directions learned
     from the second half of burn-in (:mod:`~mpiforce.chains.directions`),
-    with lag ``slow_lag`` sweeps (default ``burn_in // 400``, at least one
-    pilot draw); one chord along each after every recorded sweep.  0 (the
-    default here) turns them off; a burn-in too short for a pilot of 64
-    draws learns none.  A scene's default depends on its packing
-    (``mpiforce.run.plan.SLOW_DIRECTIONS``).
+    with lag ``slow_lag`` sweeps (None: ``burn_in // 400``, at least one
+    pilot draw); one chord along each after every recorded sweep.  None or 0
+    turns them off; a burn-in too short for a pilot of 64 draws learns none.
+    A scene's default depends on its packing (``mpiforce.run.plan.SLOW_DIRECTIONS``).
+
+    Attributes
+    ----------
+    method : str
+    sweeps, burn_in, seed, n_batches, refresh_every, trace_draws : int
+    options : dict
+        ``{name: value}`` of every option of ``method``.
     """
 
     method: str
@@ -67,10 +76,19 @@ class ChainSettings:
     n_batches: int = 32
     refresh_every: int = 50
     trace_draws: int = 512
-    scan: str = "systematic"
-    overrelaxation: float = 0.95
-    slow_directions: int = 0
-    slow_lag: int | None = None
+    options: dict = field(default_factory=dict)
+
+    def __init__(self, method: str, sweeps: int, burn_in: int, seed: int, *, n_batches: int = 32,
+                 refresh_every: int = 50, trace_draws: int = 512, options: dict | None = None, **given):
+        for name, value in (("method", method), ("sweeps", sweeps), ("burn_in", burn_in), ("seed", seed),
+                            ("n_batches", n_batches), ("refresh_every", refresh_every),
+                            ("trace_draws", trace_draws),
+                            ("options", resolve_options(method, {**(options or {}), **given}))):
+            object.__setattr__(self, name, value)
+
+    def with_options(self, **changes) -> "ChainSettings":
+        """The same settings with some of the method's options changed."""
+        return dataclasses.replace(self, options={**self.options, **changes})
 
     @property
     def pilot_start(self) -> int:
@@ -78,8 +96,18 @@ class ChainSettings:
         return self.burn_in // 2
 
     @property
+    def n_directions(self) -> int:
+        """``K``, the slow directions the chains learn in burn-in (0: none; only coordinate moves have them)."""
+        return self.options.get("slow_directions") or 0
+
+    @property
     def learns_directions(self) -> bool:
-        return self.method == "coordinate-hit-and-run" and self.slow_directions > 0
+        return self.n_directions > 0
+
+    @property
+    def sampler_options(self) -> dict:
+        """The options the sampler's constructor takes (the chains' own, the slow directions, left out)."""
+        return {k: v for k, v in self.options.items() if k not in CHAIN_OPTIONS}
 
     # Most pilot draws kept (the pilot's thinning doubles when full).
     PILOT_DRAWS = 1024
@@ -180,7 +208,7 @@ class ChainRunner:
 
     def __init__(self, polytope, settings: ChainSettings, ensemble: int, record_rows):
         self.polytope, self.settings, self.ensemble = polytope, settings, ensemble
-        self.sampler = make_sampler(settings.method, polytope, settings.scan, settings.overrelaxation)
+        self.sampler = make_sampler(settings.method, polytope, **settings.sampler_options)
         rows = np.asarray(record_rows)
         # W from the slacks where the model says how (a few nonzeros a grain), else from t.
         self.from_slack = polytope.W_from_slack is not None
@@ -213,8 +241,9 @@ class ChainRunner:
     def _learn_directions(self, chain) -> None:
         """At the end of burn-in: the slow directions from the pilot, frozen in the chain's state."""
         pilot, s = chain.pilot, self.settings
-        lag_sweeps = s.slow_lag if s.slow_lag is not None else s.burn_in // 400
-        U = slow_directions(pilot.used(), max(1, round(lag_sweeps / pilot.thin)), s.slow_directions)
+        lag = s.options["slow_lag"]
+        lag_sweeps = lag if lag is not None else s.burn_in // 400
+        U = slow_directions(pilot.used(), max(1, round(lag_sweeps / pilot.thin)), s.n_directions)
         chain.state.directions = U
         chain.state.A_directions = np.ascontiguousarray((self.polytope.A @ U.T).T) if len(U) \
             else np.zeros((0, len(chain.state.slack)))
@@ -229,8 +258,10 @@ class ChainRunner:
         if self.polytope.is_single_point:
             return
         s = self.settings
-        settings = ChainSettings(s.method, 2, 1, 0, n_batches=1, refresh_every=1, trace_draws=2, scan=s.scan,
-                                 overrelaxation=s.overrelaxation, slow_directions=0)
+        # Every option as the run's (the kernels compile for the same types), but no slow directions to learn.
+        no_pilot = {"slow_directions": 0} if "slow_directions" in s.options else {}
+        settings = dataclasses.replace(s, sweeps=2, burn_in=1, seed=0, n_batches=1, refresh_every=1, trace_draws=2,
+                                       options={**s.options, **no_pilot})
         probe = ChainRunner(self.polytope, settings, 0, np.arange(1))
         probe.advance(probe.new_chain(0))
 

@@ -1,4 +1,12 @@
-"""The three samplers as a state plus ``step(state, n_sweeps, record) -> StepInfo``.
+"""The three samplers as a state plus ``step(state, n_sweeps, record) -> StepInfo``, and their options.
+
+Each sampler declares its scene options once (:attr:`~_Sampler.options`, a
+tuple of :class:`Option`): name, scene types, default, range or choices,
+and what it means.  The scene's schema and validation
+(:mod:`mpiforce.scene`), the plan (:mod:`mpiforce.run.plan`), the chains'
+settings (:class:`~mpiforce.chains.ChainSettings`) and the report read them
+from there; the sampler's constructor takes them by keyword and hands its
+kernel arguments to the kernel by keyword (:class:`~mpiforce.kernels.Move`).
 
 Each sampler draws its random numbers from the chain's own
 ``numpy.random.Generator`` (held in the state) and hands them, with its
@@ -9,8 +17,9 @@ steps of any method.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -20,11 +29,63 @@ from ..kernels import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Move, Recorder,
 _NO_INTS = np.zeros(0, dtype=np.int64)
 _NO_FLOATS = np.zeros(0)
 
-METHODS = ("coordinate-hit-and-run", "hit-and-run", "ball-walk")
 SCANS = ("random", "systematic")
 
 # Random numbers drawn at once, at most (bounds the memory of one block).
 RANDOM_BLOCK = 1 << 22
+
+
+@dataclass(frozen=True)
+class Option:
+    """One scene option of a sampler, ``sampler.<name>``: its types, default and allowed values.
+
+    Attributes
+    ----------
+    name : str
+        The key in the scene's ``[sampler]`` section, and the sampler's keyword argument.
+    types : tuple of type
+        What the scene may give (``(int, float)`` is read as a float).
+    default : object
+        The value when the scene gives none.  None means what ``doc`` says
+        (filled in by the plan from the packing, or computed by the chains).
+    doc : str
+        What it means, for the reference and the messages.
+    choices : tuple
+        The allowed values of a string option (empty: any).
+    low : float or None
+        Smallest allowed value.
+    below : float or None
+        The allowed values are ``< below``.
+    later : bool
+        Added after the first scene format: a run's identity and its scene's
+        text leave it out at its default, so older checkpoints and outputs still match.
+    """
+
+    name: str
+    types: tuple
+    default: object
+    doc: str
+    choices: tuple = ()
+    low: float | None = None
+    below: float | None = None
+    later: bool = False
+
+    def problem(self, value) -> str | None:
+        """Why ``value`` is not allowed (the end of a sentence that starts with the key), or None."""
+        if value is None:
+            return None if self.default is None else "must be given"
+        if self.choices and value not in self.choices:
+            return f"must be one of {', '.join(self.choices)}"
+        if isinstance(value, float) and not math.isfinite(value):
+            return self._range()
+        if (self.low is not None and value < self.low) or (self.below is not None and not value < self.below):
+            return self._range()
+        return None
+
+    def _range(self) -> str:
+        if self.below is not None:
+            return f"must lie in [{self.low:g}, {self.below:g}) ({self.doc})"
+        return f"must be >= {self.low:g}"
 
 
 @dataclass
@@ -67,10 +128,15 @@ class StepInfo(NamedTuple):
 
 
 class _Sampler:
-    """Shared set-up: the polytope's CSC arrays, in the dtypes numba wants."""
+    """Shared set-up: the polytope's CSC arrays, in the dtypes numba wants.
+
+    A sampler's :attr:`options` are its scene options; its constructor takes
+    each by keyword, with the declared default.
+    """
 
     method = ""
     estimator = "point"
+    options: ClassVar[tuple] = ()
 
     def __init__(self, polytope):
         A = polytope.A
@@ -123,11 +189,22 @@ class CoordinateHitAndRun(_Sampler):
 
     method = "coordinate-hit-and-run"
     kernel = COORDINATE
+    options = (
+        Option("scan", (str,), "systematic", "the order of the coordinates: drawn at random, or 0 .. d-1 in every "
+               "sweep", choices=SCANS),
+        # 0.95 by measurement (studies/results/overrelaxation.md).
+        Option("overrelaxation", (int, float), 0.95, "the probability of a reflected step", low=0.0, below=1.0),
+        Option("slow_directions", (int,), None, "tICA directions learned in burn-in, one chord along each after "
+               "every recorded sweep; by default by packing (mpiforce.run.plan.SLOW_DIRECTIONS)", low=0),
+        Option("slow_lag", (int,), None, "the slow directions' lag in sweeps; by default burn_in // 400", low=1),
+    )
 
-    def __init__(self, polytope, scan="systematic", overrelaxation=0.0):
+    def __init__(self, polytope, *, scan: str = options[0].default, overrelaxation: float = options[1].default,
+                 slow_directions: int | None = None, slow_lag: int | None = None):
+        """``slow_directions`` and ``slow_lag`` are the chains' to use (:class:`~mpiforce.chains.ChainRunner`)."""
         super().__init__(polytope)
-        if not 0.0 <= overrelaxation < 1.0:
-            raise ValueError(f"overrelaxation must lie in [0, 1), got {overrelaxation!r}")
+        check_options(self.method, scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions,
+                      slow_lag=slow_lag)
         # Each column positives first, for the branch-free chord of the split kernel.
         order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
         self.c_indices = self.indices[order]
@@ -136,8 +213,6 @@ class CoordinateHitAndRun(_Sampler):
         positives[np.diff(self.indptr) == 0] = 0
         self.split = (self.indptr[:-1] + positives).astype(np.int64)
         self.neg_inv = -1.0 / self.c_data
-        if scan not in SCANS:
-            raise ValueError(f"unknown scan {scan!r}; choose one of {', '.join(SCANS)}")
         self.scan = scan
         self._order = np.zeros(0, dtype=np.int64)
         self.overrelaxation = float(overrelaxation)
@@ -147,8 +222,9 @@ class CoordinateHitAndRun(_Sampler):
         return 2 * self.d
 
     def move(self, state) -> Move:
-        return Move(self.indptr, self.c_indices, self.c_data, self.split, self.neg_inv, _NO_FLOATS, float("nan"),
-                    self.overrelaxation, state.directions, state.A_directions)
+        return Move(indptr=self.indptr, indices=self.c_indices, data=self.c_data, split=self.split,
+                    neg_inv=self.neg_inv, overrelaxation=self.overrelaxation, directions=state.directions,
+                    A_directions=state.A_directions)
 
     def draw(self, state, n_sweeps) -> Draws:
         """The coordinate of every step (drawn, or in order) and its uniform; a uniform per slow-direction chord."""
@@ -182,8 +258,8 @@ class _RandomDirection(_Sampler):
         return Draws(_NO_INTS, rng.random(n), directions, _NO_FLOATS)
 
     def move(self, state) -> Move:
-        return Move(self.indptr, self.indices, self.data, _NO_INTS, _NO_FLOATS, self.work, float(state.radius), 0.0,
-                    state.directions, state.A_directions)
+        return Move(indptr=self.indptr, indices=self.indices, data=self.data, work=self.work,
+                    radius=float(state.radius), directions=state.directions, A_directions=state.A_directions)
 
 
 class HitAndRun(_RandomDirection):
@@ -222,13 +298,71 @@ class BallWalk(_RandomDirection):
         state.radius *= float(np.exp(gain * (acceptance - self.target_acceptance) * 4.0))
 
 
-_SAMPLERS = {cls.method: cls for cls in (CoordinateHitAndRun, HitAndRun, BallWalk)}
+SAMPLERS = {cls.method: cls for cls in (CoordinateHitAndRun, HitAndRun, BallWalk)}
+METHODS = tuple(SAMPLERS)
+DEFAULT_METHOD = CoordinateHitAndRun.method
 
 
-def make_sampler(method: str, polytope, scan: str = "systematic", overrelaxation: float = 0.0) -> _Sampler:
-    """The sampler for ``method``, one of :data:`METHODS`; ``scan`` and ``overrelaxation`` apply to coordinate moves."""
-    if method not in _SAMPLERS:
+def sampler_class(method: str) -> type:
+    """The sampler of ``method``, one of :data:`METHODS`."""
+    if method not in SAMPLERS:
         raise ValueError(f"unknown sampler method {method!r}; choose one of {', '.join(METHODS)}")
-    if method == "coordinate-hit-and-run":
-        return _SAMPLERS[method](polytope, scan=scan, overrelaxation=overrelaxation)
-    return _SAMPLERS[method](polytope)
+    return SAMPLERS[method]
+
+
+def all_options() -> dict:
+    """Every sampler's options, by name, in declaration order; each with the methods that declare it.
+
+    Returns
+    -------
+    dict
+        ``{name: (Option, methods)}``.  Two samplers that share an option share its declaration.
+    """
+    out = {}
+    for method, cls in SAMPLERS.items():
+        for option in cls.options:
+            known, methods = out.get(option.name, (option, ()))
+            if known != option:
+                raise AssertionError(f"samplers declare option {option.name!r} differently")
+            out[option.name] = (option, methods + (method,))
+    return out
+
+
+def resolve_options(method: str, given: dict) -> dict:
+    """``{name: value}`` of every option of ``method``: ``given``, else its declared default.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method, or an option ``method`` does not have.
+    """
+    declared = {o.name: o for o in sampler_class(method).options}
+    unknown = sorted(set(given) - set(declared))
+    if unknown:
+        raise ValueError(f"{method} has no option {unknown[0]!r}" + (f"; its options: {', '.join(declared)}"
+                                                                     if declared else ""))
+    check_options(method, **given)
+    return {name: given.get(name, o.default) for name, o in declared.items()}
+
+
+def check_options(method: str, **values) -> None:
+    """Each value against its declaration (:meth:`Option.problem`); ValueError naming the option for a bad one."""
+    for option in sampler_class(method).options:
+        if option.name in values:
+            problem = option.problem(values[option.name])
+            if problem is not None:
+                raise ValueError(f"{option.name} {problem}, got {values[option.name]!r}")
+
+
+def describe_options(method: str, values: dict) -> str:
+    """``"coordinate-hit-and-run (scan systematic, overrelaxation 0.95, ...)"``: the method and its own options'
+    values among ``values`` (a scene's ``[sampler]`` section; other methods' options left out)."""
+    own = [f"{o.name} {values[o.name]:g}" if isinstance(values.get(o.name), float) else f"{o.name} {values.get(o.name)}"
+           for o in SAMPLERS[method].options if values.get(o.name) is not None] if method in SAMPLERS else []
+    return method + (f" ({', '.join(own)})" if own else "")
+
+
+def make_sampler(method: str, polytope, **options) -> _Sampler:
+    """The sampler for ``method``, one of :data:`METHODS`, with its options by keyword (the declared default for
+    one not given; :func:`resolve_options`)."""
+    return sampler_class(method)(polytope, **resolve_options(method, options))

@@ -23,9 +23,17 @@ from .record import record_welford
 
 COORDINATE, HIT_AND_RUN, BALL_WALK = 0, 1, 2
 
+# What a method that does not read a field of Move gives it: empty arrays of the dtypes the driver compiles for.
+_NO_INTS = np.zeros(0, dtype=np.int64)
+_NO_FLOATS = np.zeros(0, dtype=np.float64)
+
 
 class Move(NamedTuple):
     """What a method reads besides the point and the random numbers: ``A``, work space, its parameters.
+
+    Built by keyword, each sampler naming only the fields its method reads
+    (``mpiforce.chains.samplers``); the others keep their empty defaults,
+    so that every method passes the same types and the driver compiles once.
 
     Attributes
     ----------
@@ -52,13 +60,13 @@ class Move(NamedTuple):
     indptr: np.ndarray
     indices: np.ndarray
     data: np.ndarray
-    split: np.ndarray
-    neg_inv: np.ndarray
-    work: np.ndarray
-    radius: float
-    overrelaxation: float
     directions: np.ndarray
     A_directions: np.ndarray
+    split: np.ndarray = _NO_INTS
+    neg_inv: np.ndarray = _NO_FLOATS
+    work: np.ndarray = _NO_FLOATS
+    radius: float = float("nan")
+    overrelaxation: float = 0.0
 
 
 class Draws(NamedTuple):

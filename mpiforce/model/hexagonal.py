@@ -507,13 +507,14 @@ class HexagonalPacking(LatticeMembers):
         return out
 
 
-def hexagonal_packing(layers: int, width: int | None = None, *, lateral: float = 1.0, pressure: float = 1.0,
-                      overload: float = 10.0, gravity: float = 0.0, sides: str = "periodic",
+def hexagonal_packing(layers: int, width: int | None = None, *, overload: float, lateral: float = 1.0,
+                      pressure: float = 1.0, gravity: float = 0.0, sides: str = "periodic",
                       lateral_sum: str | None = None, floor: str = "pegs") -> ForcePolytope:
     """Force network ensemble of a hexagonal frictionless packing.
 
     Shorthand for ``HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(Load(overload,
-    pressure, gravity))``; ``overload = 0`` gives the reference ensemble.
+    pressure, gravity))``; ``overload = 0`` gives the reference ensemble.  ``overload`` has no default, as in a
+    scene (``load.overload``); the other defaults are the dataclasses'.
     """
     return HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(
         Load(overload, pressure, gravity))

@@ -191,11 +191,12 @@ class RectangularPacking(LatticeMembers):
         return slack_map(E, e0, C, w0)
 
 
-def rectangular_packing(layers: int, width: int | None = None, *, mu: float = 0.5, angle: float = 45.0,
-                        pressure: float = 1.0, overload: float = 3.0, gravity: float = 0.0,
+def rectangular_packing(layers: int, width: int | None = None, *, overload: float, mu: float = 0.5,
+                        angle: float = 45.0, pressure: float = 1.0, gravity: float = 0.0,
                         floor: str = "pegs") -> ForcePolytope:
     """Force network ensemble of a periodic rectangular frictional packing.
 
     Shorthand for ``RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))``.
+    ``overload`` has no default, as in a scene (``load.overload``).
     """
     return RectangularPacking(layers, width, mu, angle, floor).polytope(Load(overload, pressure, gravity))

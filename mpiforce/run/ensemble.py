@@ -57,7 +57,7 @@ class RankChains:
             raise CheckpointError(f"{path}: checkpoint file is damaged (its counters say chain {chain.index}, "
                                   f"{chain.done} sweeps)")
         U, AU = chain.state.directions, chain.state.A_directions
-        K = self.runner.settings.slow_directions if self.runner.settings.learns_directions else 0
+        K = self.runner.settings.n_directions
         if U.ndim != 2 or U.shape[1] != self.polytope.dim or AU.shape != (len(U), self.polytope.n_constraints) \
                 or len(U) > K or (len(U) and chain.pilot is not None):
             raise CheckpointError(f"{path}: its slow directions have shape {U.shape}, this run's chains learn up to "

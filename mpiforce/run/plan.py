@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..chains import ChainSettings
+from ..chains import ChainSettings, sampler_class
 from ..errors import ParameterError, SceneError
 from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, NetworkPacking, Packing
 from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
@@ -36,14 +36,13 @@ class SamplerPlan:
 
     Attributes
     ----------
-    method, scan : str
+    method : str
     chains, sweeps, burn_in, seed, batches, refresh_every, trace_draws, checkpoint_every : int
-    overrelaxation : float
-        Probability of a reflected coordinate step.
-    slow_directions : int
-        tICA directions learned in burn-in (coordinate moves).
-    slow_lag : int or None
-        Their lag in sweeps (None: ``burn_in // 400``).
+    options : dict
+        ``{name: value}`` of the method's own options, as its sampler declares
+        them (:attr:`~mpiforce.chains.samplers._Sampler.options`; coordinate
+        moves: ``scan``, ``overrelaxation``, ``slow_directions``, ``slow_lag``),
+        the packing's default of ``slow_directions`` filled in.
     baseline : str
         ``"exact-symmetry"`` or ``"sampled"`` (``"auto"`` resolved against the packing).
     depths : tuple of int
@@ -64,10 +63,7 @@ class SamplerPlan:
     refresh_every: int
     trace_draws: int
     checkpoint_every: int
-    scan: str
-    overrelaxation: float
-    slow_directions: int
-    slow_lag: int | None
+    options: dict
     target_G_err: float | None
     max_sweeps: int | None
 
@@ -79,10 +75,7 @@ class SamplerPlan:
         """What the chains need; a target run's chains may go to ``max_sweeps`` (rounds stop them earlier)."""
         return ChainSettings(method=self.method, sweeps=self.max_sweeps if self.target_run else self.sweeps,
                              burn_in=self.burn_in, seed=self.seed, n_batches=self.batches,
-                             refresh_every=self.refresh_every, trace_draws=self.trace_draws, scan=self.scan,
-                             overrelaxation=self.overrelaxation,
-                             slow_directions=self.slow_directions if self.method == "coordinate-hit-and-run" else 0,
-                             slow_lag=self.slow_lag)
+                             refresh_every=self.refresh_every, trace_draws=self.trace_draws, options=self.options)
 
     def round_ends(self) -> list[int]:
         """Sweep counts (burn-in included) after which the chains are pooled: the end, or a target run's rounds."""
@@ -275,16 +268,16 @@ def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
     baseline = s["baseline"]
     if baseline == "auto":
         baseline = "exact-symmetry" if packing.exact_baseline(load) is not None else "sampled"
-    if s["slow_directions"] is None:
-        s["slow_directions"] = SLOW_DIRECTIONS.get(packing.kind, 0) if s["method"] == "coordinate-hit-and-run" else 0
+    declared = [o.name for o in sampler_class(s["method"]).options]
+    if s["slow_directions"] is None:  # by packing, for a method that has them (the scene's text holds 0 otherwise)
+        s["slow_directions"] = SLOW_DIRECTIONS.get(packing.kind, 0) if "slow_directions" in declared else 0
         scene = scene.with_values(**{"sampler.slow_directions": s["slow_directions"]})
     depths = tuple(range(1, packing.layers + 1)) if s.get("layers") is None else tuple(s["layers"])
     sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
                           seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],
                           refresh_every=s["refresh_every"], trace_draws=s["trace_draws"],
-                          checkpoint_every=s["checkpoint_every"], scan=s["scan"],
-                          overrelaxation=float(s["overrelaxation"]), slow_directions=s["slow_directions"],
-                          slow_lag=s["slow_lag"], target_G_err=s["target_G_err"],
+                          checkpoint_every=s["checkpoint_every"], options={k: s[k] for k in declared},
+                          target_G_err=s["target_G_err"],
                           max_sweeps=s["max_sweeps"])
     output = OutputPlan(path=scene["output.path"], writer=scene["output.writer"])
     return RunPlan(name=scene["name"], packing=packing, load=load, sampler=sampler, output=output, scene=scene)
