@@ -84,17 +84,28 @@ KINDS = tuple(PACKINGS)
 INT_LIMIT = 2 ** 63 - 1
 SWEEP_LIMIT = 2 ** 53
 MAX_ROUNDS = 10000  # rounds of a target run (sampler.max_sweeps / sampler.sweeps)
-LATTICES = ("hexagonal", "rectangular")
-# A packing key that only one kind has (the others are refused on the other kind); ``floor`` both lattices have.
-ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width", "floor", "mu")
-            for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
-# Keys that some kinds only have, by dotted key: the others refuse them, and a REQUIRED one is required of
-# these kinds only.  A network's load is its file's external forces plus F on load.grain; its mu has no default.
-KIND_KEYS = {"packing.layers": LATTICES, "packing.width": LATTICES, "packing.floor": LATTICES,
-             "packing.mu": ("rectangular", "network"),
-             "load.pressure": LATTICES, "load.gravity": LATTICES, "load.grain": ("network",),
-             "sampler.layers": LATTICES}
-REQUIRED_FOR = {"network": ("packing.mu",)}
+
+
+def _fields(cls) -> dict:
+    """``{name: dataclasses.Field}`` of a model dataclass."""
+    return {f.name: f for f in dataclasses.fields(cls)}
+
+
+# Which kinds have each packing and load key, read from the packings' and their loads' dataclass fields: the
+# other kinds refuse the key, and a REQUIRED one is required of these kinds only.  (A network's grid is one row:
+# it has no layers, width or floor; its load is its file's external forces plus F on load.grain.)  The recorded
+# depths (sampler.layers) are for packings with layers.
+_OWNERS = {"packing": lambda cls: cls, "load": lambda cls: cls.load_class}
+KIND_KEYS = {f"{section}.{key}": kinds for section, owner in _OWNERS.items() for key in SCHEMA[section] if key != "kind"
+             for kinds in [tuple(kind for kind, cls in PACKINGS.items() if key in _fields(owner(cls)))]
+             if kinds != tuple(PACKINGS)}
+KIND_KEYS["sampler.layers"] = KIND_KEYS["packing.layers"]
+# Keys with a default in the schema that a kind's dataclass has no default for: that kind must give them
+# (a network's mu).
+REQUIRED_FOR = {kind: tuple(f"packing.{key}" for key, f in _fields(cls).items()
+                            if key in SCHEMA["packing"] and SCHEMA["packing"][key][1] is not REQUIRED
+                            and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+                for kind, cls in PACKINGS.items()}
 BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
@@ -273,8 +284,7 @@ def _flatten(data: dict) -> dict:
 
 def _kind_has(kind, key: str) -> bool:
     """Whether a packing of ``kind`` has the key (an unknown kind has none but the common ones: its error follows)."""
-    owners = KIND_KEYS.get(key) or ((ONLY_FOR[key[8:]],) if key.startswith("packing.") and key[8:] in ONLY_FOR
-                                    else None)
+    owners = KIND_KEYS.get(key)
     return owners is None or kind in owners
 
 
@@ -331,8 +341,7 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     for key in REQUIRED_FOR.get(kind, ()):
         if key not in flat:
             raise SceneError(f"missing required key {key!r} (a {kind} packing has no default for it)")
-    owners = {**{f"packing.{short}": (owner,) for short, owner in ONLY_FOR.items()}, **KIND_KEYS}
-    for key, kinds in owners.items():
+    for key, kinds in KIND_KEYS.items():
         if kind not in kinds:
             if key in flat:
                 raise SceneError(f"{key} does not apply to a {kind} packing")

@@ -364,7 +364,7 @@ class NetworkPacking:
         return np.ones((1, self.width), bool)
 
     def contacts(self) -> np.ndarray:
-        """Every force of ``D`` exists (one per contact and support, and a tangential one with friction), (n_forces,)."""
+        """Every force of ``D`` exists (every contact and support, a tangential one with friction), (n_forces,)."""
         return np.ones(self.n_forces, bool)
 
     def identity(self) -> dict:
