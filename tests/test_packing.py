@@ -6,6 +6,7 @@ member: the check must name it, and ``isinstance(..., Packing)`` must refuse it.
 """
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,3 +103,39 @@ def test_negative_control_a_missing_member_is_named():
     partial = type("Partial", (), {n: None for n in protocol_members() if n != "recorded_rows"})
     assert missing_members(partial) == ("recorded_rows",)
     assert not isinstance(partial(), Packing)
+
+
+STATIC = '''
+from mpiforce.model import PACKINGS, HexagonalPacking, NetworkPacking, Packing, RectangularPacking
+
+
+def takes(p: Packing) -> int:
+    return p.layers
+
+
+class NoRows(RectangularPacking):
+    recorded_rows = None  # type: ignore[assignment]
+
+
+takes(HexagonalPacking(3))
+takes(RectangularPacking(3))
+takes(NetworkPacking("f", 0.0))
+takes(NoRows(3))  # negative control
+'''
+
+
+@pytest.mark.slow
+def test_every_packing_meets_the_protocol_for_the_type_checker(tmp_path):
+    """mypy accepts each packing where a Packing is asked for, and refuses one whose member is not a method."""
+    import os
+    import subprocess
+    import sys
+    pytest.importorskip("mypy")
+    root = str(Path(__file__).parent.parent)
+    (tmp_path / "check.py").write_text(STATIC)
+    out = subprocess.run([sys.executable, "-m", "mypy", "--ignore-missing-imports", "--follow-imports=silent",
+                          "--cache-dir", str(tmp_path / "cache"), "check.py"], cwd=tmp_path, capture_output=True,
+                         text=True, env={**os.environ, "MYPYPATH": root}, timeout=600)
+    errors = [line for line in out.stdout.splitlines() if ": error:" in line]
+    negative = STATIC.splitlines().index("takes(NoRows(3))  # negative control") + 1
+    assert [int(e.split(":")[1]) for e in errors] == [negative], out.stdout

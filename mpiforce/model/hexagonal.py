@@ -74,7 +74,7 @@ class HexagonalPacking(LatticeMembers):
     """
 
     layers: int
-    width: int | None = None
+    width: int = None  # type: ignore[assignment]  # None gives 2 L + 1 (__post_init__): an int after it
     lateral: float = 1.0
     sides: str = "periodic"
     lateral_sum: str | None = None

@@ -43,7 +43,7 @@ class RectangularPacking(LatticeMembers):
     """
 
     layers: int
-    width: int | None = None
+    width: int = None  # type: ignore[assignment]  # None gives 2 L + 1 (__post_init__): an int after it
     mu: float = 0.5
     angle: float = 45.0
     floor: str = "pegs"
