@@ -86,10 +86,6 @@ class ChainSettings:
                             ("options", resolve_options(method, {**(options or {}), **given}))):
             object.__setattr__(self, name, value)
 
-    def with_options(self, **changes) -> "ChainSettings":
-        """The same settings with some of the method's options changed."""
-        return dataclasses.replace(self, options={**self.options, **changes})
-
     @property
     def pilot_start(self) -> int:
         """First burn-in sweep whose point the slow-direction pilot keeps."""

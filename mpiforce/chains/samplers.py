@@ -203,7 +203,7 @@ class CoordinateHitAndRun(_Sampler):
                  slow_directions: int | None = None, slow_lag: int | None = None):
         """``slow_directions`` and ``slow_lag`` are the chains' to use (:class:`~mpiforce.chains.ChainRunner`)."""
         super().__init__(polytope)
-        check_options(self.method, scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions,
+        check_options(self.options, scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions,
                       slow_lag=slow_lag)
         # Each column positives first, for the branch-free chord of the split kernel.
         order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
@@ -341,13 +341,14 @@ def resolve_options(method: str, given: dict) -> dict:
     if unknown:
         raise ValueError(f"{method} has no option {unknown[0]!r}" + (f"; its options: {', '.join(declared)}"
                                                                      if declared else ""))
-    check_options(method, **given)
+    check_options(sampler_class(method).options, **given)
     return {name: given.get(name, o.default) for name, o in declared.items()}
 
 
-def check_options(method: str, **values) -> None:
-    """Each value against its declaration (:meth:`Option.problem`); ValueError naming the option for a bad one."""
-    for option in sampler_class(method).options:
+def check_options(options: tuple, **values) -> None:
+    """Each value against its declaration among ``options`` (:meth:`Option.problem`); ValueError naming the
+    option for a bad one."""
+    for option in options:
         if option.name in values:
             problem = option.problem(values[option.name])
             if problem is not None:

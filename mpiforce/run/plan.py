@@ -16,7 +16,7 @@ import numpy as np
 
 from ..chains import ChainSettings, sampler_class
 from ..errors import ParameterError, SceneError
-from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, NetworkPacking, Packing
+from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, Packing
 from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
 from ..store import read_network_file
 
@@ -254,11 +254,6 @@ def plan_scene(scene: Scene) -> RunPlan:
     filled = {f"packing.{key}": getattr(packing, key) for key, value in packing_values.items()
               if value is None and getattr(packing, key, None) is not None}
     return _resolved(scene, packing, load, filled)
-
-
-def network_from_file(path, mu) -> NetworkPacking:
-    """The network packing of a network file (:func:`~mpiforce.store.read_network_file`), checked by the model."""
-    return NetworkPacking.from_parameters({"file": path, "mu": mu}, read_network_file)
 
 
 def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
