@@ -11,8 +11,13 @@ those names is, so that its messages can name the key
 (:class:`~mpiforce.model.HexagonalPacking`, ...); the schema reads them from
 there.
 
+The sampler's options (their types, defaults, ranges and the methods they
+apply to) are the samplers' own declarations (``mpiforce.chains.samplers``);
+which kinds have each packing and load key is read from the packings' and
+their loads' dataclass fields.
+
 Dependency rule: the model's packing and load classes, the chains' method
-and scan names, ``mpiforce.errors``; nothing that runs.
+names and option declarations, ``mpiforce.errors``; nothing that runs.
 """
 
 from __future__ import annotations
