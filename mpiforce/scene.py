@@ -11,8 +11,13 @@ those names is, so that its messages can name the key
 (:class:`~mpiforce.model.HexagonalPacking`, ...); the schema reads them from
 there.
 
+The sampler's options (their types, defaults, ranges and the methods they
+apply to) are the samplers' own declarations (``mpiforce.chains.samplers``);
+which kinds have each packing and load key is read from the packings' and
+their loads' dataclass fields.
+
 Dependency rule: the model's packing and load classes, the chains' method
-and scan names, ``mpiforce.errors``; nothing that runs.
+names and option declarations, ``mpiforce.errors``; nothing that runs.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from .chains import METHODS, SCANS, ChainSettings
+from .chains import DEFAULT_METHOD, METHODS, ChainSettings, all_options
 from .errors import SceneError
 from .model import PACKINGS, HexagonalPacking, Load, RectangularPacking
 
@@ -58,7 +63,7 @@ SCHEMA = {
         "grain": ((int,), REQUIRED),  # network: the loaded grain
     },
     "sampler": {
-        "method": ((str,), "coordinate-hit-and-run"),
+        "method": ((str,), DEFAULT_METHOD),
         "chains": ((int,), 4),
         "sweeps": ((int,), 2000),
         "burn_in": ((int,), 200),
@@ -69,40 +74,54 @@ SCHEMA = {
         "refresh_every": ((int,), _model_default(ChainSettings, "refresh_every")),
         "trace_draws": ((int,), _model_default(ChainSettings, "trace_draws")),
         "checkpoint_every": ((int,), 1000),
-        "scan": ((str,), _model_default(ChainSettings, "scan")),
-        "overrelaxation": (_NUM, _model_default(ChainSettings, "overrelaxation")),
-        "slow_directions": ((int,), None),  # by packing (mpiforce.run.plan.SLOW_DIRECTIONS), filled in by the plan
-        "slow_lag": ((int,), _model_default(ChainSettings, "slow_lag")),
+        # Then every sampler's own options, as it declares them (mpiforce.chains.samplers), and:
         "target_G_err": (_NUM, None),
         "max_sweeps": ((int,), None),
     },
     "output": {"path": ((str,), None), "writer": ((str,), "auto")},
 }
+# The samplers' options (a None default is filled in by the plan: slow_directions by packing), by dotted key.
+SAMPLER_OPTIONS = {f"sampler.{name}": (option, methods) for name, (option, methods) in all_options().items()}
+_generic = list(SCHEMA["sampler"].items())
+SCHEMA["sampler"] = dict(_generic[:-2] + [(k[8:], (o.types, o.default)) for k, (o, _) in SAMPLER_OPTIONS.items()]
+                         + _generic[-2:])
 KINDS = tuple(PACKINGS)
 # Integers of a scene fit in 63 bits (numpy, numba and HDF5 hold them as int64); sweep counts, summed, in 2**53.
 INT_LIMIT = 2 ** 63 - 1
 SWEEP_LIMIT = 2 ** 53
 MAX_ROUNDS = 10000  # rounds of a target run (sampler.max_sweeps / sampler.sweeps)
-LATTICES = ("hexagonal", "rectangular")
-# A packing key that only one kind has (the others are refused on the other kind); ``floor`` both lattices have.
-ONLY_FOR = {key: kind for key in SCHEMA["packing"] if key not in ("kind", "layers", "width", "floor", "mu")
-            for kind, cls in PACKINGS.items() if key in {f.name for f in dataclasses.fields(cls)}}
-# Keys that some kinds only have, by dotted key: the others refuse them, and a REQUIRED one is required of
-# these kinds only.  A network's load is its file's external forces plus F on load.grain; its mu has no default.
-KIND_KEYS = {"packing.layers": LATTICES, "packing.width": LATTICES, "packing.floor": LATTICES,
-             "packing.mu": ("rectangular", "network"),
-             "load.pressure": LATTICES, "load.gravity": LATTICES, "load.grain": ("network",),
-             "sampler.layers": LATTICES}
-REQUIRED_FOR = {"network": ("packing.mu",)}
+
+
+def _fields(cls) -> dict:
+    """``{name: dataclasses.Field}`` of a model dataclass."""
+    return {f.name: f for f in dataclasses.fields(cls)}
+
+
+# Which kinds have each packing and load key, read from the packings' and their loads' dataclass fields: the
+# other kinds refuse the key, and a REQUIRED one is required of these kinds only.  (A network's grid is one row:
+# it has no layers, width or floor; its load is its file's external forces plus F on load.grain.)  The recorded
+# depths (sampler.layers) are for packings with layers.
+_OWNERS = {"packing": lambda cls: cls, "load": lambda cls: cls.load_class}
+KIND_KEYS = {f"{section}.{key}": kinds for section, owner in _OWNERS.items() for key in SCHEMA[section] if key != "kind"
+             for kinds in [tuple(kind for kind, cls in PACKINGS.items() if key in _fields(owner(cls)))]
+             if kinds != tuple(PACKINGS)}
+KIND_KEYS["sampler.layers"] = KIND_KEYS["packing.layers"]
+# Keys with a default in the schema that a kind's dataclass has no default for: that kind must give them
+# (a network's mu).
+REQUIRED_FOR = {kind: tuple(f"packing.{key}" for key, f in _fields(cls).items()
+                            if key in SCHEMA["packing"] and SCHEMA["packing"][key][1] is not REQUIRED
+                            and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+                for kind, cls in PACKINGS.items()}
 BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
 LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
-              "packing.free_variable": "Ta"}
+              "packing.free_variable": "Ta",
+              **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.
-QUIET_KEYS = {"packing.floor": "pegs"}
+QUIET_KEYS = {"packing.floor": "pegs", **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # The model's parameter names, and the scene keys that set them.
 PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
 
@@ -272,8 +291,7 @@ def _flatten(data: dict) -> dict:
 
 def _kind_has(kind, key: str) -> bool:
     """Whether a packing of ``kind`` has the key (an unknown kind has none but the common ones: its error follows)."""
-    owners = KIND_KEYS.get(key) or ((ONLY_FOR[key[8:]],) if key.startswith("packing.") and key[8:] in ONLY_FOR
-                                    else None)
+    owners = KIND_KEYS.get(key)
     return owners is None or kind in owners
 
 
@@ -281,6 +299,18 @@ def _check_choice(key: str, value: str, choices) -> None:
     if value not in choices:
         raise SceneError(f"{key} must be one of {', '.join(choices)}, got {short_repr(value)}"
                          f"{did_you_mean(value, choices)}")
+
+
+def _check_sampler_options(flat: dict, values: dict) -> None:
+    """Each sampler option as its sampler declares it: given only to a method that has it, and in its range."""
+    method = values["sampler.method"]
+    for key, (option, methods) in SAMPLER_OPTIONS.items():
+        if key in flat and method not in methods:
+            raise SceneError(f"{key} applies to {', '.join(methods)} only")
+        problem = option.problem(values[key])
+        if problem is not None:
+            did = did_you_mean(values[key], option.choices) if option.choices else ""
+            raise SceneError(f"{key} {problem}, got {short_repr(values[key])}{did}")
 
 
 def validate(flat: dict, default_name: str = "scene", allow_reference: bool = False) -> Scene:
@@ -318,8 +348,7 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     for key in REQUIRED_FOR.get(kind, ()):
         if key not in flat:
             raise SceneError(f"missing required key {key!r} (a {kind} packing has no default for it)")
-    owners = {**{f"packing.{short}": (owner,) for short, owner in ONLY_FOR.items()}, **KIND_KEYS}
-    for key, kinds in owners.items():
+    for key, kinds in KIND_KEYS.items():
         if kind not in kinds:
             if key in flat:
                 raise SceneError(f"{key} does not apply to a {kind} packing")
@@ -335,18 +364,11 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
         raise SceneError("load.overload must not be 0: the response G needs F != 0")
     for key, low in (("sampler.chains", 1), ("sampler.sweeps", 1), ("sampler.burn_in", 0),
                      ("sampler.batches", 2), ("sampler.refresh_every", 1), ("sampler.seed", 0),
-                     ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1), ("sampler.slow_directions", 0),
-                     ("sampler.slow_lag", 1)):
+                     ("sampler.trace_draws", 2), ("sampler.checkpoint_every", 1)):
         if values[key] is not None and values[key] < low:
             raise SceneError(f"{key} must be >= {low}, got {values[key]}")
     _check_choice("sampler.method", values["sampler.method"], METHODS)
-    _check_choice("sampler.scan", values["sampler.scan"], SCANS)
-    for key in ("sampler.scan", "sampler.overrelaxation", "sampler.slow_directions", "sampler.slow_lag"):
-        if key in flat and values["sampler.method"] != "coordinate-hit-and-run":
-            raise SceneError(f"{key} applies to coordinate-hit-and-run only")
-    q = values["sampler.overrelaxation"]
-    if not math.isfinite(q) or not 0 <= q < 1:
-        raise SceneError(f"sampler.overrelaxation must lie in [0, 1) (the probability of a reflected step), got {q!r}")
+    _check_sampler_options(flat, values)
     _check_choice("sampler.baseline", values["sampler.baseline"], BASELINES)
     _check_choice("output.writer", values["output.writer"], WRITERS)
     for key in ("sampler.trace_draws",):

@@ -21,11 +21,13 @@ import scipy.sparse as sp
 from ..errors import ParameterError
 from .lattice import check_magnitude, grain_positions, lattice_width, translation_invariant_baseline
 from .load import Load
+from .observables import force_rows
+from .packing import LatticeMembers
 from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, slack_map, split_affine
 
 
 @dataclass(frozen=True)
-class RectangularPacking:
+class RectangularPacking(LatticeMembers):
     """A periodic rectangular packing of frictional grains, validated.
 
     Attributes
@@ -53,7 +55,7 @@ class RectangularPacking:
     """
 
     layers: int
-    width: int | None = None
+    width: int = None  # type: ignore[assignment]  # None gives 2 L + 1 (__post_init__): an int after it
     mu: float = 0.5
     angle: float = 45.0
     floor: str = "pegs"
@@ -94,6 +96,18 @@ class RectangularPacking:
     def grains(self) -> np.ndarray:
         """Every slot of the ``(L, M)`` grid holds a grain (periodic sides), shape (L, M)."""
         return np.ones((self.layers, self.width), bool)
+
+    def positions(self) -> np.ndarray:
+        """``x`` of every grain relative to the loaded one, shape (L, M)."""
+        return grain_positions(self.layers, self.width)
+
+    def contacts(self) -> np.ndarray:
+        """Every grain has its four forces ``(Na, Ta, Nb, Tb)``, shape (L, M, 4)."""
+        return np.ones((self.layers, self.width, len(self.force_names)), bool)
+
+    def horizontal_fluctuation(self, polytope) -> tuple:
+        """``Ta[i, j]``, the tangential force of every grain's lower-left contact (the paper's ``T_4``)."""
+        return force_rows(polytope, "Ta")
 
     def exact_baseline(self, load: Load) -> np.ndarray:
         """``<W[i, j]>_p = p + i w``: translation invariance of the periodic packing; shape (L, M)."""
@@ -201,13 +215,13 @@ class RectangularPacking:
         return slack_map(E, e0, C, w0)
 
 
-def rectangular_packing(layers: int, width: int | None = None, *, mu: float = 0.5, angle: float = 45.0,
-                        pressure: float = 1.0, overload: float = 3.0, gravity: float = 0.0,
+def rectangular_packing(layers: int, width: int | None = None, *, overload: float, mu: float = 0.5,
+                        angle: float = 45.0, pressure: float = 1.0, gravity: float = 0.0,
                         floor: str = "pegs", free_variable: str = "half-difference") -> ForcePolytope:
     """Force network ensemble of a periodic rectangular frictional packing.
 
     Shorthand for ``RectangularPacking(layers, width, mu, angle, floor, free_variable).polytope(Load(overload,
-    pressure, gravity))``.
+    pressure, gravity))``.  ``overload`` has no default, as in a scene (``load.overload``).
     """
     return RectangularPacking(layers, width, mu, angle, floor, free_variable).polytope(
         Load(overload, pressure, gravity))
