@@ -13,7 +13,8 @@ Layers, each importing only those before it in this list:
 - ``mpiforce.harness``: warm-up, timing and replicas for benchmarks and science scripts (everything above);
 - ``mpiforce.slurm`` and ``mpiforce.cli``: the command line.
 
-``mpiforce.errors`` and ``mpiforce.version`` sit under them all.
+``mpiforce.errors``, ``mpiforce.version``, ``mpiforce.ensembles`` (the two ensembles' names) and
+``mpiforce.agreement`` (how MPI ranks agree) sit under them all.
 
 The science: S. Ostojic and D. Panja, "Elasticity from the force network
 ensemble in granular media", Phys. Rev. Lett. 97, 208001 (2006).

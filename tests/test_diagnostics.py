@@ -187,11 +187,12 @@ def test_tail_rhat_flags_chains_that_differ_in_spread_only():
 
 def test_warnings_name_a_low_bulk_ess_and_a_large_tail_rhat():
     from mpiforce.analysis.criteria import WARN_MIN_ESS, ensemble_warnings, ess_too_small
-    fine = ensemble_warnings("loaded", [np.array([1.001])], np.array([500.0]), ess_bulk=np.array([500.0]),
-                             rhat_tail=np.array([1.002]), trace_draws=2048)
+    fine = ensemble_warnings("loaded", dict(rhat=np.array([1.001]), ess=np.array([500.0]), ess_bulk=np.array([500.0]),
+                                            rhat_tail=np.array([1.002])), trace_draws=2048)
     assert fine == []
-    bad = ensemble_warnings("loaded", [np.array([1.001])], np.array([500.0]), ess_bulk=np.array([43.0, np.nan]),
-                            rhat_tail=np.array([1.2, np.nan]), trace_draws=2048)
+    bad = ensemble_warnings("loaded", dict(rhat=np.array([1.001]), ess=np.array([500.0]),
+                                           ess_bulk=np.array([43.0, np.nan]), rhat_tail=np.array([1.2, np.nan])),
+                            trace_draws=2048)
     assert len(bad) == 2
     assert "tail R-hat 1.200" in bad[0] and "bulk ESS 43 < 100" in bad[1] and "2048 trace draws" in bad[1]
     assert ess_too_small(WARN_MIN_ESS - 1) and not ess_too_small(WARN_MIN_ESS) and not ess_too_small(np.nan)

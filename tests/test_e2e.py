@@ -393,7 +393,7 @@ def test_tampered_checkpoint_under_mpirun_is_one_line_naming_the_rank(tmp_path, 
 DISK_SCENE = scene_text("disk", packing={"kind": "hexagonal", "layers": 8}, load={"overload": 5.0},
                         sampler={"chains": 4, "sweeps": 1200, "burn_in": 20, "seed": 3, "checkpoint_every": 300,
                                  "trace_draws": 512})
-NO_SPACE_CHECK = ("import sys, mpiforce.store.result as r; r.check_space = lambda path, nbytes: None; "
+NO_SPACE_CHECK = ("import sys, mpiforce.store.files as f; f.check_space = lambda path, nbytes: None; "
                   "from mpiforce.cli import main, exit_process; exit_process(main(sys.argv[1:]))")
 
 

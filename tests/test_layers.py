@@ -10,9 +10,9 @@ import mpiforce
 
 ROOT = Path(mpiforce.__file__).parent
 # What each layer may import from mpiforce (besides itself); see the package docstring.
-BASE = {"errors", "version"}
+BASE = {"errors", "version", "ensembles", "agreement"}
 ALLOWED = {
-    "errors": set(), "version": set(),
+    "errors": set(), "version": set(), "ensembles": set(), "agreement": {"errors"},
     "model": BASE,
     "kernels": {"version"},  # the numba cache's key (kernels/cache.py)
     "chains": BASE | {"model", "kernels"},

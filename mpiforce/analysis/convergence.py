@@ -147,10 +147,12 @@ class TraceDiagnostics:
 
     All arrays have shape (n_obs,) and are NaN where the traces cannot
     support them; ``tau_status`` says why, per observable.  ``draws`` is
-    the number of trace draws behind them, all chains together.
+    the number of trace draws behind them, all chains together.  Each
+    array is named as its statistic in :data:`~mpiforce.store.statistics.STATISTICS`
+    (``source = "traces"``), which carries it into the run file.
     """
 
-    rhat: np.ndarray
+    rhat_rank: np.ndarray
     ess_bulk: np.ndarray
     ess_tail: np.ndarray
     tau: np.ndarray
@@ -169,9 +171,10 @@ def trace_diagnostics(chains, n_obs: int) -> TraceDiagnostics:
     thin = {c.trace.thin for c in chains}
     nan = np.full(n_obs, np.nan)
     if draws < 4 or len(thin) != 1:
-        return TraceDiagnostics(nan, nan.copy(), nan.copy(), nan.copy(), ["no trace"] * n_obs, 0, nan.copy())
+        return TraceDiagnostics(rhat_rank=nan, ess_bulk=nan.copy(), ess_tail=nan.copy(), tau=nan.copy(),
+                                tau_status=["no trace"] * n_obs, draws=0, rhat_tail=nan.copy())
     traces = np.stack([c.trace.values[:draws] for c in chains])
     rank = rank_diagnostics(traces)
     tau, status = autocorrelation_times(traces, thin.pop())
-    return TraceDiagnostics(rank["rhat"], rank["ess_bulk"], rank["ess_tail"], tau, status, draws * len(chains),
-                            rank["rhat_tail"])
+    return TraceDiagnostics(rhat_rank=rank["rhat"], ess_bulk=rank["ess_bulk"], ess_tail=rank["ess_tail"], tau=tau,
+                            tau_status=status, draws=draws * len(chains), rhat_tail=rank["rhat_tail"])

@@ -28,10 +28,13 @@ is only a note, :data:`NOTES`, does not); else *NOT converged*, naming the
 worst offender and what to do, with :func:`sweeps_needed`'s estimate.
 The stopping rule of a target run is the same test without the warnings.
 
-:func:`ess_too_small` and :func:`rhat_too_large` colour the report's cells
-with the same numbers.
+The per-grain statistics (:data:`~mpiforce.store.STATISTICS`) name their
+limit (``criterion``, a key of :data:`LIMITS`) and their warning
+(``warning``, a key of :data:`WARNINGS`); :func:`beyond` colours the
+report's cells with the same numbers.
 
-Dependency rule: numpy only; inputs are plain arrays.
+Dependency rule: numpy and the statistics table (``mpiforce.store.statistics``);
+inputs are plain arrays.
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..store.statistics import STATISTICS
 
 RHAT_LIMIT = 1.01
 TARGET_MIN_ESS = 400  # the smallest bulk ESS of a converged run (target or not)
@@ -65,54 +70,69 @@ def finite_min(values, default=None):
     return min(found) if found else default
 
 
+# The limits a grain's statistic is held to (a statistic's ``criterion`` in mpiforce.store.statistics): the number,
+# and the side of it that fails.
+LIMITS = {"rhat": (RHAT_LIMIT, "above"), "ess": (WARN_MIN_ESS, "below"), "bulk_ess": (TARGET_MIN_ESS, "below")}
+# The warnings about an ensemble's worst value of a statistic (its ``warning``): the limit, and the text, with
+# the fields name (the ensemble), value, limit and draws (trace draws, all chains together).
+WARNINGS = {
+    "rhat": ("rhat", "{name}: worst R-hat {value:.3f} > {limit}: not converged, error bars are not to be trusted"),
+    "rhat_tail": ("rhat", "{name}: worst tail R-hat {value:.3f} > {limit}: the chains disagree in their spread, so "
+                          "quantiles and error bars are not to be trusted"),
+    "ess": ("ess", "{name}: smallest ESS {value:.0f} < {limit}: MCSE is itself uncertain"),
+    "ess_bulk": ("ess", "{name}: smallest bulk ESS {value:.0f} < {limit} (arviz, of {draws} trace draws): too few "
+                        "independent draws to confirm convergence"),
+}
+
+
+def beyond(limit: str, value) -> bool:
+    """True where ``value`` (a number, NaN allowed: never beyond) fails the limit :data:`LIMITS` calls ``limit``."""
+    number, side = LIMITS[limit]
+    return bool(np.isfinite(value) and (value > number if side == "above" else value < number))
+
+
 def rhat_too_large(rhat) -> bool:
     """True where an R-hat (a number, NaN allowed) is above the limit."""
-    return bool(np.isfinite(rhat) and rhat > RHAT_LIMIT)
+    return beyond("rhat", rhat)
 
 
 def ess_too_small(ess) -> bool:
     """True where an ESS (a number, NaN allowed) is below :data:`WARN_MIN_ESS`."""
-    return bool(np.isfinite(ess) and ess < WARN_MIN_ESS)
+    return beyond("ess", ess)
 
 
 def bulk_ess_too_small(ess) -> bool:
     """True where a bulk ESS (a number, NaN allowed) is below the converged run's :data:`TARGET_MIN_ESS`."""
-    return bool(np.isfinite(ess) and ess < TARGET_MIN_ESS)
+    return beyond("bulk_ess", ess)
 
 
-def ensemble_warnings(name: str, rhats: list, ess, ess_bulk=None, rhat_tail=None, trace_draws: int = 0) -> list[str]:
-    """Warnings for one sampled ensemble.
+def worst_of(stat, arrays):
+    """The worst finite value of a statistic (``stat.worst``: ``"max"`` or ``"min"``) over ``arrays``, or None."""
+    return finite_max(arrays) if stat.worst == "max" else finite_min(arrays)
+
+
+def ensemble_warnings(name: str, values: dict, trace_draws: int = 0) -> list[str]:
+    """Warnings for one sampled ensemble: one per :data:`WARNINGS` entry its worst value fails.
 
     Parameters
     ----------
     name : str
         ``"loaded"`` or ``"reference"``.
-    rhats : list of ndarray
-        Its R-hat arrays (split, and rank-normalised where there is one).
-    ess : ndarray
-        Its batch-means ESS.
-    ess_bulk : ndarray, optional
-        arviz's bulk ESS on the thinned traces.
-    rhat_tail : ndarray, optional
-        arviz's folded (tail) split R-hat on the thinned traces.
+    values : dict
+        ``{statistic's name: ndarray}`` (:data:`~mpiforce.store.STATISTICS`): every per-grain
+        statistic it has.  Statistics that share a ``warning`` pool into it
+        (the split and the rank R-hat: one worst R-hat).
     trace_draws : int
-        Trace draws behind ``ess_bulk``, all chains together (said in the warning).
+        Trace draws behind the traces' statistics, all chains together (said in the warning).
     """
     out = []
-    worst = finite_max(rhats)
-    if worst is not None and worst > RHAT_LIMIT:
-        out.append(f"{name}: worst R-hat {worst:.3f} > {RHAT_LIMIT}: not converged, error bars are not to be trusted")
-    tail = finite_max(rhat_tail) if rhat_tail is not None else None
-    if tail is not None and tail > RHAT_LIMIT:
-        out.append(f"{name}: worst tail R-hat {tail:.3f} > {RHAT_LIMIT}: the chains disagree in their spread, "
-                   "so quantiles and error bars are not to be trusted")
-    smallest = finite_min(ess)
-    if smallest is not None and smallest < WARN_MIN_ESS:
-        out.append(f"{name}: smallest ESS {smallest:.0f} < {WARN_MIN_ESS}: MCSE is itself uncertain")
-    bulk = finite_min(ess_bulk) if ess_bulk is not None else None
-    if bulk is not None and bulk < WARN_MIN_ESS:
-        out.append(f"{name}: smallest bulk ESS {bulk:.0f} < {WARN_MIN_ESS} (arviz, of {trace_draws} trace draws): "
-                   "too few independent draws to confirm convergence")
+    for key, (limit, text) in WARNINGS.items():
+        stats = [s for s in STATISTICS if s.warning == key and values.get(s.name) is not None]
+        if not stats:
+            continue
+        worst = worst_of(stats[0], [values[s.name] for s in stats])
+        if worst is not None and beyond(limit, worst):
+            out.append(text.format(name=name, value=worst, limit=LIMITS[limit][0], draws=trace_draws))
     return out
 
 

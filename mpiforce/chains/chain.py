@@ -24,8 +24,6 @@ from .directions import slow_directions
 from ..kernels import Recorder
 from .samplers import ChainState, make_sampler
 
-ENSEMBLES = ("loaded", "reference")
-
 
 def chain_seed(seed: int, ensemble: int, chain: int) -> np.random.SeedSequence:
     """Seed of global chain ``chain`` of ensemble ``ensemble`` (0 loaded, 1 reference)."""

@@ -8,8 +8,8 @@ from ..analysis import network as network_analysis
 from ..analysis.criteria import (SINGLE_POINT_NOTE, VIOLATION_LIMIT, drift_warnings, ensemble_warnings,
                                  sampling_warnings, unknown_error_warning)
 from ..analysis.response import response
-from ..store import (ENSEMBLES, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult, SamplingInfo,
-                     identity_text)
+from ..store import (ENSEMBLES, STATISTICS, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult,
+                     SamplingInfo, identity_text)
 from ..version import __version__
 from .ensemble import grid
 
@@ -21,11 +21,16 @@ def warnings_of(pooled, single_point: bool) -> list[str]:
         out.append(f"{SINGLE_POINT_NOTE}; it was computed exactly, nothing sampled")
     for name, s, diag in zip(ENSEMBLES, pooled.summaries, pooled.diagnostics + [None]):
         if not s.exact:
-            out += ensemble_warnings(name, [s.rhat] + ([diag.rhat] if diag else []), s.ess,
-                                     ess_bulk=diag.ess_bulk if diag else None,
-                                     rhat_tail=diag.rhat_tail if diag else None,
-                                     trace_draws=diag.draws if diag else 0)
+            values = {stat.name: v for stat, v in _statistics(s, diag).items()}
+            out += ensemble_warnings(name, values, trace_draws=diag.draws if diag else 0)
     return out
+
+
+def _statistics(summary, diag) -> dict:
+    """``{statistic: per-grain array}`` of one ensemble (:data:`~mpiforce.store.STATISTICS`): those of its
+    batches from ``summary``, those of its traces from ``diag`` where it has them; each by its one name."""
+    sources = {"batches": summary, "traces": diag}
+    return {s: getattr(sources[s.source], s.name) for s in STATISTICS if sources[s.source] is not None}
 
 
 def chain_warnings(name: str, chains, dim: int) -> list[str]:
@@ -102,11 +107,9 @@ def _sampled_ensemble(summary, ens, chains, diag, floored, rows, shape, method) 
         acceptance=sum(c.accepted for c in chains) / max(1, sum(c.batches.recorded for c in chains) * ens.polytope.dim),
         tau_status=diag.tau_status, trace_floor_grains=int(np.count_nonzero(floored)))
     on = _on_grid(rows, shape)
-    return EnsembleResult(
-        mean_W=on(summary.mean), mcse_W=on(summary.mcse), ess_W=on(summary.ess), rhat_W=on(summary.rhat),
-        var_W=on(summary.var), sampled=True, draws=summary.draws, rhat_rank_W=on(diag.rhat),
-        rhat_tail_W=on(diag.rhat_tail), ess_bulk_W=on(diag.ess_bulk), ess_tail_W=on(diag.ess_tail),
-        tau_W=on(diag.tau), info=info, chains=tables, **_forces(summary, rows, shape))
+    grains = {stat.dataset: on(values) for stat, values in _statistics(summary, diag).items()}
+    return EnsembleResult(sampled=True, draws=summary.draws, info=info, chains=tables, **grains,
+                          **_forces(summary, rows, shape))
 
 
 def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds, segments, writer,
@@ -151,10 +154,9 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
             steps += sum(c.steps for c in chains)
         else:
             on = _on_grid(rows, (L, M))
-            results.append(EnsembleResult(
-                mean_W=on(summary.mean), mcse_W=on(summary.mcse), ess_W=on(summary.ess), rhat_W=on(summary.rhat),
-                var_W=on(summary.var), sampled=not summary.exact, draws=summary.draws,
-                **_forces(summary, rows, (L, M))))
+            grains = {stat.dataset: on(values) for stat, values in _statistics(summary, None).items()}
+            results.append(EnsembleResult(sampled=not summary.exact, draws=summary.draws, **grains,
+                                          **_forces(summary, rows, (L, M))))
     on = _on_grid(rows, (L, M))
     geometry = _network_geometry(plan.packing)
     if geometry is not None:

@@ -1,71 +1,19 @@
-"""Collective helpers: decisions taken on rank 0, maxima and chains gathered over the ranks.
+"""The run's collectives: chains gathered over the ranks and the job-wide stop.
 
-Every helper takes the communicator (anything with ``rank``, ``size`` and
-mpi4py's lower-case collectives), so the same code runs under
-``COMM_SELF`` and under ``mpirun``.
+The agreements themselves (a decision on rank 0 or on every rank, maxima,
+non-blocking messages) are :mod:`mpiforce.agreement`'s, re-exported here
+for the run layer.
 """
 
 from __future__ import annotations
 
 import time
 
-from ..errors import SceneError
+from ..agreement import Mailbox, max_over_ranks, on_every_rank, on_root
 
 STOP_TAG = 31337  # the tag of the stop messages of :class:`JobStop`
 
-
-def _collective(message: str) -> SceneError:
-    exc = SceneError(message)
-    exc.collective = True
-    return exc
-
-
-def on_root(comm, fn):
-    """Run ``fn`` on rank 0; raise its SceneError on every rank; return its value everywhere.
-
-    A decision that can fail (a refused output, a damaged checkpoint) is
-    taken once, so all ranks raise the same error together instead of
-    leaving the others waiting in a collective.
-    """
-    value, error = None, None
-    if comm.rank == 0:
-        try:
-            value = fn()
-        except SceneError as exc:
-            error = str(exc)
-    value, error = comm.bcast((value, error), root=0)
-    if error is not None:
-        raise _collective(error)
-    return value
-
-
-def on_every_rank(comm, fn):
-    """Run ``fn`` on every rank; if it raised a SceneError on any, raise the first (in rank order) on all.
-
-    For checks every rank makes on its own (its chains' checkpoints, its
-    node's memory): all ranks fail together, with one message, instead of
-    one rank aborting the job.
-    """
-    value, error = None, None
-    try:
-        value = fn()
-    except SceneError as exc:
-        error = str(exc)
-    if comm.size > 1:
-        errors = comm.allgather(error)
-        first = next((r for r, e in enumerate(errors) if e is not None), None)
-        error = None if first is None else (errors[first] if first == 0 else f"on rank {first}: {errors[first]}")
-    if error is not None:
-        raise _collective(error)
-    return value
-
-
-def max_over_ranks(comm, value):
-    """The largest ``value`` of any rank, on every rank."""
-    if comm.size == 1:
-        return value
-    from mpi4py import MPI
-    return comm.allreduce(value, op=MPI.MAX)
+__all__ = ["JobStop", "gather_chains", "max_over_ranks", "on_every_rank", "on_root"]
 
 
 def gather_chains(comm, local: list) -> list:
@@ -96,7 +44,7 @@ class JobStop:
         self.comm, self.local = comm, local
         self.announced = False
         self.heard = 0
-        self._sends = []
+        self.mailbox = Mailbox(comm, STOP_TAG) if comm.size > 1 else None
         self.closed = False
 
     def __call__(self) -> bool:
@@ -104,13 +52,12 @@ class JobStop:
             return self.announced or self.heard > 0
         if not self.announced and self.local is not None and self.local():
             self.announced = True
-            if self.comm.size > 1:
-                self._sends = [self.comm.isend(self.comm.rank, dest=r, tag=STOP_TAG)
-                               for r in range(self.comm.size) if r != self.comm.rank]
-        if self.comm.size > 1:
-            while self.comm.iprobe(tag=STOP_TAG):
-                self.comm.recv(tag=STOP_TAG)
-                self.heard += 1
+            if self.mailbox is not None:
+                for r in range(self.comm.size):
+                    if r != self.comm.rank:
+                        self.mailbox.post(self.comm.rank, dest=r)
+        if self.mailbox is not None:
+            self.heard += len(self.mailbox.take())
         return self.announced or self.heard > 0
 
     def max_over_ranks(self, value, poll_seconds: float = 0.005):
@@ -131,7 +78,6 @@ class JobStop:
             return
         senders = sum(self.comm.allgather(self.announced)) - int(self.announced)
         while self.heard < senders:
-            self.comm.recv(tag=STOP_TAG)
+            self.mailbox.wait_one()
             self.heard += 1
-        for request in self._sends:
-            request.wait()
+        self.mailbox.settle()

@@ -158,7 +158,7 @@ def rhats_and_bulk_ess(pooled: Pooled) -> tuple[list, list]:
     for summary, diag in zip(pooled.summaries, pooled.diagnostics):
         if summary.exact or diag is None:
             continue
-        rhats += [summary.rhat, diag.rhat]
+        rhats += [summary.rhat, diag.rhat_rank]
         ess.append(diag.ess_bulk)
     return rhats, ess
 

@@ -9,7 +9,7 @@ sweeps per second over all chains and the ETA from that measured rate
 ``MPIFORCE_PROGRESS_EVERY`` seconds (default 10; 0: no lines).
 
 Other ranks tell rank 0 how far their chains are with non-blocking
-point-to-point messages on a duplicate of the communicator: at a block's
+point-to-point messages (a :class:`~mpiforce.agreement.Mailbox`) on a duplicate of the communicator: at a block's
 end, at most every :data:`SEND_EVERY` seconds, a rank posts ``isend`` and
 goes on; rank 0 polls with ``iprobe`` at its own block ends.  Nothing in
 the chain loop waits for another rank, and block boundaries stay functions
@@ -26,6 +26,8 @@ import os
 import sys
 import time
 from contextlib import contextmanager
+
+from ..agreement import Mailbox
 
 SEND_EVERY = 0.5  # seconds between a rank's progress messages
 POLL_EVERY = 0.1  # seconds between rank 0's polls for them
@@ -74,7 +76,8 @@ class RunProgress:
         self.bar = None
         self.done = {}  # rank 0: (ensemble, chain) -> sweeps done, over all ranks
         self.local = {}  # this rank's chains
-        self.requests, self.finished, self.last_sent, self.last_poll = [], set(), 0.0, 0.0
+        self.mailbox = Mailbox(self.pcomm, _TAG) if self.pcomm is not None else None
+        self.finished, self.last_sent, self.last_poll = set(), 0.0, 0.0
         self.total = self.start_n = 0
         self.burn_in = 0
         self.target_text = ""
@@ -190,9 +193,7 @@ class RunProgress:
             return
         if self.rank != 0:
             self._send(final=True)
-            from mpi4py import MPI
-            MPI.Request.waitall(self.requests)
-            self.requests = []
+            self.mailbox.settle()
             return
         while True:
             self._receive()
@@ -245,27 +246,23 @@ class RunProgress:
             self.bar = None
         if self.pcomm is not None:
             self.pcomm.Free()
-            self.pcomm = None
+            self.pcomm = self.mailbox = None
 
     # -- internals -------------------------------------------------------
     def count(self) -> int:
         return sum(self.done.values())
 
     def _send(self, final: bool) -> None:
-        self.requests = [r for r in self.requests if not r.Test()]
-        self.requests.append(self.pcomm.isend((final, dict(self.local)), dest=0, tag=_TAG))
+        self.mailbox.post((final, dict(self.local)), dest=0)
 
     def _receive(self) -> None:
         """Rank 0: take every progress message that has arrived; note the ranks that sent their round's last."""
-        if self.pcomm is None:
+        if self.mailbox is None:
             return
-        from mpi4py import MPI
-        status = MPI.Status()
-        while self.pcomm.iprobe(source=MPI.ANY_SOURCE, tag=_TAG, status=status):
-            final, counts = self.pcomm.recv(source=status.Get_source(), tag=_TAG)
+        for source, (final, counts) in self.mailbox.take():
             self.done.update(counts)
             if final:
-                self.finished.add(status.Get_source())
+                self.finished.add(source)
 
     def _postfix(self) -> str:
         past = sum(1 for v in self.done.values() if v >= self.burn_in)

@@ -39,11 +39,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..ensembles import ensemble_name
 from ..errors import SceneError
 from .files import OutputFileError, create_exclusive, not_regular, open_regular
 from .result import identity_text
 
-ENSEMBLE_NAMES = ("loaded", "reference")
 _OWN_FILES = ("meta.json", "segments.json")  # besides E-CCCCCC.npz and *.tmp
 
 
@@ -327,7 +327,7 @@ class Checkpoint:
         if not os.path.lexists(path):
             return None
         arrays, record = self._read(path)
-        what = f"chain {record.get('chain')} of the {_ensemble_name(record.get('ensemble'))} ensemble of scene " \
+        what = f"chain {record.get('chain')} of the {ensemble_name(record.get('ensemble'))} ensemble of scene " \
                f"{record.get('scene_name')!r} (#{record.get('scene_hash')})"
         same_scene = record.get("scene_hash") in self.accepted_hashes() or record.get("scene") == self.identity.get("scene")
         if not same_scene or (record.get("model_version"), record.get("format")) != \
@@ -339,7 +339,7 @@ class Checkpoint:
                                   f"(#{self.hash}){because}; it cannot be resumed")
         if (record.get("ensemble"), record.get("chain")) != (ensemble, index):
             raise CheckpointError(f"{path}: belongs to {what}, not to chain {index} of the "
-                                  f"{_ensemble_name(ensemble)} ensemble; it cannot be resumed")
+                                  f"{ensemble_name(ensemble)} ensemble; it cannot be resumed")
         if shapes is not None:
             for name, shape in shapes.items():
                 if name in arrays and list(arrays[name].shape) != list(shape):
@@ -374,6 +374,3 @@ class Checkpoint:
     def remove(self) -> None:
         shutil.rmtree(self.directory, ignore_errors=True)
 
-
-def _ensemble_name(ensemble) -> str:
-    return ENSEMBLE_NAMES[ensemble] if ensemble in (0, 1) else repr(ensemble)
