@@ -173,8 +173,14 @@ class MpioWriter(Writer):
         if failure is None:
             shared(comm, lambda: _publish_or_fail(tmp, path) if comm.rank == 0 else None)
             return
-        # The file is left open: after a failed collective write, HDF5's close can wait forever on the
-        # other ranks.  The process ends soon (the command line exits without finalizing HDF5).
+        # On more than one rank the file is left open: after a failed collective write, HDF5's close can wait
+        # forever on the other ranks.  The process ends soon (the command line exits without finalizing HDF5).
+        # Alone, there is nobody to wait for: it is closed (else h5py closes it after MPI has ended).
+        if comm.size == 1 and state["file"] is not None:
+            try:
+                state["file"].close()
+            except Exception:  # noqa: BLE001  (a file that cannot be closed is removed all the same)
+                pass
         if comm.rank == 0:
             tmp.unlink(missing_ok=True)
         exc = OutputFileError(f"{path}: writing failed ({failure}); nothing was written")
