@@ -11,7 +11,8 @@ Layers, each importing only those before it in this list:
 - ``mpiforce.scene``: the scene schema (model and chains names);
 - ``mpiforce.run``: one scene end to end on a communicator (everything above);
 - ``mpiforce.harness``: warm-up, timing and replicas for benchmarks and science scripts (everything above);
-- ``mpiforce.slurm`` and ``mpiforce.cli``: the command line.
+- ``mpiforce.slurm`` and ``mpiforce.cli``: the command line (its grammar ``mpiforce.cli_parser``, its process's
+  signals and exit ``mpiforce.process``).
 
 ``mpiforce.errors``, ``mpiforce.version``, ``mpiforce.ensembles`` (the two ensembles' names) and
 ``mpiforce.agreement`` (how MPI ranks agree) sit under them all.

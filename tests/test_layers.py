@@ -22,7 +22,9 @@ ALLOWED = {
     "run": BASE | {"model", "kernels", "chains", "store", "analysis", "scene"},
     "harness": BASE | {"model", "kernels", "chains", "store", "analysis", "scene", "run"},
     "slurm": BASE,
-    "cli": BASE | {"model", "kernels", "chains", "store", "analysis", "scene", "run", "slurm"},
+    "process": BASE, "cli_parser": BASE,
+    "cli": BASE | {"model", "kernels", "chains", "store", "analysis", "scene", "run", "slurm", "process",
+                   "cli_parser"},
     "__main__": {"cli"},
 }
 

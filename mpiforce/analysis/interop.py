@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..store import ENSEMBLES, OutputLock, check_space, check_writable, describe_dataset, read_result, written_new
+from ..store import ENSEMBLES, OutputLock, check_space, check_writable, describe, read_result, written_new
 
 
 def to_inference_data(run):
@@ -39,7 +39,7 @@ def to_inference_data(run):
     - Attributes: the scene (TOML), version, baseline, stop reason,
       thinning, warnings; each variable and coordinate has ``units`` and
       ``description`` (those of the run file,
-      :func:`~mpiforce.store.describe_dataset`).
+      :func:`~mpiforce.store.describe`).
 
     Parameters
     ----------
@@ -63,11 +63,11 @@ def to_inference_data(run):
     if forces:
         idata.posterior = idata.posterior.assign_coords(force_label=(("force",), list(run.network.force)))
     idata.constant_data = idata.constant_data.rename({"z_all": "z"}).assign_coords(z=np.asarray(run.z))
-    units = describe_dataset("/chains/loaded/trace")[0]
+    units = describe("trace", ENSEMBLES[0])[0]
     thin = _thin(run)
     for name in posterior:
         if name == "G":
-            idata.posterior[name].attrs.update(units=describe_dataset("/response/G")[0], description=(
+            idata.posterior[name].attrs.update(units=describe("G")[0], description=(
                 "the response of one draw, (W_loaded - W_reference) / F, the reference's draw of the same chain "
                 "and index, or the exact reference mean where the baseline is exact"))
         elif name.startswith("f_"):
@@ -78,10 +78,9 @@ def to_inference_data(run):
                 f"draws of W, the vertical force on grain (z, j) from above ({name[2:]} ensemble), every "
                 f"{thin}-th recorded sweep"))
     for name in constant:
-        units, description, _ = describe_dataset(_CONSTANT_SOURCES[name])
+        units, description, _ = describe(*_CONSTANT_SOURCES[name])
         idata.constant_data[name].attrs.update(units=units, description=description)
-    coordinates = {"z": ("layer", describe_dataset("/z")[1]), "j": describe_dataset("/j")[:2],
-                   "x": describe_dataset("/geometry/x")[:2],
+    coordinates = {"z": ("layer", describe("z")[1]), "j": describe("j")[:2], "x": describe("x")[:2],
                    "chain": ("1", "global chain index"),
                    "draw": ("1", f"stored draw; draw d is recorded sweep (d + 1) * {thin} - 1 after burn-in")}
     for group in (idata.posterior, idata.constant_data):
@@ -132,9 +131,9 @@ def mcse_note(run) -> str:
             "sampler.trace_draws >= sampler.sweeps to export every draw")
 
 
-# constant_data variable -> the run file's dataset it copies (for units and descriptions)
-_CONSTANT_SOURCES = {"G": "/response/G", "G_err": "/response/G_err", "x": "/geometry/x",
-                     **{f"{key}_{name}": f"/ensembles/{name}/{key}" for name in ENSEMBLES for key in ("mean_W", "mcse_W")}}
+# constant_data variable -> the run's field it copies, (field, ensemble), for the store's units and descriptions
+_CONSTANT_SOURCES = {"G": ("G", None), "G_err": ("G_err", None), "x": ("x", None),
+                     **{f"{key}_{name}": (key, name) for name in ENSEMBLES for key in ("mean_W", "mcse_W")}}
 
 
 def _force_traces(run) -> dict:
@@ -194,7 +193,7 @@ def _run_attributes(run) -> dict:
     thin = int(run.loaded.chains.trace_thin[0]) if run.loaded.chains is not None else 1
     return {"mpiforce_scene": str(run.scene), "mpiforce_version": str(run.version), "baseline": str(run.baseline),
             "stop_reason": str(run.stop_reason), "method": str(run.method), "thin_sweeps": thin,
-            "warnings": "\n".join(run.warnings), "x_units": describe_dataset("/geometry/x")[0]}
+            "warnings": "\n".join(run.warnings), "x_units": describe("x")[0]}
 
 
 def export_arviz(run_path, out_path, force: bool = False) -> Path:

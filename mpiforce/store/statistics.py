@@ -96,14 +96,14 @@ STATISTICS = (
                    "Monte Carlo standard error of mean_W (batch means, pooled over chains; 0 where exact)"),
     GrainStatistic("var", "variance of W", "force^2", "variance of W over the ensemble"),
     GrainStatistic("rhat", "split R-hat", "1", "classic split R-hat over half-chains (NaN where W is constant or "
-                   "exact)", worst="max", criterion="rhat", warning="rhat", column="worst rhat",
+                   "exact)", worst="max", criterion="rhat", warning="rhat", column="worst rhat", fmt=".4f",
                    note="split R-hat from the Welford batches", mapped=True),
     GrainStatistic("rhat_rank", "rank R-hat", "1", "arviz's rank-normalised R-hat on the thinned traces (the larger "
                    "of bulk and tail)", source="traces", worst="max", criterion="rhat", warning="rhat",
-                   column="rank rhat", note="arviz's estimator on the thinned traces", mapped=True),
+                   column="rank rhat", fmt=".4f", note="arviz's estimator on the thinned traces", mapped=True),
     GrainStatistic("rhat_tail", "tail R-hat", "1", "arviz's folded (tail) split R-hat on the thinned traces",
                    source="traces", worst="max", criterion="rhat", warning="rhat_tail", column="tail rhat",
-                   note="arviz's folded split R-hat on the thinned traces"),
+                   fmt=".4f", note="arviz's folded split R-hat on the thinned traces"),
     GrainStatistic("ess", "ESS", "draws", "effective sample size var_W / mcse_W^2 (inf where exact)",
                    worst="min", criterion="ess", warning="ess", column="min ess", fmt=".0f",
                    note="batch means (the estimator behind G_err)", mapped=True),
