@@ -30,7 +30,7 @@ _CHAIN_TABLES = ("sweeps_done", "batch_count", "batch_mean", "batch_m2", "batch_
                  "recorded_grains")
 _PER_CHAIN = ("trace", "final_t")
 _REQUIRED = ("response/G", "response/G_err", "geometry/x", "geometry/z") + tuple(
-    f"ensembles/{name}/{key}" for name in ENSEMBLES for key in _ESTIMATES)
+    f"ensembles/{name}/{s.dataset}" for name in ENSEMBLES for s in ESTIMATES if s.required)
 
 
 # Units, descriptions and named dimensions of every dataset, by its path with the ensemble's name as ``*``.
@@ -186,14 +186,16 @@ def layout(result: RunResult) -> Contents:
     for name, ens in result.ensembles.items():
         g = f"/ensembles/{name}"
         for key in _ESTIMATES:
-            datasets[f"{g}/{key}"] = getattr(ens, key)
+            if getattr(ens, key) is not None:  # a statistic added later is None in a result read from an older file
+                datasets[f"{g}/{key}"] = getattr(ens, key)
         for key in ("mean_f", "mcse_f", "P_f", "P_f_err", "stress"):
             if getattr(ens, key) is not None:
                 datasets[f"{g}/{key}"] = getattr(ens, key)
         attrs = {"sampled": ens.sampled, "draws": ens.draws}
         if ens.chains is not None:
             for key in _DIAGNOSTICS:
-                datasets[f"{g}/{key}"] = getattr(ens, key)
+                if getattr(ens, key) is not None:
+                    datasets[f"{g}/{key}"] = getattr(ens, key)
             c = f"/chains/{name}"
             for key in _CHAIN_TABLES:
                 datasets[f"{c}/{key}"] = getattr(ens.chains, key)

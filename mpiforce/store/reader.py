@@ -154,9 +154,8 @@ def _inconsistency(r: RunResult) -> str | None:
 
 def _read_ensemble(f, name) -> EnsembleResult:
     g = f[f"ensembles/{name}"]
-    values = {key: g[key][()] for key in _ESTIMATES}
-    values.update({key: g[key][()] for key in _DIAGNOSTICS + ("mean_f", "mcse_f", "P_f", "P_f_err", "stress")
-                   if key in g})
+    values = {key: g[key][()] for key in _ESTIMATES + _DIAGNOSTICS + ("mean_f", "mcse_f", "P_f", "P_f_err", "stress")
+              if key in g}  # the required ones are there (read_result checked)
     attrs = {k: plain(v) for k, v in g.attrs.items()}
     info = None
     if "tau_status" in attrs:

@@ -69,6 +69,10 @@ class GrainStatistic:
         What the column is, in the report's notes.
     mapped : bool
         Drawn on the report's convergence maps.
+    required : bool
+        Every run file has it (the batches' five since the first format); a
+        file without it is no run file.  A statistic added later is not
+        required, so that older files still read (its value is then None).
     """
 
     name: str
@@ -83,6 +87,7 @@ class GrainStatistic:
     fmt: str = ".4g"
     note: str = ""
     mapped: bool = False
+    required: bool = False
 
     @property
     def dataset(self) -> str:
@@ -91,13 +96,14 @@ class GrainStatistic:
 
 
 STATISTICS = (
-    GrainStatistic("mean", "mean of W", "force", "ensemble mean of W, the vertical force on grain (i, j) from above"),
+    GrainStatistic("mean", "mean of W", "force", "ensemble mean of W, the vertical force on grain (i, j) from above",
+                   required=True),
     GrainStatistic("mcse", "Monte Carlo standard error", "force",
-                   "Monte Carlo standard error of mean_W (batch means, pooled over chains; 0 where exact)"),
-    GrainStatistic("var", "variance of W", "force^2", "variance of W over the ensemble"),
+                   "Monte Carlo standard error of mean_W (batch means, pooled over chains; 0 where exact)", required=True),
+    GrainStatistic("var", "variance of W", "force^2", "variance of W over the ensemble", required=True),
     GrainStatistic("rhat", "split R-hat", "1", "classic split R-hat over half-chains (NaN where W is constant or "
                    "exact)", worst="max", criterion="rhat", warning="rhat", column="worst rhat", fmt=".4f",
-                   note="split R-hat from the Welford batches", mapped=True),
+                   note="split R-hat from the Welford batches", mapped=True, required=True),
     GrainStatistic("rhat_rank", "rank R-hat", "1", "arviz's rank-normalised R-hat on the thinned traces (the larger "
                    "of bulk and tail)", source="traces", worst="max", criterion="rhat", warning="rhat",
                    column="rank rhat", fmt=".4f", note="arviz's estimator on the thinned traces", mapped=True),
@@ -106,7 +112,7 @@ STATISTICS = (
                    fmt=".4f", note="arviz's folded split R-hat on the thinned traces"),
     GrainStatistic("ess", "ESS", "draws", "effective sample size var_W / mcse_W^2 (inf where exact)",
                    worst="min", criterion="ess", warning="ess", column="min ess", fmt=".0f",
-                   note="batch means (the estimator behind G_err)", mapped=True),
+                   note="batch means (the estimator behind G_err)", mapped=True, required=True),
     GrainStatistic("ess_bulk", "bulk ESS", "draws", "arviz's bulk ESS on the thinned traces (counts thinned draws)",
                    source="traces", worst="min", criterion="bulk_ess", warning="ess_bulk", column="bulk ess",
                    fmt=".0f", note="arviz's estimator on the thinned traces", mapped=True),
