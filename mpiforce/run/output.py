@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import SceneError
 from ..store import Checkpoint, check_writable, checkpoint_dir, file_fingerprint, identity_text, read_status
-from ..store.files import OutputLock
+from ..store import OutputLock
 from ..store import verify_digest
 
 __all__ = ["OutputLock", "create_checkpoint", "prepare_output"]

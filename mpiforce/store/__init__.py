@@ -11,9 +11,10 @@ complete, so a crash never leaves a half-written result where a good one
 was.  The communicator, where one is needed, is passed in.
 """
 
-from .checkpoint import Checkpoint, CheckpointError, checkpoint_dir, file_fingerprint
-from .files import (OutputFileError, OutputLock, check_not_input, check_regular_input, check_space, check_writable,
+from .checkpoint import Checkpoint, CheckpointError, checkpoint_dir
+from .files import (OutputFileError, check_not_input, file_fingerprint, check_regular_input, check_space, check_writable,
                     open_regular, parent_problem, partial_path, written_new, written_together)
+from .lock import OutputLock
 from .network_file import read_network_file, write_network_file
 from .result import (ENSEMBLES, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult, SamplingInfo,
                      dataset_path, describe, describe_dataset, has_parallel_hdf5, identity_text, read_result,

@@ -33,7 +33,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import secrets
 import shutil
 from pathlib import Path
 
@@ -41,7 +40,7 @@ import numpy as np
 
 from ..ensembles import ensemble_name
 from ..errors import SceneError
-from .files import OutputFileError, create_exclusive, not_regular, open_regular
+from .files import NotRegular, OutputFileError, not_regular, open_regular, write_replacing
 from .result import identity_text
 
 _OWN_FILES = ("meta.json", "segments.json")  # besides E-CCCCCC.npz and *.tmp
@@ -56,37 +55,13 @@ def checkpoint_dir(out_path) -> Path:
     return out_path.with_name(out_path.name + ".ckpt")
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def _atomic_write(path: Path, write) -> None:
     """Write ``path`` through a temporary name unique to this process, created exclusively, never through a link."""
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp")
     try:
-        with os.fdopen(create_exclusive(tmp), "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        kind = not_regular(path)
-        if kind is not None:
-            raise CheckpointError(f"{path}: is {kind}, not a checkpoint file; move it away")
-        os.replace(tmp, path)
-        _fsync_dir(path.parent)
-    except BaseException as exc:
-        try:
-            tmp.unlink(missing_ok=True)
-        except OSError:
-            pass
-        if not isinstance(exc, OSError):
-            raise
+        write_replacing(path, write)
+    except NotRegular as exc:
+        raise CheckpointError(f"{path}: is {exc}, not a checkpoint file; move it away") from None
+    except OSError as exc:
         raise CheckpointError(f"{path}: checkpoint write failed ({exc.strerror or exc}); "
                               "the previous checkpoint is still valid") from None
 
@@ -108,15 +83,6 @@ def _digest(arrays: dict) -> str:
 
 def _shapes(arrays: dict) -> dict:
     return {name: list(np.shape(a)) for name, a in arrays.items()}
-
-
-def file_fingerprint(path) -> dict | None:
-    """Size, modification time and inode of an existing file (to recognise it later), or None."""
-    try:
-        st = os.stat(path)
-    except OSError:
-        return None
-    return {"size": st.st_size, "mtime_ns": st.st_mtime_ns, "inode": st.st_ino}
 
 
 class Checkpoint:

@@ -24,7 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SceneError
-from .files import OutputLock, check_writable, written_new
+from .files import check_writable, written_new
+from .lock import OutputLock
 
 DENSE_LIMIT = 5e7  # entries of a dense matrix that export writes without --sparse
 
