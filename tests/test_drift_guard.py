@@ -1,4 +1,4 @@
-"""The guard against a run still moving away from its start (``drift.drift_warnings``, issue 26).
+"""The guard against a run still moving away from its start (``criteria.drift_warnings``, issue 26).
 
 A short run from the package's start ``t0`` must warn; a converged small run
 (its negative control) must not.  On synthetic traces: a drift that split
@@ -10,8 +10,7 @@ import pytest
 
 from mpiforce import load_scene, read_result, run_scene
 from mpiforce.analysis.convergence import rank_diagnostics
-from mpiforce.analysis.criteria import DRIFT_LIMIT, RHAT_LIMIT
-from mpiforce.analysis.drift import drift_warnings, drift_z
+from mpiforce.analysis.criteria import DRIFT_LIMIT, RHAT_LIMIT, drift_warnings, drift_z
 
 
 def _run(tmp_path, name, **sampler):

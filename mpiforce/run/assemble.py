@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import network as network_analysis
-from ..analysis.criteria import (SINGLE_POINT_NOTE, VIOLATION_LIMIT, ensemble_warnings, sampling_warnings,
-                                 unknown_error_warning)
-from ..analysis.drift import drift_warnings
+from ..analysis.criteria import (SINGLE_POINT_NOTE, VIOLATION_LIMIT, drift_warnings, ensemble_warnings,
+                                 sampling_warnings, unknown_error_warning)
 from ..analysis.response import response
 from ..store import (ENSEMBLES, STATISTICS, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult,
                      SamplingInfo, identity_text)
@@ -44,7 +43,7 @@ def chain_warnings(name: str, chains, dim: int) -> list[str]:
 
 
 def drift_warnings_of(pooled, polytope, rows) -> list[str]:
-    """Warnings for sampled ensembles whose recorded ``W`` still moves (:func:`~mpiforce.analysis.drift.drift_warnings`).
+    """Warnings for sampled ensembles whose recorded ``W`` still moves (:func:`~mpiforce.analysis.criteria.drift_warnings`).
 
     The traces are cut to the shortest chain's draws, as for the trace
     diagnostics; the loaded ensemble's warning also says how many of the

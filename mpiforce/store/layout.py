@@ -29,6 +29,8 @@ _DIAGNOSTICS = tuple(s.dataset for s in DIAGNOSTICS)  # a sampled ensemble's
 _CHAIN_TABLES = ("sweeps_done", "batch_count", "batch_mean", "batch_m2", "batch_size", "trace_thin", "trace_draws",
                  "recorded_grains")
 _PER_CHAIN = ("trace", "final_t")
+# A network run's per-ensemble datasets beside the statistics (docs/networks.md).
+_NETWORK_ESTIMATES = ("mean_f", "mcse_f", "P_f", "P_f_err", "stress")
 _REQUIRED = ("response/G", "response/G_err", "geometry/x", "geometry/z") + tuple(
     f"ensembles/{name}/{s.dataset}" for name in ENSEMBLES for s in ESTIMATES if s.required)
 
@@ -188,7 +190,7 @@ def layout(result: RunResult) -> Contents:
         for key in _ESTIMATES:
             if getattr(ens, key) is not None:  # a statistic added later is None in a result read from an older file
                 datasets[f"{g}/{key}"] = getattr(ens, key)
-        for key in ("mean_f", "mcse_f", "P_f", "P_f_err", "stress"):
+        for key in _NETWORK_ESTIMATES:
             if getattr(ens, key) is not None:
                 datasets[f"{g}/{key}"] = getattr(ens, key)
         attrs = {"sampled": ens.sampled, "draws": ens.draws}

@@ -17,7 +17,8 @@ import numpy as np
 from ..ensembles import ENSEMBLES
 from .digest import DIGEST_ATTR, digest_of_file
 from .files import OutputFileError, check_regular_input
-from .layout import _CHAIN_TABLES, _DIAGNOSTICS, _ESTIMATES, _PER_CHAIN, _REQUIRED, _ROOT_ATTRS, plain
+from .layout import (_CHAIN_TABLES, _DIAGNOSTICS, _ESTIMATES, _NETWORK_ESTIMATES, _PER_CHAIN, _REQUIRED, _ROOT_ATTRS,
+                     plain)
 from .records import ChainTables, EnsembleResult, NetworkGeometry, RunResult, SamplingInfo
 
 def read_status(path) -> dict | None:
@@ -154,8 +155,8 @@ def _inconsistency(r: RunResult) -> str | None:
 
 def _read_ensemble(f, name) -> EnsembleResult:
     g = f[f"ensembles/{name}"]
-    values = {key: g[key][()] for key in _ESTIMATES + _DIAGNOSTICS + ("mean_f", "mcse_f", "P_f", "P_f_err", "stress")
-              if key in g}  # the required ones are there (read_result checked)
+    # the required ones are there (read_result checked), the others where the file has them
+    values = {key: g[key][()] for key in _ESTIMATES + _DIAGNOSTICS + _NETWORK_ESTIMATES if key in g}
     attrs = {k: plain(v) for k, v in g.attrs.items()}
     info = None
     if "tau_status" in attrs:
