@@ -14,7 +14,10 @@ only through ``store``.  Never runs a sampler.
 - :mod:`~mpiforce.analysis.bootstrap`: chain bootstrap and batch jackknife errors of derived observables;
 - :mod:`~mpiforce.analysis.elasticity`: Flamant's collapse, the width's exponent, linearity;
 - :mod:`~mpiforce.analysis.qmodel`: the q-model's mean response;
-- :mod:`~mpiforce.analysis.report`, :mod:`~mpiforce.analysis.interop`: the report, the arviz export.
+- :mod:`~mpiforce.analysis.report` (with :mod:`~mpiforce.analysis.report_text`, :mod:`~mpiforce.analysis.report_plots`,
+  :mod:`~mpiforce.analysis.report_network`), :mod:`~mpiforce.analysis.interop`: the report, the arviz export.
+
+The per-grain statistics they name are the table :data:`mpiforce.store.STATISTICS`.
 """
 
 from .diagnostics import EnsembleSummary, exact_summary, summarize_chains, summarize_ensemble

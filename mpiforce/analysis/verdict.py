@@ -12,7 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..store import STATISTICS, statistic
 from .criteria import Verdict, finite_max, finite_min, sweeps_needed, verdict
+
+# The statistics the verdict's worst R-hat pools (those of the R-hat warning: split and rank) and its smallest
+# bulk ESS is taken over (those held to the converged run's ESS), from the table.
+VERDICT_RHATS = tuple(s for s in STATISTICS if s.warning == "rhat")
+VERDICT_ESS = tuple(s for s in STATISTICS if s.criterion == "bulk_ess")
 
 
 @dataclass(frozen=True)
@@ -43,9 +49,12 @@ def _at(run, grid, pick) -> str:
 def run_numbers(run) -> RunNumbers:
     """The worst R-hat (split and rank), smallest bulk ESS and worst ``G_err`` (depth 2 and below) of a run."""
     sampled = [e for e in run.ensembles.values() if e.sampled]
-    rhats = [g for e in sampled for g in (e.rhat_W, e.rhat_rank_W) if g is not None]
-    bulk = [e.ess_bulk_W for e in sampled if e.ess_bulk_W is not None]
-    taus = [e.tau_W for e in sampled if e.tau_W is not None]
+
+    def grids(stats):
+        return [g for e in sampled for s in stats if (g := getattr(e, s.dataset)) is not None]
+    rhats = grids(VERDICT_RHATS)
+    bulk = grids(VERDICT_ESS)
+    taus = grids([statistic("tau")])
     worst_rhat, min_bulk = finite_max(rhats), finite_min(bulk)
     where = {}
     if worst_rhat is not None:
