@@ -1,0 +1,129 @@
+"""The hexagonal packing with periodic sides (docs/model.md): its polytope, layer by layer.
+
+One lateral sum per layer (the default: free parameters ``h[i, 0..M-2]`` of
+every layer, ``h[i, M-1]`` from the layer's sum, ``d = L (M - 1)``) or one
+global sum (every ``h`` but the last, ``d = L M - 1``); ``3 L M`` rows.  The
+sums are :meth:`~mpiforce.model.HexagonalPacking.lateral_force` over a
+layer's grains.  On a flat floor the bottom layer's side contacts follow
+from the forces crossing a vertical cut (docs/boundaries.md, "Flat floor").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+from .load import Load
+from .polytope import AffineLayer, ForcePolytope, assemble, deepest_interior_point, slack_map, split_affine
+
+SQRT3 = math.sqrt(3.0)
+
+
+def periodic_polytope(self, load: Load) -> ForcePolytope:
+    """The periodic packing's ensemble under ``load`` (``self``: a :class:`~mpiforce.model.HexagonalPacking`).
+
+    ``A`` has shape ``(3 L M, d)``, forces per grain ``(h, a, b)`` (and
+    ``floor`` on a flat floor); the forces are propagated layer by layer as
+    sparse affine maps of ``t``.
+    """
+    L, M = self.layers, self.width
+    w = load.gravity
+    one_sum = self.lateral_sum == "global"
+    flat = self.flat
+    nfree = M if one_sum else M - 1
+    d = self.dim
+    sums = self.lateral_force(load, grains=M)
+    total = sum(sums.tolist())
+    per_grain, w_rows = [], []
+    a_up = b_up = None
+    zero = AffineLayer.constant(np.zeros(M), d)
+    cut = zero  # flat floor: sum over the layers above of h[i, j] + a[i, j+1] / 2, the forces crossing cut j
+    for i in range(L):
+        bottom = flat and i == L - 1
+        if i == 0:
+            W = AffineLayer.constant(load.top(M), d)
+            aUR = bUL = zero
+        else:
+            aUR = a_up.shift(1)
+            bUL = b_up
+            W = (SQRT3 / 2) * (bUL + aUR)
+        w_rows.append(W.mat)
+        passed = W + AffineLayer.constant(np.full(M, w), d) if w else W
+        if bottom:
+            # No force reaches the floor sideways, so each bottom grain's x-balance fixes
+            # h[j] - h[j-1] = -(aUR - bUL) / 2; summed over the grains left of a cut (and by the balance
+            # of everything above), h[L-1, j] = c - cut[j], with c from the lateral sum (a constant:
+            # every layer passes sum_j a = (sum_j W + M w) / sqrt(3) down, whatever t is).
+            a_sums = sum((float(np.sum(load.top(M))) + i2 * M * w + M * w) / SQRT3 for i2 in range(L - 1))
+            c = (total + 0.5 * a_sums) / M  # the same with layer sums: their total
+            h = AffineLayer.constant(np.full(M, c), d) - cut
+            per_grain.append([h, zero, zero, passed])
+            break
+        if one_sum and (flat or i < L - 1):
+            # Every h of the layer is a parameter.
+            h = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
+        elif one_sum:
+            # The very last h closes the global sum: total minus every other parameter.
+            rows = np.concatenate([np.arange(M - 1), np.full(d, M - 1), [M - 1]])
+            cols = np.concatenate([i * M + np.arange(M - 1), np.arange(d), [d]])
+            vals = np.concatenate([np.ones(M - 1), -np.ones(d), [total]])
+            h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, d + 1)))
+        else:
+            lateral_sum = sums[i]
+            # h[i, j] for j < M-1 is parameter i*(M-1)+j; h[i, M-1] = sum - others.
+            rows = np.concatenate([np.arange(nfree), np.full(nfree, M - 1), [M - 1]])
+            cols = np.concatenate([i * nfree + np.arange(nfree), i * nfree + np.arange(nfree), [d]])
+            vals = np.concatenate([np.ones(nfree), -np.ones(nfree), [lateral_sum]])
+            h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, d + 1)))
+        dh = h - h.shift(-1)
+        skew = 0.5 * (aUR - bUL) + dh
+        a = passed * (1 / SQRT3) + skew
+        b = passed * (1 / SQRT3) - skew
+        per_grain.append([h, a, b, zero] if flat else [h, a, b])
+        if flat:
+            cut = cut + h + 0.5 * a.shift(1)
+        a_up, b_up = a, b
+
+    D, d0 = assemble(per_grain, d)
+    C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
+    if not flat:
+        t0 = np.repeat(self.lateral_force(load), nfree)[:d]
+        return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
+                             x=self.positions(), packing=self, load=load,
+                             W_from_slack=slack_map(*_W_from_forces(self, load), C, w0))
+    exists = self.contacts().ravel()
+    d0 = np.where(exists, d0, np.nan)
+    A, b = sp.csc_array(D[exists]), d0[exists]
+    t0 = _flat_interior_point(self, A, b, load)
+    E, e0 = _W_from_forces(self, load)
+    row_of = np.cumsum(exists) - 1  # slack row of each existing force
+    E = sp.csr_array(E)
+    E = sp.csr_array((E.data, row_of[E.indices], E.indptr), shape=(L * M, int(exists.sum())))
+    return ForcePolytope(A=A, b=b, C=C, w0=w0, D=D, d0=d0, t0=t0, x=self.positions(), packing=self,
+                         load=load, W_from_slack=slack_map(E, e0, C, w0))
+
+def _flat_interior_point(self, A, b, load: Load) -> np.ndarray:
+    """The deepest point of a flat-floor ensemble (one LP), or a one-line error where there is none.
+
+    On a flat floor the uniform ``h`` is not inside for a large overload: the two lattice lines
+    push their feet apart, and the bottom layer's side contacts between them would have to pull.
+    """
+    t0, margin = deepest_interior_point(A, b)
+    if not margin > 1e-9 * (load.pressure + abs(load.overload) + load.gravity * self.layers):
+        raise self._no_flat_network(load)
+    return t0
+
+def _W_from_forces(self, load: Load):
+    """``W[i, j] = (sqrt(3)/2) (b[i-1, j] + a[i-1, j+1])``; the slacks are the forces ``(h, a, b)``."""
+    L, M, per = self.layers, self.width, len(self.force_names)
+    i, j = np.meshgrid(np.arange(1, L), np.arange(M), indexing="ij")
+    row = (i * M + j).ravel()
+    b_ul = (((i - 1) * M + j) * per + 2).ravel()
+    a_ur = (((i - 1) * M + (j + 1) % M) * per + 1).ravel()
+    E = sp.csr_array((np.full(2 * row.size, SQRT3 / 2), (np.concatenate([row, row]), np.concatenate([b_ul, a_ur]))),
+                     shape=(L * M, per * L * M))
+    e0 = np.zeros(L * M)
+    e0[:M] = load.top(M)
+    return E, e0
