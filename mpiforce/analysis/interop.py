@@ -103,9 +103,10 @@ def _G_draws(run, traces) -> np.ndarray:
     """``(W_loaded - W_reference) / F`` per draw, ``(chain, draw, recorded depth, j)``."""
     import tomllib
     overload = float(tomllib.loads(str(run.scene))["load"]["overload"])
-    loaded = traces["loaded"]
-    if "reference" in traces:
-        reference = traces["reference"]
+    loaded_name, reference_name = ENSEMBLES
+    loaded = traces[loaded_name]
+    if reference_name in traces:
+        reference = traces[reference_name]
         n = min(loaded.shape[1], reference.shape[1])
         if reference.shape[0] != loaded.shape[0]:
             raise SceneError("export-arviz: the two ensembles have different numbers of chains")
