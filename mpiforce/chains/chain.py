@@ -25,10 +25,8 @@ from .directions import slow_directions
 from ..kernels import Recorder
 from .samplers import ChainState, make_sampler, resolve_options
 
-ENSEMBLES = ("loaded", "reference")
 # Options of coordinate moves the chains use themselves (they learn the slow directions in burn-in).
 CHAIN_OPTIONS = ("slow_directions", "slow_lag")
-
 
 def chain_seed(seed: int, ensemble: int, chain: int) -> np.random.SeedSequence:
     """Seed of global chain ``chain`` of ensemble ``ensemble`` (0 loaded, 1 reference)."""
