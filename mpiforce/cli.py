@@ -103,7 +103,10 @@ EXAMPLES = {
 
 
 def with_help(parser):
-    """Add ``--version``, fill in missing help from :data:`ARGUMENT_HELP` and put :data:`EXAMPLES` under each command."""
+    """Add ``--version``, fill in missing help and put the examples under each command.
+
+    The help comes from :data:`ARGUMENT_HELP`, the examples from :data:`EXAMPLES`.
+    """
     from .version import __version__
     parser.add_argument("--version", action="version", version=f"mpiforce {__version__}")
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
@@ -345,7 +348,10 @@ def cmd_export(args):
 
 
 def default_output(path, suffix: str) -> str:
-    """``path`` with ``suffix`` in place of ``.h5`` (or added): the default ``-o`` of ``export`` and ``export-arviz``."""
+    """``path`` with ``suffix`` in place of ``.h5`` (or added).
+
+    The default ``-o`` of ``export`` and ``export-arviz``.
+    """
     from pathlib import Path
     path = Path(path)
     return str(path.with_suffix(suffix) if path.suffix == ".h5" else path.with_name(path.name + suffix))

@@ -44,7 +44,8 @@ SCHEMA = {
         "width": ((int,), None),  # the packing's default, 2L + 1, filled in by the plan
         "lateral": (_NUM, _model_default(HexagonalPacking, "lateral")),
         "sides": ((str,), _model_default(HexagonalPacking, "sides")),
-        "lateral_sum": ((str,), None),  # the packing's default for its sides ("layer" if periodic), filled in by the plan
+        # the packing's default for its sides ("layer" if periodic), filled in by the plan
+        "lateral_sum": ((str,), None),
         "mu": (_NUM, _model_default(RectangularPacking, "mu")),
         "angle": (_NUM, _model_default(RectangularPacking, "angle")),
         "floor": ((str,), _model_default(HexagonalPacking, "floor")),
@@ -127,7 +128,7 @@ class Scene:
         prefix = name + "."
         return {k[len(prefix):]: v for k, v in self.values.items() if k.startswith(prefix)}
 
-    def with_values(self, **changes) -> "Scene":
+    def with_values(self, **changes) -> Scene:
         """A copy with some dotted keys set (``**{"packing.width": 9}``)."""
         return Scene({**self.values, **changes})
 

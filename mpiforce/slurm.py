@@ -123,7 +123,8 @@ def render_sbatch(scenes, outputs=None, *, ntasks=1, time="01:00:00", partition=
         line = str(line).strip()
         if not line or any(ord(ch) < 32 for ch in line):
             raise SceneError(f"slurm: a --preamble line must be one non-empty line, got {line!r}")
-        lines.append(f"{line} || {{ echo 'mpiforce: error: this preamble line failed:' {shlex.quote(line)} >&2; exit 2; }}\n")
+        lines.append(f"{line} || {{ echo 'mpiforce: error: this preamble line failed:' {shlex.quote(line)} >&2; "
+                     "exit 2; }\n")
     preamble_text = ("# Set-up (--preamble), each line checked:\n" + "".join(lines)) if lines else ""
     log = "mpiforce-%A_%a.log" if len(scenes) > 1 else "mpiforce-%j.log"
     environment = ""

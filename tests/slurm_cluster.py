@@ -118,7 +118,8 @@ class SlurmCluster:
             if f.get("JobState") in states:
                 return f
             restart = f.get("Restarts")
-            if release and f.get("JobState") == "PENDING" and f.get("Reason") == "BeginTime" and restart not in released:
+            if (release and f.get("JobState") == "PENDING" and f.get("Reason") == "BeginTime"
+                    and restart not in released):
                 # Not "now": slurmd refuses a launch whose credential dates from the same second as the
                 # revocation of the requeued run's ("Job credential revoked", the job then FAILS).
                 self.run("scontrol", "update", f"JobId={job}", "StartTime=now+3", check=False)

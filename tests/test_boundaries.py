@@ -37,7 +37,10 @@ def grain_sites(P):
 
 
 def contacts_by_geometry(P):
-    """Every touching pair, by position: ``{frozenset of two ends}``; an end is a grain, ``("wall", +-1)`` or a floor site."""
+    """Every touching pair, by position: ``{frozenset of two ends}``.
+
+    An end is a grain, ``("wall", +-1)`` or a floor site.
+    """
     sites, floor = grain_sites(P)
     out = set()
     for (i, x2), g in sites.items():

@@ -10,8 +10,8 @@ batch means with the traces' floor (``estimate_ensemble``).
 - Converged runs (about 300 tau), plain (no overrelaxation, no slow directions): the negative control is the naive
   iid error ``sqrt(var / N)``, which ignores autocorrelation.
 - Converged runs, overrelaxed (``q = 0.9``, no slow directions), and with
-  ``q = 0.95`` and slow directions learned in a 200-sweep pilot (5 of them: d = 6): reflections make lag-1 correlations negative and the
-  slow directions decorrelate the chain, so the naive error is no longer
+  ``q = 0.95`` and slow directions learned in a 200-sweep pilot (5 of them: d = 6): reflections make
+  lag-1 correlations negative and the slow directions decorrelate the chain, so the naive error is no longer
   too small; the negative control is the exact answer of a slightly wrong
   model (lateral stress 3% off), which the same check must reject.
 - Short runs (60 sweeps, 6 to 25 tau: the slowest W has tau of about 9

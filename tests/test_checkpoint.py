@@ -350,7 +350,10 @@ OFF_GRID = {"sampler.sweeps": 613}  # burn-in 40 + 613 is no multiple of refresh
 
 
 def test_finished_run_extended_with_more_sweeps_is_bit_identical(tmp_path, comm, scene_at):
-    """--resume with a larger sampler.sweeps continues the finished run's chains: G as a run of that many from the start."""
+    """--resume with a larger sampler.sweeps continues the finished run's chains.
+
+    G is that of a run of that many sweeps from the start.
+    """
     out, ref = tmp_path / "o.h5", tmp_path / "ref.h5"
     assert run_scene(scene_at(**OFF_GRID), comm, out_path=out).status == "complete"
     longer = scene_at(**{"sampler.sweeps": 1000})

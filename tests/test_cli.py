@@ -163,7 +163,8 @@ def test_export_arviz_round_trips(tmp_path, comm, scene_file):
     chains = read_result(out).loaded.chains
     trace, draws = chains.trace, int(chains.trace_draws[0])
     # (chain, draw, z, j) without the constant top layer z = 1
-    np.testing.assert_array_equal(idata.posterior["W_loaded"].values, trace[:, :draws].reshape(2, draws, 4, 9)[:, :, 1:])
+    np.testing.assert_array_equal(idata.posterior["W_loaded"].values,
+                                  trace[:, :draws].reshape(2, draws, 4, 9)[:, :, 1:])
     assert "W_reference" in idata.posterior and idata.posterior["W_loaded"].shape[:2] == (2, draws)
     assert idata.posterior["z"].values.tolist() == [2, 3, 4] and idata.posterior.attrs["constant_layers"] == [1]
 

@@ -127,7 +127,8 @@ def test_mpio_and_gather_writers_give_the_same_file(tmp_path):
                     assert [len(d) for d in a[name].dims] == [1] * a[name].ndim, name  # a scale on every axis
         for key in a.attrs:
             if key not in ("writer", "wall_seconds", "content_sha256"):  # the digest covers those two
-                strip = (lambda v: str(v).replace('writer = "mpio"', "").replace('writer = "gather"', ""))
+                def strip(v):
+                    return str(v).replace('writer = "mpio"', "").replace('writer = "gather"', "")
                 assert strip(a.attrs[key]) == strip(b.attrs[key]), key
     from mpiforce.store.result import verify_digest
     assert "content_sha256" in h5py.File(files["mpio"]).attrs

@@ -148,7 +148,7 @@ def test_flat_floor_balance_and_no_horizontal_force_on_the_floor(boundary, kw):
         residual = geo.E @ f[rows] - geo.rhs  # every grain's two balance equations and the fixed sums
         assert np.abs(residual).max() <= 1e-12 * scale
         # Sum rule in every layer, down to the floor, which carries the whole load straight down.
-        L, M, p, F, w = P.layers, P.width, P.load.pressure, P.load.overload, P.load.gravity
+        M, p, F, w = P.width, P.load.pressure, P.load.overload, P.load.gravity
         above = np.concatenate([[0], np.cumsum(P.packing.grains().sum(axis=1))[:-1]])
         np.testing.assert_allclose(np.nansum(P.W(t), axis=1), M * p + F + above * w, rtol=1e-12)
         floor = P.forces(t)[..., P.force_names.index("floor")]
@@ -293,7 +293,7 @@ def rectangular_flat_floor_system(L, M, F=3.0, theta=45.0):
                 ez[4 * (L - 1) * M + j] = 1.0
             if i > 0:  # the opposite forces from the contacts of the two grains above
                 for (jj, q), (fx, fz) in zip([((j, 2)), ((j, 3)), ((j + 1, 0)), ((j + 1, 1))],
-                                             [(-c, s), (-s, -c), (c, s), (-s, c)]):
+                                             [(-c, s), (-s, -c), (c, s), (-s, c)], strict=True):
                     ex[col(i - 1, jj, q)] -= fx
                     ez[col(i - 1, jj, q)] -= fz
                 et[col(i - 1, j, 3)] += 1

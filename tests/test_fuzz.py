@@ -5,8 +5,15 @@ status 2 on the command line); nothing else escapes, and no existing output
 is touched.
 """
 
+import hashlib
 import math
+import os
+import stat
+import subprocess
+import sys
 
+import h5py
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -14,7 +21,7 @@ from hypothesis import strategies as st
 from mpiforce.cli import main
 from mpiforce.errors import SceneError
 from mpiforce.run import plan_scene
-from mpiforce.scene import SCHEMA, validate
+from mpiforce.scene import SCHEMA, toml_text, validate
 
 KEYS = [f"{s}.{k}" if s else k for s, keys in SCHEMA.items() for k in keys] + ["packing.colour", "load.extra", "bogus"]
 VALUES = st.one_of(
@@ -25,30 +32,37 @@ VALUES = st.one_of(
 )
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture],
                 derandomize=True)
-COUNTS = {"tried": 0, "refused": 0}
 
 
-@FUZZ
-@given(st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=10))
-def test_validate_accepts_or_names_a_key(flat):
-    flat = {k: v for k, v in flat.items() if v is not None}
-    flat.setdefault("packing.kind", "hexagonal")
-    flat.setdefault("packing.layers", 2)
-    flat.setdefault("load.overload", 1.0)
-    COUNTS["tried"] += 1
-    try:
-        scene = plan_scene(validate(flat)).scene
-    except SceneError as exc:
-        COUNTS["refused"] += 1
-        msg = str(exc)
-        assert "\n" not in msg and len(msg) < 400
-        return
-    # An accepted scene is physically possible and round-trips.
-    v = scene.values
-    assert v["packing.layers"] >= 1 and v["packing.width"] % 2 == 1 and v["load.overload"] != 0
-    assert math.isfinite(v["load.pressure"]) and v["load.overload"] > -v["load.pressure"]
-    if scene.kind == "rectangular":
-        assert 0 <= v["packing.mu"] < math.tan(math.radians(v["packing.angle"]))
+def test_validate_accepts_or_names_a_key():
+    counts = {"accepted": 0, "refused": 0}
+
+    @FUZZ
+    @given(st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=10))
+    def check(flat):
+        flat = {k: v for k, v in flat.items() if v is not None}
+        flat.setdefault("packing.kind", "hexagonal")
+        flat.setdefault("packing.layers", 2)
+        flat.setdefault("load.overload", 1.0)
+        try:
+            scene = plan_scene(validate(flat)).scene
+        except SceneError as exc:
+            counts["refused"] += 1
+            msg = str(exc)
+            assert "\n" not in msg and len(msg) < 400
+            return
+        counts["accepted"] += 1
+        # An accepted scene is physically possible and round-trips.
+        v = scene.values
+        assert v["packing.layers"] >= 1 and v["packing.width"] % 2 == 1 and v["load.overload"] != 0
+        assert math.isfinite(v["load.pressure"]) and v["load.overload"] > -v["load.pressure"]
+        if scene.kind == "rectangular":
+            assert 0 <= v["packing.mu"] < math.tan(math.radians(v["packing.angle"]))
+
+    check()
+    # Both branches were reached, so the checks above ran on accepted scenes as well as on refused ones
+    # (hypothesis is derandomized: the same examples every time).
+    assert counts["accepted"] >= 10 and counts["refused"] >= 10, counts
 
 
 @FUZZ
@@ -94,24 +108,14 @@ def test_unwritable_output_places(tmp_path, capsys):
     (tmp_path / "adir").mkdir()
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    for out, match in ((tmp_path / "adir", "directory"), (blocker / "sub" / "o.h5", "cannot create"), (tmp_path / "adir" / "", "directory")):
+    for out, match in ((tmp_path / "adir", "directory"), (blocker / "sub" / "o.h5", "cannot create"),
+                       (tmp_path / "adir" / "", "directory")):
         assert main(["run", str(scene), "-o", str(out)], comm=MPI.COMM_SELF) == 2
         assert match in capsys.readouterr().err
     assert blocker.read_text() == "x"
 
 
 # --- Issue 21: planted links, FIFOs and devices, nesting, absurd magnitudes, crafted run files ---
-
-import hashlib
-import os
-import stat
-import subprocess
-import sys
-
-import h5py
-import numpy as np
-
-from mpiforce.scene import toml_text
 
 SMALL = toml_text({"": {"name": "small"}, "packing": {"kind": "hexagonal", "layers": 3}, "load": {"overload": 5.0},
                    "sampler": {"chains": 2, "sweeps": 60, "burn_in": 10, "trace_draws": 8}})

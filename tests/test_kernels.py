@@ -47,7 +47,7 @@ def test_degenerate_chord_leaves_the_point():
     A = sp.csc_array(np.array([[1.0], [-1.0]]))
     b = np.array([0.0, 0.0])  # 0 <= t <= 0
     t = np.zeros(1)
-    slack = np.zeros(2)
+    slack = A @ t + b  # zero: the point sits on both facets
     deg = coordinate_hit_and_run(t, slack, *parts(A), np.array([0, 0]), np.array([0.3, 0.7]))
     assert deg == 2 and t[0] == 0.0
 

@@ -65,7 +65,8 @@ def violations(path: Path, source: str) -> set:
 @pytest.mark.parametrize("path", sorted(p for p in ROOT.rglob("*.py") if p.name != "__init__.py" or p.parent != ROOT),
                          ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_import_runs_back_up(path):
-    assert not violations(path, path.read_text()), f"{path.relative_to(ROOT)} imports {violations(path, path.read_text())}"
+    found = violations(path, path.read_text())
+    assert not found, f"{path.relative_to(ROOT)} imports {found}"
 
 
 def test_the_layer_check_catches_a_back_import():

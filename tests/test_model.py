@@ -47,7 +47,7 @@ def rectangular_net_force_and_torque(P, t):
     """Net force and torque (grain radius 1) on every grain, by geometry alone."""
     f = P.forces(t)
     Na, Ta, Nb, Tb = (f[..., q] for q in range(4))
-    L, M = P.layers, P.width
+    L = P.layers
     th = math.radians(P.packing.angle)
     c, s = math.cos(th), math.sin(th)
 
@@ -94,7 +94,8 @@ def test_negative_control_balance_check_catches_a_wrong_sign():
     t = interior_points(P, 1)[0]
     D = P.D.tolil()
     D[0::3] = -D[0::3]  # flip every h
-    wrong = type(P)(**{**P.__dict__, "D": sp.csr_array(D.tocsr()), "d0": P.d0 * np.tile([-1, 1, 1], P.layers * P.width)})
+    wrong = type(P)(**{**P.__dict__, "D": sp.csr_array(D.tocsr()),
+                       "d0": P.d0 * np.tile([-1, 1, 1], P.layers * P.width)})
     assert np.abs(hexagonal_net_force(wrong, t)).max() > 1e-3
 
 
@@ -121,7 +122,8 @@ def test_exact_centroid_is_mirror_symmetric(build, kw, d):
     x = P.x
     for i in range(P.layers):
         for j in range(P.width):
-            mirror = np.isclose(x[i], -x[i, j]) | np.isclose(np.abs(x[i]), P.width / 2) & np.isclose(abs(x[i, j]), P.width / 2)
+            mirror = (np.isclose(x[i], -x[i, j])
+                      | np.isclose(np.abs(x[i]), P.width / 2) & np.isclose(abs(x[i, j]), P.width / 2))
             k = int(np.flatnonzero(mirror)[0])
             assert W[i, j] == pytest.approx(W[i, k], rel=1e-9, abs=1e-9)
 
@@ -143,7 +145,8 @@ def test_bounded_in_every_coordinate_direction(P):
 
 
 def test_interior_points_are_strictly_interior():
-    for P in (hexagonal_packing(6, gravity=0.3), rectangular_packing(6), hexagonal_packing(4, pressure=0.0, gravity=1.0)):
+    for P in (hexagonal_packing(6, gravity=0.3), rectangular_packing(6),
+              hexagonal_packing(4, pressure=0.0, gravity=1.0)):
         assert np.min(P.slack(P.t0)) > 0
 
 

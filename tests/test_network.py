@@ -233,7 +233,7 @@ def test_csv_contact_list_gives_the_same_network(tmp_path):
     lines += [f"external,{g},,{float(fx)!r},{float(fy)!r}" for g, (fx, fy) in enumerate(arrays["external"])]
     lines += [f"contact,{i},{j},," for i, j in arrays["contacts"]]
     lines += [f"support,{g},,{float(nx)!r},{float(ny)!r}" for g, (nx, ny) in
-              zip(arrays["supports"], arrays["support_normal"])]
+              zip(arrays["supports"], arrays["support_normal"], strict=True)]
     (tmp_path / "net.csv").write_text("\n".join(lines) + "\n")
     assert Network.from_arrays(read_network_file(tmp_path / "net.csv")).digest() == \
         Network.from_arrays(arrays).digest()

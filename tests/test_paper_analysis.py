@@ -92,5 +92,6 @@ def test_measure_records_the_mean_horizontal_force_and_its_sum_rule(write_scene,
     else:
         assert np.isclose(f.mean_h.sum(), target.sum(), rtol=1e-9)
         assert not np.allclose(f.mean_h.sum(axis=1), target, rtol=1e-6)   # the layers' sums are free
-    rect = load_scene(write_scene("r.toml", packing={"kind": "rectangular", "mu": 0.5}, sampler={"chains": 2, "sweeps": 50}))
+    rect = load_scene(write_scene("r.toml", packing={"kind": "rectangular", "mu": 0.5},
+                                  sampler={"chains": 2, "sweeps": 50}))
     assert measure(rect, 2, 50, 3, np.random.default_rng(3)).mean_h is None

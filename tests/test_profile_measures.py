@@ -212,7 +212,7 @@ def test_clipped_half_width_measures_one_peak_not_their_separation():
     # A Gaussian of s = 1.5 sampled on a unit grid, truncated at 3 widths: 0.9866 s.
     assert np.allclose(half[12:], 0.9866 * 1.5, rtol=0.01), half[12:]
     full = clipped_width(G, x)
-    assert np.all(full[12:] > 2 * half[12:])                  # negative control: the full width is the peaks' separation
+    assert np.all(full[12:] > 2 * half[12:])  # negative control: the full width is the peaks' separation
     noisy = G + np.random.default_rng(8).normal(0.0, 2e-3, G.shape)   # far-field noise does not drag it
     assert np.allclose(clipped_half_width(noisy, x)[12:], half[12:], rtol=0.1)
     from mpiforce.analysis.response import broadening

@@ -92,7 +92,7 @@ class ChainBootstrap:
         self.ref_means = None if reference_chains is None else np.asarray(reference_chains)
 
     @classmethod
-    def from_run(cls, run, overload: float) -> "ChainBootstrap":
+    def from_run(cls, run, overload: float) -> ChainBootstrap:
         """The bootstrap of a :class:`~mpiforce.store.RunResult` (its chain tables)."""
         ref = run.reference
         return cls(run.G, chain_means(run.loaded.chains, run.G.shape), ref.mean_W, overload,
@@ -131,7 +131,7 @@ class BatchJackknife:
         self.deleted = [np.asarray(d) for d in deleted]
 
     @classmethod
-    def from_run(cls, run, overload: float) -> "BatchJackknife":
+    def from_run(cls, run, overload: float) -> BatchJackknife:
         """The jackknife of a :class:`~mpiforce.store.RunResult` (its Welford batches)."""
         F, shape = float(overload), run.G.shape
         ref, loaded = run.reference.mean_W, run.loaded.mean_W

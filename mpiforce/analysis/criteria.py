@@ -16,7 +16,8 @@ and the red cells of the report all use these thresholds and functions.
   warned about on its own, since it names a different failure;
 - a run still moving away from its start (:func:`drift_warnings`): the
   first and last thirds of the recorded traces disagree by more than
-  :data:`DRIFT_LIMIT` standard errors at some grain, whatever R-hat says.  All chains start at the same point, so they can
+  :data:`DRIFT_LIMIT` standard errors at some grain, whatever R-hat says.
+  All chains start at the same point, so they can
   drift together while agreeing with each other.
 
 One verdict (:func:`verdict`) ends every run, heads the report and decides

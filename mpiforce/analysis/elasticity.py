@@ -79,7 +79,10 @@ def collapse(G, x, depths, G_err=None, origin: float = ORIGIN, spacing: float = 
 
 
 def collapse_residuals(G, G_err, x, depths, origin: float = ORIGIN, spacing: float = 1.0):
-    """Per depth, ``sqrt(mean(((s G - Flamant) / (s G_err))^2))`` over the grains: 1 where Flamant holds within errors."""
+    """Per depth, ``sqrt(mean(((s G - Flamant) / (s G_err))^2))`` over the grains.
+
+    1 where Flamant holds within errors.
+    """
     out = []
     for u, sg, err in collapse(G, x, depths, G_err, origin, spacing):
         ok = np.isfinite(sg) & (err > 0)
@@ -94,7 +97,7 @@ def fig_collapse(G, x, depths, G_err=None, origin: float = ORIGIN, spacing: floa
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6.5, 4))
     u_max = 0.0
-    for z, (u, sg, err) in zip(depths, collapse(G, x, depths, G_err, origin, spacing)):
+    for z, (u, sg, err) in zip(depths, collapse(G, x, depths, G_err, origin, spacing), strict=True):
         line, = ax.plot(u, sg, marker="o", ms=3, lw=0.8, label=f"z = {z}")
         if np.isfinite(err).any():
             ax.fill_between(u, sg - err, sg + err, color=line.get_color(), alpha=0.25)

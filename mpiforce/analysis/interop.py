@@ -134,7 +134,8 @@ def mcse_note(run) -> str:
 
 # constant_data variable -> the run file's dataset it copies (for units and descriptions)
 _CONSTANT_SOURCES = {"G": "/response/G", "G_err": "/response/G_err", "x": "/geometry/x",
-                     **{f"{key}_{name}": f"/ensembles/{name}/{key}" for name in ENSEMBLES for key in ("mean_W", "mcse_W")}}
+                     **{f"{key}_{name}": f"/ensembles/{name}/{key}"
+                        for name in ENSEMBLES for key in ("mean_W", "mcse_W")}}
 
 
 def _force_traces(run) -> dict:

@@ -51,7 +51,10 @@ BINS, F_MAX = 30, 5.0
 
 
 def histograms(forces, bins: int = BINS, f_max: float = F_MAX):
-    """``(edges, density, error)`` of ``f / <f>`` from draws ``forces`` of shape (C, D, c): see :func:`force_distribution`."""
+    """``(edges, density, error)`` of ``f / <f>`` from draws ``forces`` of shape (C, D, c).
+
+    See :func:`force_distribution`.
+    """
     x = np.asarray(forces, float)
     mean = float(x.mean()) if x.size else np.nan
     x = x / mean

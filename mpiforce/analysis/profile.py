@@ -194,12 +194,18 @@ def first_sign_change(values, first: int = 1) -> float:
 
 
 def crossover_curvature(G, x, window: float = CURVATURE_WINDOW) -> float:
-    """``z*_curv``: the first depth from :func:`curvature_start` down where the centre stops being a dip (``c2 <= 0``), interpolated."""
+    """``z*_curv``: the first depth from :func:`curvature_start` down where the centre stops being a dip.
+
+    That is ``c2 <= 0``, interpolated.
+    """
     return first_sign_change(centre_curvature(G, x, window), first=curvature_start(window))
 
 
 def curvature_start(window: float = CURVATURE_WINDOW) -> int:
-    """First depth :func:`crossover_curvature` looks at: where the lattice-line peaks ``|x| = (z - 1)/2`` reach the window's edge."""
+    """First depth :func:`crossover_curvature` looks at.
+
+    Where the lattice-line peaks ``|x| = (z - 1)/2`` reach the window's edge.
+    """
     return max(3, int(np.floor(2 * window + 1e-9)) + 1)
 
 
@@ -212,7 +218,10 @@ def line_centre_gap(G, x):
 
 
 def crossover_line_centre(G, x) -> float:
-    """``z*_line``: the first depth from ``z = 3`` down where the centre carries as much as the lattice line, interpolated."""
+    """``z*_line``: the first depth from ``z = 3`` down where the centre carries as much as the lattice line.
+
+    Interpolated.
+    """
     return first_sign_change(line_centre_gap(G, x), first=3)
 
 
@@ -249,7 +258,10 @@ def crossover_single_peak(G, x, G_err=None, n_sigma: float = SIGNIFICANCE) -> fl
 
 
 def hump_centre_gap(G, x):
-    """The largest ``Gm`` off the centre minus ``Gm`` at the centre, at every depth; shape (L,), NaN with one ``|x|``."""
+    """The largest ``Gm`` off the centre minus ``Gm`` at the centre, at every depth.
+
+    Shape (L,), NaN with one ``|x|``.
+    """
     out = np.full(G.shape[0], np.nan)
     for i in range(G.shape[0]):
         _, gm = mirror(G, x, i)

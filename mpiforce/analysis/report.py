@@ -54,7 +54,10 @@ def _width(row) -> str:
 
 
 def layer_table(run) -> list[dict]:
-    """Per recorded depth: sum G, worst G_err, worst R-hats (split, rank, tail), smallest ESS, width ``dx`` and its error."""
+    """Per recorded depth: sum G, worst G_err, worst R-hats (split, rank, tail), smallest ESS, width ``dx``.
+
+    The width comes with its error.
+    """
     G, G_err, x, z, rec = run.G, run.G_err, run.x, run.z, run.recorded
     dx, dx_err = widths(run)
     loaded = run.loaded
@@ -306,7 +309,8 @@ def fig_broadening(run):
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel(Z_LABEL)
     ax.set_ylabel("dx(z) (grain spacings)")
-    ax.set_title(f"width dx(z): standard deviation of G within {CLIP:g} dx of the loaded grain; errors: batch jackknife")
+    ax.set_title(f"width dx(z): standard deviation of G within {CLIP:g} dx of the loaded grain; "
+                 "errors: batch jackknife")
     ax.legend()
     fig.tight_layout()
     return fig
@@ -326,7 +330,7 @@ def fig_maps(run):
               if getattr(run.loaded, k) is not None]
     rows = 2 if len(panels) > 2 else 1
     fig, axes = plt.subplots(rows, -(-len(panels) // rows), figsize=PAGE, squeeze=False)
-    for ax, (key, title) in zip(axes.ravel(), panels):
+    for ax, (key, title) in zip(axes.ravel(), panels, strict=False):
         v = np.asarray(getattr(run.loaded, key), dtype=float)
         if "ESS" not in title:
             _bricks(ax, run, v, title, cmap="viridis_r", label="R-hat", norm=Normalize(*RHAT_SCALE),
@@ -385,7 +389,7 @@ def fig_traces(run):
     if tr is None or not picks or tr.shape[1] < 4:
         return None
     fig, axes = plt.subplots(len(picks), 2, figsize=PAGE, squeeze=False)
-    for row, (g, k) in zip(axes, picks):
+    for row, (g, k) in zip(axes, picks, strict=True):
         data = tr[:, :, k]
         sweeps = (np.arange(data.shape[1]) + 1) * thin
         for c in range(data.shape[0]):
@@ -454,12 +458,12 @@ def _grains(ax, run, values, cmap, label, norm=None):
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
     net = run.network
-    disks = PatchCollection([Circle(p, r) for p, r in zip(net.position, net.radius)], cmap=cmap, norm=norm,
+    disks = PatchCollection([Circle(p, r) for p, r in zip(net.position, net.radius, strict=True)], cmap=cmap, norm=norm,
                             edgecolor="0.3", linewidth=0.3)
     disks.set_array(np.ma.masked_invalid(np.asarray(values, float)))
     ax.add_collection(disks)
     c = len(net.contacts)
-    for g, nu in zip(net.supports, np.asarray(net.normal)[c:]):
+    for g, nu in zip(net.supports, np.asarray(net.normal)[c:], strict=True):
         foot = net.position[g] - net.radius[g] * nu
         ax.plot(*np.array([foot, foot - 0.4 * net.radius[g] * nu]).T, color="0.4", lw=1.5)
     ax.set_aspect("equal")
@@ -657,11 +661,13 @@ def _html(run, text, figures, images, acf_notes) -> str:
     warn = verdict_warnings(run)
     rows = layer_table(run)
     head = ("<tr><th>z</th><th>sum G</th><th>max G_err</th><th>worst R-hat</th><th>worst rank R-hat</th>"
-            "<th>worst tail R-hat</th><th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th><th>dx +- error</th></tr>")
+            "<th>worst tail R-hat</th><th>min ESS</th><th>min bulk ESS</th><th>max tau (sweeps)</th>"
+            "<th>dx +- error</th></tr>")
     body = "".join(
         f"<tr><td>{r['z']}</td>" + _cell(r["sum_G"], ".5f", not np.isfinite(r["sum_G"]))
         + _cell(r["max_G_err"], ".2e", not np.isfinite(r["max_G_err"]))
-        + _cell(r["rhat"], ".4f", rhat_too_large(r["rhat"])) + _cell(r["rhat_rank"], ".4f", rhat_too_large(r["rhat_rank"]))
+        + _cell(r["rhat"], ".4f", rhat_too_large(r["rhat"]))
+        + _cell(r["rhat_rank"], ".4f", rhat_too_large(r["rhat_rank"]))
         + _cell(r["rhat_tail"], ".4f", rhat_too_large(r["rhat_tail"])) + _cell(r["ess"], ".0f", ess_too_small(r["ess"]))
         + _cell(r["ess_bulk"], ".0f", bulk_ess_too_small(r["ess_bulk"]))
         + f"<td>{_fmt(r['tau'], '.1f')}</td><td>{_width(r)}</td></tr>" for r in rows)

@@ -17,7 +17,6 @@ pairwise algorithm for computing sample variances.  Stanford CS-TR-79-773.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -101,7 +100,7 @@ class BatchWelford:
                 f"{prefix}shape": np.array([self.batch_size, self.recorded])}
 
     @classmethod
-    def from_arrays(cls, arrays: dict, prefix: str) -> "BatchWelford":
+    def from_arrays(cls, arrays: dict, prefix: str) -> BatchWelford:
         bw = cls.__new__(cls)
         bw.count = np.array(arrays[f"{prefix}count"], dtype=float)
         bw.mean = np.array(arrays[f"{prefix}mean"], dtype=float)
@@ -155,7 +154,7 @@ class ThinnedTrace:
         return {f"{prefix}values": self.values, f"{prefix}shape": np.array([self.thin, self.recorded])}
 
     @classmethod
-    def from_arrays(cls, arrays: dict, prefix: str) -> "ThinnedTrace":
+    def from_arrays(cls, arrays: dict, prefix: str) -> ThinnedTrace:
         tr = cls.__new__(cls)
         tr.values = np.array(arrays[f"{prefix}values"], dtype=float)
         tr.thin, tr.recorded = (int(v) for v in arrays[f"{prefix}shape"])

@@ -147,7 +147,7 @@ class Chain:
         return arrays
 
     @classmethod
-    def from_arrays(cls, arrays: dict) -> "Chain":
+    def from_arrays(cls, arrays: dict) -> Chain:
         meta = json.loads(bytes(np.asarray(arrays["meta"], dtype=np.uint8)).decode())
         rng = np.random.Generator(np.random.PCG64())
         rng.bit_generator.state = meta["rng"]

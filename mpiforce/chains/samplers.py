@@ -132,7 +132,8 @@ class CoordinateHitAndRun(_Sampler):
         order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
         self.c_indices = self.indices[order]
         self.c_data = self.data[order]
-        positives = np.add.reduceat((self.c_data > 0).astype(np.int64), self.indptr[:-1]) if self.d else np.zeros(0, np.int64)
+        positives = (np.add.reduceat((self.c_data > 0).astype(np.int64), self.indptr[:-1]) if self.d
+                     else np.zeros(0, np.int64))
         positives[np.diff(self.indptr) == 0] = 0
         self.split = (self.indptr[:-1] + positives).astype(np.int64)
         self.neg_inv = -1.0 / self.c_data

@@ -17,6 +17,7 @@ from .replicas import Replica, geometric_checkpoints, mixing_summary, run_chains
 from .tables import command_line, markdown_table, pyplot, save_figure, write_table
 from .timing import chain_seconds_per_sweep, cpu_seconds, seconds_per_sweep, sweeps_for
 
-__all__ = ["Replica", "RunFile", "chain_seconds_per_sweep", "command_line", "cpu_seconds", "exact_centroid", "exact_mean_W",
+__all__ = ["Replica", "RunFile", "chain_seconds_per_sweep", "command_line", "cpu_seconds", "exact_centroid",
+           "exact_mean_W",
            "geometric_checkpoints", "markdown_table", "mixing_summary", "pyplot", "run_chains_timed", "run_replica",
            "running_mean", "save_figure", "seconds_per_sweep", "sweeps_for", "vertex_centroid", "write_table"]

@@ -114,7 +114,10 @@ def profiles(P, stats, background):
 
 
 def excess_crossing(ratio, reading: str = "std") -> float:
-    """The first depth ``z >= 2`` where ``excess / delta`` falls to the reading's threshold, interpolated (NaN: never)."""
+    """The first depth ``z >= 2`` where ``excess / delta`` falls to the reading's threshold.
+
+    Interpolated; NaN: never.
+    """
     return first_sign_change(np.asarray(ratio) - DELTA_READINGS[reading], first=2)
 
 

@@ -13,7 +13,9 @@ import numpy as np
 
 
 def rectangular_network(layers: int, width: int, angle: float = 45.0, pressure: float = 1.0) -> dict:
-    """The rectangular lattice (docs/model.md's geometry) as a network: periodic in ``x``, pegs below, the top load external.
+    """The rectangular lattice (docs/model.md's geometry) as a network.
+
+    Periodic in ``x``, pegs below, the top load external.
 
     Grain ``(i, j)`` is grain ``i M + j`` at ``x = j - (M-1)/2 + i/2`` (wrapped),
     ``y = -i tan(angle) / 2``.  Each grain's two lower contacts are listed

@@ -12,7 +12,6 @@ Lovasz, L. and Vempala, S. (2006).  Hit-and-run from a corner.  SIAM J.
 Comput. 35, 985.
 """
 
-import numpy as np
 from numba import njit
 
 from .linalg import chord, csc_matvec

@@ -85,7 +85,9 @@ class Draws(NamedTuple):
 
 @njit(cache=True, nogil=True)
 def sweep(method, t, slack, g, dr, s):
-    """Sweep ``s`` of a block: ``d`` steps of ``method`` (coordinate moves: then ``K`` chords), reading that sweep's share of ``dr``.
+    """Sweep ``s`` of a block: ``d`` steps of ``method`` (coordinate moves: then ``K`` chords).
+
+    It reads that sweep's share of ``dr``.
 
     Returns the method's count: degenerate chords, or accepted ball-walk proposals.
     """

@@ -35,7 +35,8 @@ from ..errors import ParameterError
 from .lattice import (check_choice, check_magnitude, check_positive, grain_positions, lattice_width,
                       translation_invariant_baseline)
 from .load import Load
-from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, deepest_interior_point, slack_map, split_affine
+from .polytope import (AffineLayer, ForcePolytope, PolytopeSize, assemble, deepest_interior_point, slack_map,
+                       split_affine)
 
 SQRT3 = math.sqrt(3.0)
 SIDES = ("periodic", "walls")
@@ -458,12 +459,12 @@ class HexagonalPacking:
         rows, cols, vals = [], [], []
         for q, lower in ((1, lambda u: u - 1 if even else u), (2, lambda u: u if even else u + 1)):
             for u in range(n_here):
-                l = lower(u)
-                if not 0 <= l < (M if (i + 1) % 2 == 0 else M - 1):
+                lo = lower(u)
+                if not 0 <= lo < (M if (i + 1) % 2 == 0 else M - 1):
                     continue
-                crossing = (u <= J) != (l <= J_below)
+                crossing = (u <= J) != (lo <= J_below)
                 for j in cuts[crossing]:
-                    assert (x[i + 1, l] > x[i, u]) == (u <= J[j]), "a cut crossed the wrong way"
+                    assert (x[i + 1, lo] > x[i, u]) == (u <= J[j]), "a cut crossed the wrong way"
                     rows.append(j)
                     cols.append(u + q * M)
                     vals.append(0.5)

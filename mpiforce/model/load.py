@@ -41,12 +41,13 @@ class Load:
         if w < 0:
             raise ParameterError("gravity", f"{{gravity}} must be >= 0, got {w!r}")
         if p == 0 and w == 0:
-            raise ParameterError("pressure", "{pressure} and {gravity} are both zero: nothing holds the packing together")
+            raise ParameterError("pressure",
+                                 "{pressure} and {gravity} are both zero: nothing holds the packing together")
         if F != 0 and F <= -p:
             raise ParameterError("overload", f"{{overload}} = {F!r} must be > -{{pressure}} = {-p!r}: the loaded "
                                  "grain would be pulled, and normal forces are repulsive")
 
-    def reference(self) -> "Load":
+    def reference(self) -> Load:
         """The same load without the overload: the reference ensemble of ``G``."""
         return replace(self, overload=0.0)
 

@@ -108,7 +108,7 @@ class Network:
     periodic_x: float | None = None
 
     @classmethod
-    def from_arrays(cls, arrays) -> "Network":
+    def from_arrays(cls, arrays) -> Network:
         """Check a mapping of the file's arrays (names of :data:`FIELDS`) and build the network.
 
         Raises
@@ -134,7 +134,8 @@ class Network:
             a = a.astype(float)
             if a.shape == (0,) and len(shape) == 2:
                 a = a.reshape(0, shape[1])
-            if a.ndim != len(shape) or any(want is not None and got != want for got, want in zip(a.shape, shape)):
+            if a.ndim != len(shape) or any(want is not None and got != want
+                                           for got, want in zip(a.shape, shape, strict=True)):
                 raise _bad(f"{name} must have shape ({', '.join('n' if w is None else str(w) for w in shape)}), "
                            f"got {a.shape}")
             if not np.isfinite(a).all():
@@ -251,7 +252,7 @@ class NetworkLoad:
             raise ParameterError("grain", f"{{grain}} must be a grain index >= 0, got {g!r}")
         object.__setattr__(self, "grain", int(g))
 
-    def reference(self) -> "NetworkLoad":
+    def reference(self) -> NetworkLoad:
         return dataclasses.replace(self, overload=0.0)
 
 
@@ -534,7 +535,10 @@ class NetworkPacking:
                        "); fix a support or give a wall a fixed force instead")
 
     def _W_map(self):
-        """``(Wm, wext)``: ``W = Wm f + wext``, the vertical load from contacts above each centre plus its external load."""
+        """``(Wm, wext)``: ``W = Wm f + wext``.
+
+        The vertical load from contacts above each centre plus its external load.
+        """
         net = self.network
         c, K = len(net.contacts), self.n_contacts
         nrm = net.normals()
@@ -558,7 +562,7 @@ class NetworkPacking:
                           shape=(net.n_grains, self.n_forces))
         return Wm, -net.external[:, 1]
 
-    def polytope(self, load: NetworkLoad) -> "NetworkPolytope":
+    def polytope(self, load: NetworkLoad) -> NetworkPolytope:
         """The ensemble under ``load``.
 
         Returns
@@ -654,7 +658,10 @@ def _deepest_point(A, b):
 
 
 def _same_pattern(big, small) -> np.ndarray:
-    """``big``'s values at ``small``'s nonzeros (``small``'s pattern is a subset of ``big``'s), aligned with ``small.data``."""
+    """``big``'s values at ``small``'s nonzeros, aligned with ``small.data``.
+
+    ``small``'s pattern is a subset of ``big``'s.
+    """
     small = sp.csr_array(small)
     rows = np.repeat(np.arange(small.shape[0]), np.diff(small.indptr))
     return np.asarray(sp.csr_array(big)[rows, small.indices]).ravel()

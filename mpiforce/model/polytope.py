@@ -86,7 +86,7 @@ class ForcePolytope:
         """True where the ensemble is one point (``mu = 0``): ``t0`` is all of it, nothing needs sampling."""
         return self.packing.is_single_point()
 
-    def with_observables(self, C, w0) -> "ForcePolytope":
+    def with_observables(self, C, w0) -> ForcePolytope:
         """The same ensemble recording other affine observables ``C t + w0`` in place of ``W``.
 
         ``W_from_slack`` describes ``W`` only, so it is dropped: the chains then
@@ -175,7 +175,7 @@ class AffineLayer:
         self.mat = sp.csr_array(mat)
 
     @classmethod
-    def constant(cls, values, d: int) -> "AffineLayer":
+    def constant(cls, values, d: int) -> AffineLayer:
         values = np.asarray(values, dtype=float)
         m = len(values)
         return cls(sp.csr_array((values, (np.arange(m), np.full(m, d))), shape=(m, d + 1)))
@@ -194,12 +194,12 @@ class AffineLayer:
     def __neg__(self):
         return AffineLayer(-self.mat)
 
-    def shift(self, k: int) -> "AffineLayer":
+    def shift(self, k: int) -> AffineLayer:
         """Row ``j`` of the result is row ``(j + k) mod M`` of this one."""
         m = self.mat.shape[0]
         return AffineLayer(self.mat[(np.arange(m) + k) % m])
 
-    def take(self, rows) -> "AffineLayer":
+    def take(self, rows) -> AffineLayer:
         """Row ``j`` of the result is row ``rows[j]`` of this one, or zero where ``rows[j] < 0`` (no wrap)."""
         rows = np.asarray(rows)
         keep = np.flatnonzero(rows >= 0)

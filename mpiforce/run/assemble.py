@@ -19,7 +19,7 @@ def warnings_of(pooled, single_point: bool) -> list[str]:
     out = []
     if single_point:
         out.append(f"{SINGLE_POINT_NOTE}; it was computed exactly, nothing sampled")
-    for name, s, diag in zip(ENSEMBLES, pooled.summaries, pooled.diagnostics + [None]):
+    for name, s, diag in zip(ENSEMBLES, pooled.summaries, pooled.diagnostics + [None], strict=False):
         if not s.exact:
             out += ensemble_warnings(name, [s.rhat] + ([diag.rhat] if diag else []), s.ess,
                                      ess_bulk=diag.ess_bulk if diag else None,
@@ -38,7 +38,9 @@ def chain_warnings(name: str, chains, dim: int) -> list[str]:
 
 
 def drift_warnings_of(pooled, polytope, rows) -> list[str]:
-    """Warnings for sampled ensembles whose recorded ``W`` still moves (:func:`~mpiforce.analysis.criteria.drift_warnings`).
+    """Warnings for sampled ensembles whose recorded ``W`` still moves.
+
+    See :func:`~mpiforce.analysis.criteria.drift_warnings`.
 
     The traces are cut to the shortest chain's draws, as for the trace
     diagnostics; the loaded ensemble's warning also says how many of the
@@ -50,7 +52,7 @@ def drift_warnings_of(pooled, polytope, rows) -> list[str]:
     rows = [rows[i] for i in keep]
     labels = [f"z = {r // polytope.width + 1}, x = {x[r]:g}" for r in rows]
     start = polytope.C[rows] @ polytope.t0 + polytope.w0[rows]
-    for e, (name, s) in enumerate(zip(ENSEMBLES, pooled.summaries)):
+    for e, (name, s) in enumerate(zip(ENSEMBLES, pooled.summaries, strict=True)):
         chains = pooled.chains[e] if e < len(pooled.chains) else []
         if s.exact or not chains or len({c.trace.thin for c in chains}) != 1:
             continue

@@ -44,7 +44,8 @@ class RankChains:
         """Chain ``index`` from its checkpoint (checked against this run), or from its seed if it has none."""
         fresh = self.runner.new_chain(index)
         # The slow directions are learned at the end of burn-in: their number is checked below, not their shape.
-        shapes = {k: np.shape(v) for k, v in fresh.to_arrays().items() if k not in ("meta", "directions", "A_directions")}
+        shapes = {k: np.shape(v) for k, v in fresh.to_arrays().items()
+                  if k not in ("meta", "directions", "A_directions")}
         arrays = self.ckpt.load(self.ensemble, index, shapes)
         if arrays is None:
             return fresh
@@ -142,7 +143,7 @@ def pool(ensembles: list, rows, exact_reference) -> Pooled:
         ``<W>`` of the reference ensemble over ``rows`` when it is exact.
     """
     chains = [ens.gather() if ens.sampled else [] for ens in ensembles]
-    estimates = [estimate_ensemble(c, ens.polytope, rows) for c, ens in zip(chains, ensembles)]
+    estimates = [estimate_ensemble(c, ens.polytope, rows) for c, ens in zip(chains, ensembles, strict=True)]
     summaries: list[EnsembleSummary] = [e[0] for e in estimates]
     diagnostics: list[TraceDiagnostics | None] = [e[1] for e in estimates]
     floored = [e[2] for e in estimates]
@@ -155,7 +156,7 @@ def pool(ensembles: list, rows, exact_reference) -> Pooled:
 def rhats_and_bulk_ess(pooled: Pooled) -> tuple[list, list]:
     """Every R-hat array and every bulk-ESS array of the sampled ensembles (for the criteria)."""
     rhats, ess = [], []
-    for summary, diag in zip(pooled.summaries, pooled.diagnostics):
+    for summary, diag in zip(pooled.summaries, pooled.diagnostics, strict=False):
         if summary.exact or diag is None:
             continue
         rhats += [summary.rhat, diag.rhat]

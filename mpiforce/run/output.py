@@ -167,16 +167,18 @@ def same_identity(stored, identity: dict) -> bool:
 def _foreign_output(out_path, existing, plan, ckpt, resume_command) -> str:
     """Why ``--resume`` does not write over an existing output, with its differences where it is a run file."""
     if existing is None:
-        return f"{out_path}: output exists and is not an mpiforce run file; not resuming over it (pass --force to replace it)"
+        return (f"{out_path}: output exists and is not an mpiforce run file; not resuming over it "
+                "(pass --force to replace it)")
     scene = _output_scene(existing)
     new = plan.identity()["scene"]
     differ = {k: (scene.get(k), new.get(k)) for k in sorted(set(scene) | set(new)) if scene.get(k) != new.get(k)} \
         if scene is not None else {}
     if not differ:
-        return f"{out_path}: output exists and belongs to another scene; not resuming over it (pass --force to replace it)"
+        return (f"{out_path}: output exists and belongs to another scene; not resuming over it "
+                "(pass --force to replace it)")
     if extension_refused(differ) is None and not ckpt.exists():
         return (f"{out_path}: output is a run with " + ", ".join(f"{k} = {_value(o)}" for k, (o, _) in differ.items())
-                + f"; it cannot be extended to " + ", ".join(f"{k} = {_value(n)}" for k, (_, n) in differ.items())
+                + "; it cannot be extended to " + ", ".join(f"{k} = {_value(n)}" for k, (_, n) in differ.items())
                 + f": the chains' checkpoint {ckpt.directory.name} is gone (deleted, or written by a version that "
                   "removed it); pass --force to discard the output and start over")
     return mismatch_message(f"{out_path}: output exists and", differ, resume_command, verb="keep it")

@@ -229,7 +229,7 @@ class RunPlan:
             batches=sampled * (local + 2 * s.chains) * batches,
             checkpoints=min(sampled, 1) * (trace + batches + point))
 
-    def with_output(self, path) -> "RunPlan":
+    def with_output(self, path) -> RunPlan:
         """The same plan writing to ``path`` (``-o``); the scene's own ``output.path`` is kept in its text."""
         return RunPlan(self.name, self.packing, self.load, self.sampler, OutputPlan(str(path), self.output.writer),
                        self.scene)

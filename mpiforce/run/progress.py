@@ -225,7 +225,10 @@ class RunProgress:
             self.bar.refresh()
 
     def finish_target(self, line: str) -> None:
-        """A target run's end: the display completed and ``line`` (``target reached ...``, ``max_sweeps reached ...``)."""
+        """A target run's end: the display completed and ``line``.
+
+        The line is ``target reached ...`` or ``max_sweeps reached ...``.
+        """
         if self.rank != 0:
             return
         self.total = max(self.count(), 1)

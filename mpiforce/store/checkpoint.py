@@ -329,7 +329,8 @@ class Checkpoint:
         arrays, record = self._read(path)
         what = f"chain {record.get('chain')} of the {_ensemble_name(record.get('ensemble'))} ensemble of scene " \
                f"{record.get('scene_name')!r} (#{record.get('scene_hash')})"
-        same_scene = record.get("scene_hash") in self.accepted_hashes() or record.get("scene") == self.identity.get("scene")
+        same_scene = (record.get("scene_hash") in self.accepted_hashes()
+                      or record.get("scene") == self.identity.get("scene"))
         if not same_scene or (record.get("model_version"), record.get("format")) != \
                 (self.identity.get("model_version"), self.identity.get("format")):
             scene = record.get("scene")

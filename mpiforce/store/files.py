@@ -201,12 +201,14 @@ def publish(tmp, path, replace: bool) -> None:
     try:
         os.link(tmp, path)
     except FileExistsError:
-        raise OutputFileError(f"{path}: output file appeared while it was written; pass --force to replace it")
+        raise OutputFileError(f"{path}: output file appeared while it was written; "
+                              "pass --force to replace it") from None
     except OSError as exc:
         if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
             raise
         if path.exists():  # a file system without hard links: check, then rename
-            raise OutputFileError(f"{path}: output file appeared while it was written; pass --force to replace it")
+            raise OutputFileError(f"{path}: output file appeared while it was written; "
+                                  "pass --force to replace it") from exc
         os.replace(tmp, path)
         return
     tmp.unlink()
@@ -302,7 +304,7 @@ class OutputLock:
         self.path = Path(str(out_path) + ".lock")
         self.fh = None
 
-    def acquire(self) -> "OutputLock":
+    def acquire(self) -> OutputLock:
         while True:
             fh = self._open()
             try:
@@ -312,7 +314,7 @@ class OutputLock:
                 holder = fh.read(200).strip() or "another process"
                 fh.close()
                 raise SceneError(f"{self.path.with_suffix('')}: another mpiforce run or export ({holder}) is "
-                                 "writing this output")
+                                 "writing this output") from None
             if self._still_at_path(fh):
                 break
             fh.close()  # its holder removed it before we locked it: lock the new one
@@ -323,7 +325,7 @@ class OutputLock:
         self.fh = fh
         return self
 
-    def __enter__(self) -> "OutputLock":
+    def __enter__(self) -> OutputLock:
         return self.acquire()
 
     def __exit__(self, *exc) -> None:

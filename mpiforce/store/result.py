@@ -914,7 +914,8 @@ def _read_ensemble(f, name) -> EnsembleResult:
     attrs = {k: _plain(v) for k, v in g.attrs.items()}
     info = None
     if "tau_status" in attrs:
-        info = SamplingInfo(**{fld.name: attrs[fld.name] for fld in dataclasses.fields(SamplingInfo) if fld.name in attrs})
+        info = SamplingInfo(**{fld.name: attrs[fld.name] for fld in dataclasses.fields(SamplingInfo)
+                               if fld.name in attrs})
     chains = None
     if f"chains/{name}" in f:
         c = f[f"chains/{name}"]
