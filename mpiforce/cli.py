@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from .errors import SceneError
 
@@ -149,6 +150,10 @@ class _SignalHandlers:
     """Handlers ``_handle`` for the signals named in ``SIGNALS``; :meth:`restore` puts the previous ones back."""
 
     SIGNALS: tuple = ()
+    previous: dict  # signal number -> the handler before ours
+
+    def _handle(self, signum, frame) -> None:
+        raise NotImplementedError
 
     def install(self):
         import signal
@@ -298,6 +303,7 @@ def cmd_run(args, comm, stream=None, should_stop=None):
             print(f"mpiforce: {line}", file=stream)
     else:
         r = outcome.result
+        assert r is not None  # a run that sampled (completed or stopped by a signal) has its result
         if comm.rank == 0:
             verb = "wrote" if outcome.status == "complete" else "stopped by a signal; checkpointed and wrote partial"
             print(f"mpiforce: {verb} {outcome.path} ({r.steps} steps, {r.wall_seconds:.2f} s sampling)", file=stream)
@@ -328,7 +334,7 @@ def cmd_export(args):
                                  f"entries > {DENSE_LIMIT:.0e}; use --sparse")
     check_export_memory(plan, dense=not args.sparse)
     P = plan.polytope()
-    arrays = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0)
+    arrays: dict[str, Any] = dict(b=P.b, w0=P.w0, d0=P.d0, t0=P.t0)
     if args.sparse:
         for name, mat in (("A", P.A.tocsr()), ("C", P.C.tocsr()), ("D", P.D.tocsr())):
             arrays.update({f"{name}_data": mat.data, f"{name}_indices": mat.indices,

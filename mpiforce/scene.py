@@ -36,7 +36,7 @@ def _model_default(cls, name):
 # section -> key -> (types, default); a default of REQUIRED must be given.
 REQUIRED = object()
 _NUM = (int, float)
-SCHEMA = {
+SCHEMA: dict[str, dict[str, tuple]] = {
     "": {"name": ((str,), None)},
     "packing": {
         "kind": ((str,), REQUIRED),

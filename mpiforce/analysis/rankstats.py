@@ -149,8 +149,8 @@ def _quantile(ary, p: float) -> float:
     n = len(x)
     if n == 1:
         return float(x[0])
-    p = np.atleast_1d(np.asarray(p))
-    aleph = n * p + (1.0 + p * (1.0 - 1.0 - 1.0))
+    q = np.atleast_1d(np.asarray(p))
+    aleph = n * q + (1.0 + q * (1.0 - 1.0 - 1.0))
     k = np.floor(aleph.clip(1, n - 1)).astype(int)
     gamma = (aleph - k).clip(0, 1)
     return ((1. - gamma) * x[(k - 1).tolist()] + gamma * x[k.tolist()])[0]

@@ -31,7 +31,7 @@ def response(loaded, reference, overload: float):
     return G, G_err
 
 
-def _grains(G_layer, x_layer):
+def _grains(G_layer, x_layer) -> tuple[np.ndarray, np.ndarray]:
     """The layer's grains only: a slot whose ``x`` is NaN holds none (an odd layer between walls)."""
     x_layer = np.asarray(x_layer, dtype=float)
     keep = np.isfinite(x_layer)
@@ -133,7 +133,8 @@ def _iterated_width(g, xx, window, next_window, zero_allowed: bool, max_iter: in
     moved to ``next_window(mean, sd)`` until it stays put; the mean over a cycle if it cycles,
     over the last two at ``max_iter``.  NaN where the window holds no positive load or its
     variance is negative (or zero, unless ``zero_allowed``)."""
-    seen, widths = [], []
+    seen: list = []
+    widths: list = []
     for _ in range(max_iter):
         key = window.tobytes()
         if key in seen:

@@ -191,7 +191,7 @@ class ChainRunner:
                         np.ascontiguousarray(R.data, dtype=np.float64))
         self.w0 = np.ascontiguousarray(w0[rows], dtype=np.float64)
         self.work = np.zeros(len(self.w0))
-        self._pilot_parts = None
+        self._pilot_parts: tuple | None = None
 
     def new_chain(self, index: int) -> Chain:
         s = self.settings
@@ -254,7 +254,8 @@ class ChainRunner:
         until = self.total() if until is None else until
         sampler = self.sampler
         chain.resume_point = None
-        adaptive = hasattr(sampler, "adapt")
+        adapt = getattr(sampler, "adapt", None)  # only the ball walk adapts
+        adaptive = adapt is not None
         while chain.done < until:
             if should_stop is not None and should_stop():
                 return False
@@ -291,9 +292,10 @@ class ChainRunner:
                 chain.batches.recorded += block
                 chain.trace.recorded += block
             elif record is not None:
+                assert chain.pilot is not None  # a recorder before the burn-in's end is the pilot's
                 chain.pilot.recorded += block
-            elif adaptive:
-                sampler.adapt(chain.state, info.accepted / info.steps, chain.adapt_round)
+            elif adapt is not None:
+                adapt(chain.state, info.accepted / info.steps, chain.adapt_round)
                 chain.adapt_round += 1
             chain.done += block
             if chain.pilot is not None and chain.done == s.burn_in:

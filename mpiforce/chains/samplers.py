@@ -49,8 +49,8 @@ class ChainState:
     slack: np.ndarray
     rng: np.random.Generator
     radius: float = float("nan")
-    directions: np.ndarray = None
-    A_directions: np.ndarray = None
+    directions: np.ndarray = None  # type: ignore[assignment]  # None: none, set in __post_init__
+    A_directions: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self):
         if self.directions is None:
@@ -71,6 +71,7 @@ class _Sampler:
 
     method = ""
     estimator = "point"
+    kernel: int  # the kernels' id of the method (COORDINATE, HIT_AND_RUN, BALL_WALK)
 
     def __init__(self, polytope):
         A = polytope.A
@@ -93,6 +94,18 @@ class _Sampler:
         """Recompute the slacks; returns ``(relative drift, relative violation)``."""
         return refresh_slack(state.t, state.slack, self.indptr, self.indices, self.data,
                              self.b, self.absdata)
+
+    def numbers_per_sweep(self) -> int:
+        """Random numbers one sweep draws."""
+        raise NotImplementedError
+
+    def draw(self, state, n_sweeps) -> Draws:
+        """The random numbers of ``n_sweeps`` sweeps."""
+        raise NotImplementedError
+
+    def move(self, state) -> Move:
+        """The kernel's arguments for ``state``."""
+        raise NotImplementedError
 
     def max_block(self) -> int:
         """Sweeps whose random numbers fit one block."""
@@ -231,5 +244,5 @@ def make_sampler(method: str, polytope, scan: str = "systematic", overrelaxation
     if method not in _SAMPLERS:
         raise ValueError(f"unknown sampler method {method!r}; choose one of {', '.join(METHODS)}")
     if method == "coordinate-hit-and-run":
-        return _SAMPLERS[method](polytope, scan=scan, overrelaxation=overrelaxation)
+        return CoordinateHitAndRun(polytope, scan=scan, overrelaxation=overrelaxation)
     return _SAMPLERS[method](polytope)

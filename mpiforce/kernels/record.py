@@ -45,7 +45,7 @@ class Recorder(NamedTuple):
     c_indices: np.ndarray
     c_data: np.ndarray
     w0: np.ndarray
-    count: np.ndarray
+    count: np.ndarray  # type: ignore[assignment]  # a field named like tuple.count (numba reads it by name)
     mean: np.ndarray
     m2: np.ndarray
     work: np.ndarray

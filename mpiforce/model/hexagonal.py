@@ -73,7 +73,7 @@ class HexagonalPacking:
     """
 
     layers: int
-    width: int | None = None
+    width: int = None  # type: ignore[assignment]  # None: 2L + 1, filled in by __post_init__
     lateral: float = 1.0
     sides: str = "periodic"
     lateral_sum: str | None = None
@@ -230,8 +230,8 @@ class HexagonalPacking:
         sums = [M * k * (p + (i + 0.5) * w) / SQRT3 for i in range(L)]
         total = sum(sums)
         per_grain, w_rows = [], []
-        a_up = b_up = None
         zero = AffineLayer.constant(np.zeros(M), d)
+        a_up = b_up = zero  # the layer above's a and b, read from layer 1 on
         cut = zero  # flat floor: sum over the layers above of h[i, j] + a[i, j+1] / 2, the forces crossing cut j
         for i in range(L):
             bottom = flat and i == L - 1
@@ -315,7 +315,7 @@ class HexagonalPacking:
                               "take the load's thrust (docs/boundaries.md, 'Flat floor')"
                               % (load.overload, self.lateral, " and the walls" if self.walls else ""))
 
-    def _W_from_forces(self, load: Load):
+    def _W_from_forces(self, load: Load) -> tuple[sp.csr_array, np.ndarray]:
         """``W[i, j] = (sqrt(3)/2) (b[i-1, j] + a[i-1, j+1])``; the slacks are the forces ``(h, a, b)``."""
         L, M, per = self.layers, self.width, len(self.force_names)
         i, j = np.meshgrid(np.arange(1, L), np.arange(M), indexing="ij")
@@ -348,7 +348,7 @@ class HexagonalPacking:
 
         per_grain, w_rows = [], []
         walls_above = [zero, zero]  # each wall's total over the even layers so far (rows 0 and M-1)
-        a_up = b_up = None
+        a_up = b_up = zero  # the layer above's a and b, read from layer 1 on
         n = 0  # parameters numbered so far
         for i in range(L):
             even = i % 2 == 0
@@ -510,5 +510,5 @@ def hexagonal_packing(layers: int, width: int | None = None, *, lateral: float =
     Shorthand for ``HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(Load(overload,
     pressure, gravity))``; ``overload = 0`` gives the reference ensemble.
     """
-    return HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(
+    return HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(  # type: ignore[arg-type]
         Load(overload, pressure, gravity))

@@ -51,6 +51,7 @@ import dataclasses
 import hashlib
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -261,8 +262,8 @@ class _Basis:
     """The equilibrium equations solved once: ``f = Z t + f_of(e)`` for external forces ``e``."""
 
     Z: sp.csr_array            # (n_f, d)
-    solve: object              # e (n_eq,) -> particular forces (n_f,), non-basic zero
-    residual: object           # (f, e) -> balance residual per equation
+    solve: Callable[[np.ndarray], np.ndarray]  # e (n_eq,) -> particular forces (n_f,), non-basic zero
+    residual: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (f, e) -> balance residual per equation
     n_eq: int
 
 
@@ -292,7 +293,8 @@ class NetworkPacking:
 
     file: str
     mu: float
-    network: Network = field(repr=False, compare=False, default=None)
+    network: Network = field(repr=False, compare=False, default=None)  # type: ignore[assignment]  # None: refused
+    _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)  # the basis, once solved
 
     kind: ClassVar[str] = "network"
     layers: ClassVar[int] = 1
@@ -304,7 +306,6 @@ class NetworkPacking:
         object.__setattr__(self, "mu", float(mu))
         if not isinstance(self.network, Network):
             raise ParameterError("file", "{file}: no network was read")
-        object.__setattr__(self, "_cache", {})
         self._check_memory()
         self._basis()
         self._check_bounded()

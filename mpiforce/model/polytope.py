@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -62,8 +63,8 @@ class ForcePolytope:
     d0: np.ndarray
     t0: np.ndarray
     x: np.ndarray
-    packing: object
-    load: object
+    packing: Any  # the packing of model/ it was built from (HexagonalPacking, ...)
+    load: Any
     W_from_slack: tuple | None = None
 
     @property

@@ -41,7 +41,7 @@ class RectangularPacking:
     """
 
     layers: int
-    width: int | None = None
+    width: int = None  # type: ignore[assignment]  # None: 2L + 1, filled in by __post_init__
     mu: float = 0.5
     angle: float = 45.0
     floor: str = "pegs"
@@ -110,7 +110,7 @@ class RectangularPacking:
         L, M, mu, w = self.layers, self.width, self.mu, load.gravity
         d = L * M
         per_grain, w_rows = [], []
-        up = None
+        up: tuple = ()  # the layer above's (Na, Ta, Nb, Tb), from layer 1 on
         for i in range(L):
             Ta = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
             if i == 0:
@@ -184,4 +184,5 @@ def rectangular_packing(layers: int, width: int | None = None, *, mu: float = 0.
 
     Shorthand for ``RectangularPacking(layers, width, mu, angle).polytope(Load(overload, pressure, gravity))``.
     """
-    return RectangularPacking(layers, width, mu, angle, floor).polytope(Load(overload, pressure, gravity))
+    return RectangularPacking(layers, width, mu, angle, floor).polytope(  # type: ignore[arg-type]
+        Load(overload, pressure, gravity))

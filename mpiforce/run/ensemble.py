@@ -142,7 +142,7 @@ def pool(ensembles: list, rows, exact_reference) -> Pooled:
     exact_reference : ndarray or None
         ``<W>`` of the reference ensemble over ``rows`` when it is exact.
     """
-    chains = [ens.gather() if ens.sampled else [] for ens in ensembles]
+    chains: list[list] = [ens.gather() if ens.sampled else [] for ens in ensembles]
     estimates = [estimate_ensemble(c, ens.polytope, rows) for c, ens in zip(chains, ensembles, strict=True)]
     summaries: list[EnsembleSummary] = [e[0] for e in estimates]
     diagnostics: list[TraceDiagnostics | None] = [e[1] for e in estimates]

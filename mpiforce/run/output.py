@@ -105,7 +105,7 @@ def prepare_output(plan, force: bool, resume: bool, lock: OutputLock, resume_com
     exists = Path(out_path).exists()
     existing = read_status(out_path) if exists else None
     same = existing is not None and same_identity(existing.get("identity"), plan.identity())
-    finished = same and existing.get("stop_reason") != "signal"
+    finished = same and existing is not None and existing.get("stop_reason") != "signal"
     if resume:
         ours, extending = False, False
         if ckpt.exists():

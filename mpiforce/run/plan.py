@@ -11,6 +11,7 @@ name on the way down: ``packing.mu`` is ``RectangularPacking.mu``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,9 @@ class SamplerPlan:
 
     def chain_settings(self) -> ChainSettings:
         """What the chains need; a target run's chains may go to ``max_sweeps`` (rounds stop them earlier)."""
-        return ChainSettings(method=self.method, sweeps=self.max_sweeps if self.target_run else self.sweeps,
+        sweeps = self.max_sweeps if self.target_run else self.sweeps
+        assert sweeps is not None  # a target run has max_sweeps (filled in by the plan)
+        return ChainSettings(method=self.method, sweeps=sweeps,
                              burn_in=self.burn_in, seed=self.seed, n_batches=self.batches,
                              refresh_every=self.refresh_every, trace_draws=self.trace_draws, scan=self.scan,
                              overrelaxation=self.overrelaxation,
@@ -87,6 +90,7 @@ class SamplerPlan:
         """Sweep counts (burn-in included) after which the chains are pooled: the end, or a target run's rounds."""
         if not self.target_run:
             return [self.burn_in + self.sweeps]
+        assert self.max_sweeps is not None  # a target run has max_sweeps (filled in by the plan)
         n = -(-self.max_sweeps // self.sweeps)
         return [self.burn_in + min(k * self.sweeps, self.max_sweeps) for k in range(1, 1 + n)]
 
@@ -163,7 +167,7 @@ class RunPlan:
     """
 
     name: str
-    packing: object
+    packing: Any  # a packing of model/ (HexagonalPacking, RectangularPacking, NetworkPacking)
     load: Load
     sampler: SamplerPlan
     output: OutputPlan

@@ -26,6 +26,7 @@ import os
 import sys
 import time
 from contextlib import contextmanager
+from typing import Any
 
 SEND_EVERY = 0.5  # seconds between a rank's progress messages
 POLL_EVERY = 0.1  # seconds between rank 0's polls for them
@@ -67,20 +68,22 @@ class RunProgress:
 
     def __init__(self, comm, stream=None, every: float | None = None):
         self.rank, self.size = comm.rank, comm.size
-        self.pcomm = comm.Dup() if comm.size > 1 else None
+        self.pcomm: Any = comm.Dup() if comm.size > 1 else None
         self.stream = sys.stderr if stream is None else stream
         self.every = log_interval() if every is None else every
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.bar = None
-        self.done = {}  # rank 0: (ensemble, chain) -> sweeps done, over all ranks
-        self.local = {}  # this rank's chains
-        self.requests, self.finished, self.last_sent, self.last_poll = [], set(), 0.0, 0.0
+        self.done: dict[tuple, int] = {}  # rank 0: (ensemble, chain) -> sweeps done, over all ranks
+        self.local: dict[tuple, int] = {}  # this rank's chains
+        self.requests: list = []
+        self.finished: set[int] = set()
+        self.last_sent = self.last_poll = 0.0
         self.total = self.start_n = 0
         self.burn_in = 0
         self.target_text = ""
         self.started = self.last_line = 0.0
-        self.last_n = None  # the count of the last line printed
-        self.pending = []  # a log's start-up stage lines, written once sampling starts
+        self.last_n: int | None = None  # the count of the last line printed
+        self.pending: list[str] = []  # a log's start-up stage lines, written once sampling starts
         self.live = False  # start() was called: stage lines are written as they end
 
     # -- start-up stages -------------------------------------------------

@@ -261,17 +261,18 @@ class Checkpoint:
 
     def _write_meta(self, meta: dict) -> None:
         _atomic_write(self.directory / "meta.json", lambda fh: fh.write(json.dumps(meta, indent=1).encode()))
-        self._accepted = None
+        self._accepted: set | None = None
 
     def accepted_hashes(self) -> set:
         """This run's identity hash and those of the runs it extends (read once from ``meta.json``)."""
-        if getattr(self, "_accepted", None) is None:
+        accepted = getattr(self, "_accepted", None)
+        if accepted is None:
             try:
                 extends = self._meta().get("extends", []) if self.exists() else []
             except CheckpointError:
                 extends = []
-            self._accepted = {self.hash} | {h for h in extends if isinstance(h, str)}
-        return self._accepted
+            accepted = self._accepted = {self.hash} | {h for h in extends if isinstance(h, str)}
+        return accepted
 
     def _differ(self, scene: dict) -> list[str]:
         """The scene keys in which ``scene`` differs from this run's."""

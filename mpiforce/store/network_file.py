@@ -108,7 +108,7 @@ def _read_csv(path: Path) -> dict:
         extra = sorted(set(table) - set(grains))
         if extra:
             raise SceneError(f"{path}: a {name} row names grain {extra[0]}, which has no grain row")
-    out = {
+    out: dict[str, np.ndarray | np.float64] = {
         "position": np.array([grains[g] for g in range(n)], float).reshape(n, 2),
         "radius": np.array([radius.get(g, np.nan) for g in range(n)], float),
         "external": np.array([external.get(g, (0.0, 0.0)) for g in range(n)], float).reshape(n, 2),

@@ -23,6 +23,7 @@ import stat
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -524,7 +525,7 @@ def _digest_of_result(datasets, per_chain, root, groups, comm) -> str:
         if isinstance(value, PerRank):
             mine = _row_hashes(value.rows, value.shape)
             parts = comm.allgather(mine) if comm is not None and comm.size > 1 else [mine]
-            merged = {}
+            merged: dict = {}
             for part in parts:
                 merged.update(part)
             nan_row = _array_hash(np.full(value.shape[1:], np.nan))
@@ -616,7 +617,7 @@ def write_result(path, result: RunResult, comm=None) -> None:
         if isinstance(rows, PerRank):
             parts = comm.gather(rows.rows, root=0) if size > 1 else [rows.rows]
             if parts is not None:
-                merged = {}
+                merged: dict = {}
                 for part in parts:
                     merged.update(part)
                 rows = PerRank(rows.shape, merged).full()
@@ -639,9 +640,9 @@ def _shared(comm, fn) -> None:
     if comm is not None and comm.size > 1:
         error = next((e for e in comm.allgather(error) if e), None)
     if error is not None:
-        exc = OutputFileError(error)
-        exc.collective = True
-        raise exc
+        failed = OutputFileError(error)
+        failed.collective = True
+        raise failed
 
 
 def _file_bytes(datasets, per_chain) -> int:
@@ -704,11 +705,12 @@ def _write_mpio(path, comm, datasets, per_chain, root, groups):
     removes the partial file and raises a rank-local error, on which the
     command line aborts the job.
     """
-    reserved = {}
+    reserved: dict = {}
     _shared(comm, lambda: reserved.update(tmp=reserve_partial(path)) if comm.rank == 0 else None)
     tmp = Path(comm.bcast(str(reserved.get("tmp")), root=0))  # one name, unique to rank 0's process
-    state = {"file": None}
-    handles, chain_sets = {}, {}
+    state: dict[str, Any] = {"file": None}
+    handles: dict = {}
+    chain_sets: dict = {}
 
     def open_file():
         state["file"] = h5py.File(tmp, "w", driver="mpio", comm=comm)
@@ -751,9 +753,9 @@ def _write_mpio(path, comm, datasets, per_chain, root, groups):
     # other ranks.  The process ends soon (the command line exits without finalizing HDF5).
     if comm.rank == 0:
         tmp.unlink(missing_ok=True)
-    exc = OutputFileError(f"{path}: writing failed ({failure}); nothing was written")
-    exc.collective = True
-    raise exc
+    failed = OutputFileError(f"{path}: writing failed ({failure}); nothing was written")
+    failed.collective = True
+    raise failed
 
 
 def _publish_or_fail(tmp, path):
@@ -812,7 +814,7 @@ def read_result(path) -> RunResult:
             raise OutputFileError(f"{path}: damaged mpiforce run file: its contents do not match the digest "
                                   "stored in it (a changed byte); run the scene again")
         try:
-            ensembles = {name: _read_ensemble(f, name) for name in ENSEMBLES}
+            ensembles: dict[str, Any] = {name: _read_ensemble(f, name) for name in ENSEMBLES}
             root = {key: _plain(f.attrs.get(key)) for key in _ROOT_ATTRS}
             warnings = root.pop("warnings")
             network = None
@@ -869,8 +871,9 @@ def _inconsistency(r: RunResult) -> str | None:
             C, B, n = (np.shape(c.batch_mean) + (None, None, None))[:3] if np.ndim(c.batch_mean) == 3 else (0, 0, 0)
             if not C:
                 return f"chains/{ens_name}/batch_mean is not (chains, batches, grains)"
-            expect = {"sweeps_done": (C,), "batch_size": (C,), "trace_thin": (C,), "trace_draws": (C,),
-                      "batch_count": (C, B), "batch_m2": (C, B, n), "recorded_grains": (n,)}
+            expect: dict[str, tuple] = {
+                "sweeps_done": (C,), "batch_size": (C,), "trace_thin": (C,), "trace_draws": (C,),
+                "batch_count": (C, B), "batch_m2": (C, B, n), "recorded_grains": (n,)}
             for key in _CHAIN_TABLES + _PER_CHAIN:
                 if np.asarray(getattr(c, key)).dtype.kind not in "fiu":
                     return f"chains/{ens_name}/{key} is not numeric"
