@@ -1,9 +1,25 @@
-"""Shared fixtures: the communicator, scene files written from sections, points inside a polytope."""
+"""Shared fixtures: the communicator, scene files written from sections, points inside a polytope, tmpfs mounts.
+
+Shared functions that are not fixtures (mpirun, the command line in a subprocess, a finished small run) are
+in ``helpers.py``.
+"""
 
 import numpy as np
 import pytest
+from helpers import mount_tmpfs, unmount
 
 from mpiforce.scene import toml_text
+
+
+# Tests that start real processes are in the slow lane whatever their own time: ``pytest -m "not slow"``
+# (CONTRIBUTING.md) leaves out these kinds and every test marked ``slow`` (the markers: pyproject.toml).
+SLOW_KINDS = ("e2e", "mpirun", "slurm", "wheel")
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if any(item.get_closest_marker(kind) for kind in SLOW_KINDS):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")
@@ -33,6 +49,20 @@ def write_scene(tmp_path):
         path.write_text(scene_text(name, **base))
         return path
     return write
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """``tmpfs(options) -> dir``: a fresh tmpfs mounted with ``options``; skips unless root; unmounted at the end."""
+    mounts = []
+
+    def mount(options):
+        mnt = mount_tmpfs(tmp_path / f"tmpfs{len(mounts)}", options)
+        mounts.append(mnt)
+        return mnt
+    yield mount
+    for mnt in mounts:
+        unmount(mnt)
 
 
 def interior_points(polytope, n, seed=0, sweeps=20):

@@ -3,10 +3,10 @@ conflicting flags refused, path errors that name the cause, no lock file left, a
 
 import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
+from helpers import mpiforce_cmd
 
 from mpiforce.cli import EXAMPLES, _parser, main
 from mpiforce.run.output import OutputLock
@@ -19,9 +19,9 @@ def one_error_line(capsys) -> str:
     return err[0]
 
 
+@pytest.mark.e2e
 def test_version_is_printed_and_exits_0():
-    proc = subprocess.run([sys.executable, "-m", "mpiforce", "--version"], capture_output=True, text=True,
-                          timeout=60)
+    proc = subprocess.run(mpiforce_cmd("--version"), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == f"mpiforce {__version__}"
 
 

@@ -7,22 +7,19 @@ R-hat lets pass is still caught, and stationary draws are not flagged.
 
 import numpy as np
 import pytest
+from conftest import scene_text
+from helpers import finished_run
 
-from mpiforce import load_scene, read_result, run_scene
+from mpiforce import read_result
 from mpiforce.analysis.convergence import rank_diagnostics
 from mpiforce.analysis.criteria import DRIFT_LIMIT, RHAT_LIMIT, drift_warnings, drift_z
 
 
 def _run(tmp_path, name, **sampler):
-    from mpi4py import MPI
-
-    from conftest import scene_text
-    path = tmp_path / f"{name}.toml"
     layers, overload = sampler.pop("layers"), sampler.pop("overload")
-    path.write_text(scene_text(name, packing={"kind": "hexagonal", "layers": layers}, load={"overload": overload},
-                               sampler=dict(chains=4, trace_draws=128, **sampler)))
-    out = tmp_path / f"{name}.h5"
-    run_scene(load_scene(path), MPI.COMM_SELF, out_path=out)
+    out = finished_run(tmp_path, scene_text(name, packing={"kind": "hexagonal", "layers": layers},
+                                            load={"overload": overload},
+                                            sampler=dict(chains=4, trace_draws=128, **sampler)), f"{name}.h5")
     return read_result(out)
 
 

@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 from conftest import scene_text
+from helpers import mpi_env, mpiforce_cmd, mpirun, needs_mpirun
 
 from mpiforce import read_result
 
@@ -22,25 +23,13 @@ SAMPLER = dict(chains=3, sweeps=300, burn_in=30, seed=99, baseline="sampled")
 SCENE = scene_text("e2e", packing=PACKING, load={"overload": 3.0}, sampler=SAMPLER)
 
 
-def mpi_env():
-    env = dict(os.environ)
-    if os.geteuid() == 0:
-        env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    env.setdefault("OMPI_MCA_rmaps_base_oversubscribe", "1")
-    return env
-
-
 def mpi_cmd(n, scene, out, *extra):
-    return ["mpirun", "-n", str(n), "--oversubscribe", sys.executable, "-m", "mpi4py", "-m", "mpiforce",
-            "run", str(scene), "-o", str(out), *extra]
+    return mpirun(n, "-m", "mpiforce", "run", scene, "-o", out, *extra)
 
 
 def run_mpi(n, scene, out, *extra):
     return subprocess.run(mpi_cmd(n, scene, out, *extra), env=mpi_env(), capture_output=True, text=True,
                           timeout=300)
-
-
-needs_mpirun = pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
 
 LONG_SCENE = scene_text("e2e", packing={**PACKING, "layers": 6}, load={"overload": 3.0},
                         sampler={**SAMPLER, "chains": 4, "sweeps": 80000, "checkpoint_every": 1500,
@@ -91,7 +80,7 @@ def test_result_does_not_depend_on_the_number_of_ranks(tmp_path):
 def test_cli_process_bad_scene_is_one_line_exit_2(tmp_path):
     scene = tmp_path / "bad.toml"
     scene.write_text(scene_text("e2e", packing={**PACKING, "mu": 1.5}, load={"overload": 3.0}, sampler=SAMPLER))
-    proc = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(scene)], capture_output=True, text=True,
+    proc = subprocess.run(mpiforce_cmd("run", scene), capture_output=True, text=True,
                           env=mpi_env(), timeout=120)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
@@ -211,8 +200,7 @@ def test_kill_9_of_one_rank_ends_the_job(tmp_path):
 @needs_mpirun
 def test_library_tests_pass_under_mpirun_pytest(tmp_path):
     here = os.path.dirname(__file__)
-    cmd = ["mpirun", "-n", "2", sys.executable, "-m", "mpi4py", "-m", "pytest", "-q", "-p", "no:cacheprovider",
-           os.path.join(here, "test_mpi_inprocess.py")]
+    cmd = mpirun(2, "-m", "pytest", "-q", "-p", "no:cacheprovider", os.path.join(here, "test_mpi_inprocess.py"))
     proc = subprocess.run(cmd, env=mpi_env(), capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert proc.stdout.count("3 passed") == 2, proc.stdout[-3000:]
@@ -231,14 +219,14 @@ def long_run(tmp_path_factory):
     scene = root / "s.toml"
     scene.write_text(MID_SCENE)
     ref = root / "ref.h5"
-    proc = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(scene), "-o", str(ref)], env=mpi_env(),
+    proc = subprocess.run(mpiforce_cmd("run", scene, "-o", ref), env=mpi_env(),
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return scene, read(ref)[0]
 
 
 def single_cmd(scene, out, *extra):
-    return [sys.executable, "-m", "mpiforce", "run", str(scene), "-o", str(out), *extra]
+    return mpiforce_cmd("run", scene, "-o", out, *extra)
 
 
 def assert_resumes_identically(cmd, want):
@@ -399,14 +387,14 @@ NO_SPACE_CHECK = ("import sys, mpiforce.store.result as r; r.check_space = lambd
 
 
 @needs_mpirun
-def test_full_disk_when_the_mpio_writer_writes_the_output(tmp_path):
+def test_full_disk_when_the_mpio_writer_writes_the_output(tmp_path, tmpfs):
     """Checkpoints fit, the output does not: exit 2 in one line, no .partial, the checkpoint resumes identically.
 
     Sizes (4 chain files of 0.70 MB, an output of 2.8 MB) put the failure in the space check (4.6 MB), and,
     with that check switched off, inside HDF5's collective writes: on one rank (4.9 MB) or on all (5.2 MB).
     """
     if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root")
+        pytest.skip("mounting a tmpfs needs root")  # before the reference run
     if not h5py.get_config().mpi:
         pytest.skip("h5py without MPI: no mpio writer")
     from mpi4py import MPI
@@ -421,29 +409,19 @@ def test_full_disk_when_the_mpio_writer_writes_the_output(tmp_path):
     env = {**mpi_env(), "OMPI_MCA_orte_execute_quiet": "1"}
     kept = []
     for size, check in (("4600k", True), ("4900k", False), ("5200k", False)):
-        mnt = tmp_path / f"disk{size}{check}"
-        mnt.mkdir()
-        mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)],
-                                 capture_output=True, text=True)
-        if mounted.returncode != 0:
-            pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.strip()}")
-        try:
-            out = mnt / "o.h5"
-            argv = ["run", str(scene), "-o", str(out)]
-            cmd = mpi_cmd(2, scene, out) if check else ["mpirun", "-n", "2", "--oversubscribe", sys.executable,
-                                                        "-m", "mpi4py", "-c", NO_SPACE_CHECK, *argv]
-            proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
-            assert proc.returncode == 2, (size, proc.stderr)
-            assert proc.stderr.strip().splitlines() == mpiforce_lines(proc.stderr), (size, proc.stderr)
-            line, = error_lines(proc.stderr)
-            assert mpiforce_lines(proc.stderr)[-1] == line
-            assert "o.h5" in line and "nothing was written" in line and "--resume" in line, line
-            assert not out.exists() and not (mnt / "o.h5.partial").exists(), (size, sorted(mnt.iterdir()))
-            big = tmp_path / f"big{size}" / "o.h5"
-            shutil.copytree(mnt / "o.h5.ckpt", checkpoint_dir(big))
-            kept.append(big)
-        finally:
-            subprocess.run(["umount", "-l", str(mnt)], check=False)
+        mnt = tmpfs(f"size={size}")
+        out = mnt / "o.h5"
+        cmd = mpi_cmd(2, scene, out) if check else mpirun(2, "-c", NO_SPACE_CHECK, "run", scene, "-o", out)
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 2, (size, proc.stderr)
+        assert proc.stderr.strip().splitlines() == mpiforce_lines(proc.stderr), (size, proc.stderr)
+        line, = error_lines(proc.stderr)
+        assert mpiforce_lines(proc.stderr)[-1] == line
+        assert "o.h5" in line and "nothing was written" in line and "--resume" in line, line
+        assert not out.exists() and not (mnt / "o.h5.partial").exists(), (size, sorted(mnt.iterdir()))
+        big = tmp_path / f"big{size}" / "o.h5"
+        shutil.copytree(mnt / "o.h5.ckpt", checkpoint_dir(big))
+        kept.append(big)
     for big in kept[1:]:  # every chain's final checkpoint is there and valid ...
         ck = Checkpoint(checkpoint_dir(big), load_scene(scene).identity())
         ck.validate()

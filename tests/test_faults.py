@@ -3,15 +3,17 @@
 import os
 import shutil
 import subprocess
-import sys
 
 import h5py
 import numpy as np
 import pytest
+from helpers import mpi_env, mpiforce_cmd, mpirun, needs_mpirun
 
 from mpiforce import SceneError, load_scene, read_result, run_scene
 from mpiforce.cli import main
 from mpiforce.store import Checkpoint, checkpoint_dir
+
+pytestmark = pytest.mark.faults
 
 SAMPLER = dict(chains=2, sweeps=4000, burn_in=10, seed=1, checkpoint_every=200, trace_draws=512)
 
@@ -24,17 +26,9 @@ def scene(write_scene):
 
 
 @pytest.fixture
-def small_disk(tmp_path):
+def small_disk(tmpfs):
     """A 700 kB tmpfs: room for the first checkpoints, not for the later ones."""
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root")
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=700k", "tmpfs", str(mnt)], capture_output=True)
-    if proc.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.decode().strip()}")
-    yield mnt
-    subprocess.run(["umount", "-l", str(mnt)], check=False)
+    return tmpfs("size=700k")
 
 
 def test_full_disk_keeps_the_previous_checkpoint_and_says_so(tmp_path, comm, small_disk, scene):
@@ -109,11 +103,12 @@ def test_resume_over_another_scenes_finished_output_is_refused(run_file, tmp_pat
     assert run_file.read_bytes() == before
 
 
+@pytest.mark.e2e
 def test_two_runs_on_one_output_the_second_is_refused(tmp_path, write_scene):
     p = write_scene(packing={"layers": 5}, sampler={**SAMPLER, "sweeps": 400000})
     out = tmp_path / "o.h5"
     env = dict(os.environ)
-    first = subprocess.Popen([sys.executable, "-m", "mpiforce", "run", str(p), "-o", str(out)], env=env,
+    first = subprocess.Popen(mpiforce_cmd("run", str(p), "-o", str(out)), env=env,
                              stderr=subprocess.PIPE, text=True)
     try:
         lock = tmp_path / "o.h5.lock"
@@ -122,7 +117,7 @@ def test_two_runs_on_one_output_the_second_is_refused(tmp_path, write_scene):
         while not (lock.exists() and lock.read_text()):
             assert first.poll() is None and time.monotonic() < deadline
             time.sleep(0.05)
-        second = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(p), "-o", str(out), "--force"],
+        second = subprocess.run(mpiforce_cmd("run", str(p), "-o", str(out), "--force"),
                                 env=env, capture_output=True, text=True, timeout=120)
         assert second.returncode == 2
         assert "another mpiforce run" in second.stderr and f"pid {first.pid}" in second.stderr
@@ -198,29 +193,9 @@ def test_report_refuses_a_file_an_earlier_report_and_unwritable_places(run_file,
     assert not list(rep.glob("*.partial"))
 
 
-@pytest.fixture
-def mounted(tmp_path):
-    """``mounted(options) -> dir``: a tmpfs mounted with ``options``; unmounted at the end."""
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root")
-    mounts = []
-
-    def mount(options):
-        mnt = tmp_path / f"mnt{len(mounts)}"
-        mnt.mkdir()
-        proc = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(mnt)], capture_output=True)
-        if proc.returncode != 0:
-            pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.decode().strip()}")
-        mounts.append(mnt)
-        return mnt
-    yield mount
-    for mnt in mounts:
-        subprocess.run(["umount", "-l", str(mnt)], check=False)
-
-
-def test_report_and_export_arviz_onto_full_or_read_only_file_systems(run_file, capsys, mounted):
-    full = mounted("size=64k")
-    read_only = mounted("ro,size=64k")
+def test_report_and_export_arviz_onto_full_or_read_only_file_systems(run_file, capsys, tmpfs):
+    full = tmpfs("size=64k")
+    read_only = tmpfs("ro,size=64k")
     for argv, words in ((["report", str(run_file), "-o", str(full / "rep")], ["writing failed"]),
                         (["report", str(run_file), "-o", str(read_only / "rep")], ["Read-only"]),
                         (["export-arviz", str(run_file), "-o", str(full / "t.nc")], ["nothing was written"]),
@@ -356,20 +331,21 @@ def test_hdf5_files_that_are_almost_run_files(run_file, tmp_path, capsys):
             one_error_line(capsys, name, word)
 
 
+@pytest.mark.e2e
 def test_a_fifo_is_refused_not_waited_on(tmp_path, write_scene):
     fifo = tmp_path / "scene.toml"
     os.mkfifo(fifo)
     os.mkfifo(tmp_path / "run.h5")
     for argv in (["run", str(fifo)], ["export", str(fifo), "-o", str(tmp_path / "x.npz")],
                  ["report", str(tmp_path / "run.h5")], ["export-arviz", str(tmp_path / "run.h5"), "-o", "x.nc"]):
-        proc = subprocess.run([sys.executable, "-m", "mpiforce", *argv], capture_output=True, text=True, timeout=120,
+        proc = subprocess.run(mpiforce_cmd(*argv), capture_output=True, text=True, timeout=120,
                               cwd=tmp_path)
         lines = proc.stderr.strip().splitlines()
         assert proc.returncode == 2 and len(lines) == 1 and "not a regular file" in lines[0], (argv, proc.stderr)
     # --resume onto a FIFO output: refused, not opened.
     p = write_scene(file="ok.toml", packing={"layers": 3}, sampler={"sweeps": 50})
-    proc = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(p), "-o", str(tmp_path / "run.h5"),
-                           "--resume"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(mpiforce_cmd("run", str(p), "-o", str(tmp_path / "run.h5"),
+                           "--resume"), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "not an mpiforce run file" in proc.stderr, proc.stderr
 
 
@@ -466,13 +442,14 @@ def test_a_held_lock_refuses_a_second_export_export_arviz_and_report(run_file, t
     assert not list(tmp_path.rglob("*.partial")) and not list(tmp_path.rglob("*.lock"))
 
 
+@pytest.mark.e2e
 def test_concurrent_exports_never_print_what_they_did_not_write(tmp_path, write_scene):
     """Two exports of different scenes to one path at once: whoever exits 0 wrote the file it names."""
     p5 = tiny(write_scene, file="a.toml", load={"overload": 5.0}, packing={"layers": 8})
     p10 = tiny(write_scene, file="b.toml", load={"overload": 10.0}, packing={"layers": 8})
     out = tmp_path / "p.npz"
     for _ in range(3):
-        jobs = [subprocess.Popen([sys.executable, "-m", "mpiforce", "export", str(s), "-o", str(out), "--force"],
+        jobs = [subprocess.Popen(mpiforce_cmd("export", str(s), "-o", str(out), "--force"),
                                  stderr=subprocess.PIPE, text=True) for s in (p5, p10)]
         results = [(j.wait(timeout=120), j.stderr.read()) for j in jobs]
         assert all(code in (0, 2) for code, _ in results), results
@@ -535,6 +512,7 @@ def test_resume_keeps_chain_files_whose_meta_json_is_missing_or_not_a_file(tmp_p
     assert main(["run", str(p), "-o", str(tmp_path / "s.h5"), "--force"], comm=comm) == 0
 
 
+@pytest.mark.e2e
 def test_a_fifo_under_a_chain_files_name_is_refused_not_waited_on(tmp_path, write_scene):
     p = tiny(write_scene, sampler={"sweeps": 4000, "checkpoint_every": 100})
     out = tmp_path / "o.h5"
@@ -544,7 +522,7 @@ def test_a_fifo_under_a_chain_files_name_is_refused_not_waited_on(tmp_path, writ
     chain = sorted(checkpoint_dir(out).glob("*.npz"))[0]
     chain.unlink()
     os.mkfifo(chain)
-    proc = subprocess.run([sys.executable, "-m", "mpiforce", "run", str(p), "-o", str(out), "--resume"],
+    proc = subprocess.run(mpiforce_cmd("run", str(p), "-o", str(out), "--resume"),
                           capture_output=True, text=True, timeout=120)
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and "FIFO" in lines[-1] and chain.name in lines[-1], proc.stderr
@@ -702,21 +680,19 @@ def test_export_checks_memory_and_dense_sizes_before_building(tmp_path, capsys, 
     np.testing.assert_array_equal(C.toarray(), plan.polytope().C.toarray())
 
 
-@pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
+@needs_mpirun
 def test_file_commands_under_mpirun_run_on_rank_zero_only(tmp_path, write_scene):
     p = tiny(write_scene)
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1")
+    env = mpi_env()
     out = tmp_path / "p.npz"
     for extra in ([], ["--force"]):
-        proc = subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "mpi4py", "-m",
-                               "mpiforce", "export", str(p), "-o", str(out), *extra], env=env, capture_output=True,
-                              text=True, timeout=300)
+        proc = subprocess.run(mpirun(2, "-m", "mpiforce", "export", p, "-o", out, *extra), env=env,
+                              capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr
         assert proc.stderr.count("mpiforce: wrote") == 1, proc.stderr  # one rank wrote, the other raced no one
         assert "error" not in proc.stderr
     # An error on rank 0 is every rank's status, said once.
-    proc = subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "mpi4py", "-m", "mpiforce",
-                           "export", str(p), "-o", str(out)], env=env, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(mpirun(2, "-m", "mpiforce", "export", p, "-o", out), env=env, capture_output=True,
+                          text=True, timeout=300)
     assert proc.returncode != 0 and proc.stderr.count("mpiforce: error:") == 1, proc.stderr
     assert not list(tmp_path.glob("*.partial")) and not list(tmp_path.glob("*.lock"))

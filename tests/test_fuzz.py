@@ -10,12 +10,12 @@ import math
 import os
 import stat
 import subprocess
-import sys
 
 import h5py
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
+from helpers import finished_run, mpiforce_cmd
 from hypothesis import strategies as st
 
 from mpiforce.cli import main
@@ -145,13 +145,7 @@ def changed(before, after):
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     """A finished run file of the small scene (read-only for the tests)."""
-    from mpi4py import MPI
-
-    from mpiforce import load_scene, run_scene
-    d = tmp_path_factory.mktemp("small_run")
-    (d / "s.toml").write_text(SMALL)
-    run_scene(load_scene(d / "s.toml"), MPI.COMM_SELF, out_path=d / "run.h5", stream=open(os.devnull, "w"))
-    return d / "run.h5"
+    return finished_run(tmp_path_factory.mktemp("small_run"), SMALL)
 
 
 def _commands(tmp_path, run_file):
@@ -230,6 +224,7 @@ READ_NAMES = [("run-resume", "out.h5.ckpt/0-000000.npz"), ("run-resume", "out.h5
               ("export", "s.toml"), ("run", "s.toml"), ("report", "run.h5"), ("export-arviz", "run.h5")]
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("command,name", READ_NAMES)
 @pytest.mark.parametrize("kind", ["fifo", "device"])
 def test_a_fifo_or_device_at_a_read_name_is_refused_not_waited_on(tmp_path, small_run, command, name, kind):
@@ -252,7 +247,7 @@ def test_a_fifo_or_device_at_a_read_name_is_refused_not_waited_on(tmp_path, smal
     target.parent.mkdir(parents=True, exist_ok=True)
     os.mkfifo(target) if kind == "fifo" else _device(target)
     argv, _ = _commands(tmp_path, run_file)[command]
-    proc = subprocess.run([sys.executable, "-m", "mpiforce", *argv], capture_output=True, text=True, timeout=120,
+    proc = subprocess.run(mpiforce_cmd(*argv), capture_output=True, text=True, timeout=120,
                           cwd=tmp_path)
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     _one_line_or_done(proc.returncode, proc.stderr)
@@ -377,6 +372,7 @@ def _crafted(run_file):
     return cases
 
 
+@pytest.mark.slow
 def test_crafted_run_files_for_report_and_export_arviz(tmp_path, capsys, small_run):
     """Every hand-made look-alike: refused with one line, or read with the data's own verdict; never a traceback."""
     from mpiforce import read_result

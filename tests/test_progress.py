@@ -3,11 +3,10 @@
 import io
 import re
 import subprocess
-import sys
 
 import pytest
 from conftest import scene_text
-from test_e2e import mpi_env, needs_mpirun
+from helpers import mpi_env, mpirun, needs_mpirun
 from tqdm import tqdm
 
 from mpiforce import load_scene, run_scene
@@ -156,9 +155,8 @@ def test_under_mpirun_rank_0_shows_every_ranks_chains(tmp_path):
     scene.write_text(scene_text("p", packing={"kind": "hexagonal", "layers": 3}, load={"overload": 2.0},
                                 sampler={**SAMPLER, "chains": 3}))
     env = {**mpi_env(), "MPIFORCE_PROGRESS_EVERY": "0.000001"}
-    proc = subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "mpi4py", "-m", "mpiforce",
-                           "run", str(scene), "-o", str(tmp_path / "o.h5")], env=env, capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run(mpirun(2, "-m", "mpiforce", "run", scene, "-o", tmp_path / "o.h5"), env=env,
+                          capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     progress = sampling_lines(proc.stderr)
     total = tqdm.format_sizeof(2 * 3 * (300 + 50))  # rank 0 runs 2 of the 3 chains of each ensemble

@@ -11,20 +11,20 @@ import numpy as np
 import pytest
 
 from conftest import scene_text
+from helpers import finished_run
 from mpiforce import load_scene, read_result, run_scene
 from mpiforce.analysis.criteria import WARN_MIN_ESS
 from mpiforce.analysis.report import report_figures, write_report
+
+pytestmark = pytest.mark.report
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     """A short run (so it has warnings) and its report: ``(run file, report folder)``."""
-    from mpi4py import MPI
     tmp = tmp_path_factory.mktemp("report")
-    path = tmp / "s.toml"
-    path.write_text(scene_text("report-test", packing={"kind": "hexagonal", "layers": 4}, load={"overload": 5.0},
-                               sampler=dict(chains=2, sweeps=600, burn_in=50, seed=3, trace_draws=64)))
-    run_scene(load_scene(path), MPI.COMM_SELF, out_path=tmp / "o.h5")
+    finished_run(tmp, scene_text("report-test", packing={"kind": "hexagonal", "layers": 4}, load={"overload": 5.0},
+                                 sampler=dict(chains=2, sweeps=600, burn_in=50, seed=3, trace_draws=64)), "o.h5")
     write_report(tmp / "o.h5", tmp / "rep")
     return tmp / "o.h5", tmp / "rep"
 
@@ -58,6 +58,7 @@ def in_browser(page, tmp_path) -> dict:
     return json.loads(html.unescape(found.group(1)))
 
 
+@pytest.mark.e2e
 def test_report_html_in_a_real_browser_every_image_decodes_and_the_table_is_there(report, tmp_path):
     _, rep = report
     page = (rep / "report.html").read_text()
@@ -69,6 +70,7 @@ def test_report_html_in_a_real_browser_every_image_decodes_and_the_table_is_ther
     assert seen["rows"] == 4 and seen["bad"] > 0 and seen["title"] == "mpiforce report: report-test"
 
 
+@pytest.mark.e2e
 def test_the_browser_check_sees_a_broken_image(report, tmp_path):
     """Negative control: one image's data damaged, the browser cannot decode it."""
     _, rep = report
@@ -79,6 +81,7 @@ def test_the_browser_check_sees_a_broken_image(report, tmp_path):
     assert seen["images"][0][1] == 0 and all(w > 0 for _, w, _ in seen["images"][1:])
 
 
+@pytest.mark.e2e
 def test_the_pdf_says_which_run_it_is_on_pages_of_one_size(report):
     run_file, rep = report
     pdf = (rep / "report.pdf").read_bytes()

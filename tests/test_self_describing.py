@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from conftest import scene_text
-from mpiforce import load_scene, read_result, run_scene
+from helpers import finished_run
+
+from mpiforce import read_result
 
 SAMPLER = dict(chains=2, sweeps=600, burn_in=50, seed=5, trace_draws=40)
 
@@ -14,17 +16,13 @@ SAMPLER = dict(chains=2, sweeps=600, burn_in=50, seed=5, trace_draws=40)
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """Run files: sampled baseline (all depths), exact baseline with depths 2 and 4 only."""
-    from mpi4py import MPI
     tmp = tmp_path_factory.mktemp("selfdesc")
     scenes = {"sampled": dict(sampler={**SAMPLER, "baseline": "sampled"}),
               "subset": dict(sampler={**SAMPLER, "layers": [2, 4]})}
     out = {}
     for name, sections in scenes.items():
-        path = tmp / f"{name}.toml"
-        path.write_text(scene_text(name, packing={"kind": "hexagonal", "layers": 4}, load={"overload": 5.0},
-                                   **sections))
-        out[name] = tmp / f"{name}.h5"
-        run_scene(load_scene(path), MPI.COMM_SELF, out_path=out[name])
+        out[name] = finished_run(tmp, scene_text(name, packing={"kind": "hexagonal", "layers": 4},
+                                                 load={"overload": 5.0}, **sections), f"{name}.h5")
     return out
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import scene_text
+from helpers import mpi_env, mpirun
 from slurm_cluster import SlurmCluster, available
 
 from mpiforce import read_result
@@ -151,9 +152,8 @@ def cluster(tmp_path_factory):
 
 
 def mpirun_reference(scene, out):
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    cmd = ["mpirun", "-n", "2", sys.executable, "-m", "mpi4py", "-m", "mpiforce", "run", str(scene), "-o", str(out)]
-    subprocess.run(cmd, env=env, check=True, capture_output=True, timeout=600)
+    cmd = mpirun(2, "-m", "mpiforce", "run", scene, "-o", out)
+    subprocess.run(cmd, env=mpi_env(), check=True, capture_output=True, timeout=600)
     return compared(out)[0]
 
 
@@ -181,6 +181,7 @@ def submit(cluster, tmp_path, sweeps, launcher="mpirun", sbatch_options=()):
     return scene, out, job
 
 
+@pytest.mark.slurm
 def test_slurm_job_gives_the_mpirun_result(cluster, tmp_path):
     scene, out, job = submit(cluster, tmp_path, sweeps=3000)
     f = cluster.wait_for(job, ("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT"))
@@ -203,6 +204,7 @@ def signal_after_first_checkpoint(cluster, job, out):
     cluster.run("scancel", "--signal=USR1", "--batch", job)
 
 
+@pytest.mark.slurm
 @pytest.mark.parametrize("launcher", ["mpirun", "srun"])
 def test_slurm_signal_checkpoints_requeues_and_finishes_identically(cluster, tmp_path, launcher):
     scene, out, job = submit(cluster, tmp_path, sweeps=80000, launcher=launcher)
@@ -221,6 +223,7 @@ def test_slurm_signal_checkpoints_requeues_and_finishes_identically(cluster, tmp
         np.testing.assert_array_equal(got[k], want[k], err_msg=k)
 
 
+@pytest.mark.slurm
 def test_a_failed_requeue_fails_the_job_with_a_log_line(cluster, tmp_path):
     """Submitted with --no-requeue, the script's `scontrol requeue` fails: the job must not end COMPLETED."""
     scene, out, job = submit(cluster, tmp_path, sweeps=80000, sbatch_options=["--no-requeue"])
