@@ -159,6 +159,7 @@ def test_the_bit_for_bit_check_can_fail():
     assert ours == az.rhat(x, method="split") and numpy_var != ours
 
 
+@pytest.mark.e2e
 def test_a_run_does_not_import_arviz(tmp_path):
     """The end-of-run diagnostics need no arviz: a whole run leaves it unimported (its import took seconds)."""
     import subprocess

@@ -10,6 +10,7 @@ from mpiforce import HexagonalPacking, RectangularPacking, SceneError, load_scen
 from mpiforce.cli import main
 from mpiforce.run import check_memory
 
+pytestmark = pytest.mark.memory
 
 @pytest.mark.parametrize("cls", [HexagonalPacking, RectangularPacking])
 def test_size_estimate_matches_the_built_polytope(cls):
@@ -71,6 +72,7 @@ def test_the_check_compares_the_estimate_with_what_is_available(write_scene, com
     check_memory(plan, comm)  # this small scene fits this machine
 
 
+@pytest.mark.e2e
 def test_estimate_bounds_the_peak_memory_of_a_trace_heavy_run(tmp_path, write_scene):
     """The traces' part, measured: a run's peak RSS is under the estimate, and the estimate under 3x of it."""
     p = write_scene(packing={"kind": "rectangular", "layers": 10},

@@ -134,6 +134,7 @@ def test_report_and_exports_of_a_network_run(tmp_path, comm, network_scene, caps
     np.testing.assert_allclose(r.reference.stress, np.column_stack([s[:, 0, 0], s[:, 1, 1], s[:, 0, 1]]), atol=1e-12)
 
 
+@pytest.mark.e2e
 def test_the_generator_writes_a_network_with_an_ensemble(tmp_path):
     """scripts/generate_packing.py: a small FIRE packing under gravity, frictionless and frictional."""
     import subprocess

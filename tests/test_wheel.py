@@ -24,7 +24,7 @@ def clean_copy(dest: Path) -> Path:
     return dest
 
 
-@pytest.mark.slow
+@pytest.mark.wheel
 @pytest.mark.e2e
 def test_a_wheel_from_a_clean_copy_carries_the_template_and_renders_a_job(tmp_path):
     src = clean_copy(tmp_path / "src")

@@ -47,9 +47,10 @@ class ChainSettings:
     """Sampler settings of a scene, as the chains need them.
 
     ``overrelaxation`` (coordinate moves) defaults to 0.95, chosen by
-    measurement (studies/results/overrelaxation.md): against plain moves it
-    cuts the slowest ``W``'s variance x tau by 2-3.3x at the same cost per
-    step, and 0.9-0.98 do about equally well.
+    measurement: against plain moves it cuts the slowest ``W``'s variance x
+    tau at the same cost per step, and values near it do about as well (the
+    factors, with their commands: studies/results/overrelaxation.md, items 2
+    and 5).
 
     ``slow_directions`` (coordinate moves): ``K`` tICA directions learned
     from the second half of burn-in (:mod:`~mpiforce.chains.directions`),

@@ -21,9 +21,9 @@ from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, Network, Netwo
 from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
 from ..store import read_network_file
 
-# sampler.slow_directions by packing, chosen by measurement (studies/results/overrelaxation.md): with
-# q = 0.95, 8 tICA directions gave 3.25x (L = 10) and 2.2x (L = 14) the worst grain's efficiency on the
-# rectangular packing, but 1.24x (L = 10) and 0.80x (L = 20) on the hexagonal one.
+# sampler.slow_directions by packing, chosen by measurement: with q = 0.95, 8 tICA directions raise the
+# worst grain's efficiency on the rectangular packing, and little or not at all on the hexagonal one
+# (the factors, with their commands: studies/results/overrelaxation.md, item 5).
 SLOW_DIRECTIONS = {"rectangular": 8, "hexagonal": 0, "network": 0}  # network: not measured yet
 
 # Bumped whenever the checkpoint's contents change.
