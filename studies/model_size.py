@@ -7,7 +7,8 @@ Usage: .venv/bin/python studies/model_size.py [--layers 3 5 10 20 40] [--memory-
    sum per layer, with one global sum, between walls, and for the rectangular packing (widths 2L + 1).
 2. Memory: in a fresh process per case, the peak RSS (``VmHWM``) of building one polytope and taking
    two sweeps of coordinate hit-and-run on it, less the resident size before (the interpreter with
-   numpy, scipy, h5py, arviz and the compiled kernels), per nonzero of ``A``; and that resident size.
+   numpy, scipy, h5py, mpiforce and the compiled kernels, as a run has them), per nonzero of ``A``; and
+   the peak before, the runtime's own.
 
 Writes studies/results/model_size.md (with the command) and model_size.json.  Peak RSS is read to
 the kB by the kernel; its spread between repetitions is a few MB (the allocator), so bytes per
@@ -33,7 +34,8 @@ VARIANTS = {
 PROBE = """
 import json, sys
 import numpy as np
-import arviz, h5py, scipy.sparse  # noqa: F401  (what a run has loaded)
+import h5py, scipy.sparse  # noqa: F401  (what a run has loaded; a run no longer imports arviz)
+import mpiforce.run  # noqa: F401
 from mpiforce import HexagonalPacking, Load, RectangularPacking
 from mpiforce.chains import make_sampler
 
@@ -99,7 +101,7 @@ def main():
                               "built / (L^2 M)"], est_rows), "",
              "## Memory of one polytope built and sampled (peak RSS, a fresh process per case)", "",
              "`held`: peak RSS while building and taking 2 sweeps, less the resident size before; "
-             "`runtime`: the peak before (interpreter, numpy, scipy, h5py, arviz, compiled kernels).", "",
+             "`runtime`: the peak before (interpreter, numpy, scipy, h5py, mpiforce, compiled kernels).", "",
              *markdown_table(["packing", "L", "nnz(A) built", "estimate", "held (MB)", "bytes / built nonzero",
                               "bytes / estimated nonzero", "runtime (MB)"], mem_rows)]
     print(write_table(args.out, lines, {"estimates": est_data, "memory": mem_data}))

@@ -17,7 +17,6 @@ pairwise algorithm for computing sample variances.  Stanford CS-TR-79-773.
 
 from __future__ import annotations
 
-
 import numpy as np
 
 

@@ -8,7 +8,7 @@ Schuster 1994; Perez-Hernandez et al. 2013); the chain then moves along
 ``u = C(0) v`` (normalised), after every coordinate sweep, with the
 directions frozen for the rest of the run, so every recorded sweep keeps the
 uniform measure.  Moving along ``v`` itself was measured to be worse
-(docs/performance.md).  The linear algebra runs on one BLAS thread, so the
+(studies/results/overrelaxation.md, item 5).  The linear algebra runs on one BLAS thread, so the
 directions, and hence the results, do not depend on the machine's load or
 on the number of ranks.
 

@@ -49,7 +49,7 @@ class ChainState:
     slack: np.ndarray
     rng: np.random.Generator
     radius: float = float("nan")
-    directions: np.ndarray = None  # type: ignore[assignment]  # None: none, set in __post_init__
+    directions: np.ndarray = None  # type: ignore[assignment]  # None: no directions (__post_init__: empty)
     A_directions: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self):

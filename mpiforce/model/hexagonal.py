@@ -162,9 +162,9 @@ class HexagonalPacking:
         two wall contacts (one fewer), an odd layer has no seam contact and no empty slot's
         three (four fewer); ``L mod 2`` is the extra even layer of an odd ``L``.  ``D`` has a row
         per force of every slot (``3 L M``, or ``4 L M`` with ``wall``).  A change of ``h`` runs
-        down a few lattice lines, so ``A`` has about ``4 L^2 M + 6 L M`` nonzeros (measured
-        with layer sums: ``(4.0 .. 5.2) L^2 M``); with a global sum or walls that is an upper
-        bound (measured 1.5-1.8x and 2.1-2.8x the true count), and ``C``, ``D`` no more.
+        down a few lattice lines, so ``A`` has about ``4 L^2 M + 6 L M`` nonzeros with layer
+        sums; with a global sum or walls that is an upper bound, and ``C``, ``D`` no more (the
+        estimate against the built counts: studies/results/model_size.md).
 
         On a flat floor (docs/boundaries.md, "Flat floor") the bottom layer has no free
         force: periodic, ``d = (L - 1) (M - 1)`` with layer sums and ``(L - 1) M`` with a

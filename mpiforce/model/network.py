@@ -21,8 +21,9 @@ So ``f = D t + d0`` with ``D`` holding an identity block for the non-basic
 forces.  A linear map with constant Jacobian, the uniform measure on ``t``
 is the uniform measure on the polytope of forces.  Cost: ``8 r n_f`` bytes
 and ``O(r n_f rho)`` time for ``r`` equations and ``n_f`` forces, once per
-network (a 500-grain frictional network: about 1500 x 2400, tens of MB and
-seconds); the model refuses a network whose factorisation would not fit in
+network (a 500-grain frictional network: about 1500 x 2400, 29 MB; build
+times measured on the 300-grain example: studies/results/network_speed.md);
+the model refuses a network whose factorisation would not fit in
 the memory available.  ``D`` is sparse where the network is (a force that is
 not in a grain's light cone has a zero coefficient); coefficients below
 ``1e-12`` of their column's largest are rounding and are dropped.
@@ -643,8 +644,11 @@ class NetworkPacking:
 
 
 def _deepest_point(A, b):
-    """:func:`~mpiforce.model.polytope.deepest_interior_point` by HiGHS's dual simplex, which is about twice as
-    fast as its interior point method on a network's dense constraints (measured on a 300-grain frictional one)."""
+    """:func:`~mpiforce.model.polytope.deepest_interior_point` by HiGHS's dual simplex.
+
+    It is faster than HiGHS's interior point method on a network's dense constraints (measured on the
+    300-grain frictional example: studies/results/network_lp.md).
+    """
     from scipy.optimize import linprog
     m, d = A.shape
     cost = np.zeros(d + 1)

@@ -141,9 +141,9 @@ class PolytopeSize:
     The dimensions are exact; the nonzeros of ``A`` are estimates from
     formulas in ``L`` and ``M`` that each packing fits to its built
     matrices (``L = 3..60``, ``M = 7..301``), at or above the true counts
-    (periodic sides with layer sums: within 1.3x from ``L = 3``, within 5%
-    from ``L = 20``; a global sum or walls: upper bounds, up to 2.8x); those
-    of ``C`` and ``D`` are upper bounds.
+    (closest with periodic sides and layer sums, loosest between walls: the
+    ratios are in studies/results/model_size.md); those of ``C`` and ``D``
+    are upper bounds.
 
     Attributes
     ----------

@@ -96,10 +96,10 @@ class SamplerPlan:
 
 
 # Bytes per estimated nonzero of A held while one polytope is built and sampled (A, C, D in CSR/CSC, the
-# sampler's column copies and the build's temporaries): 92-105 measured at peak RSS, hexagonal and
-# rectangular L = 40, 60.
+# sampler's column copies and the build's temporaries), above the peak RSS measured per nonzero
+# (studies/results/model_size.md, which also measures the runtime's own peak).
 MODEL_BYTES_PER_NONZERO = 120
-# The interpreter with numpy, scipy, numba's kernels, h5py and arviz loaded: about 200 MB measured per rank.
+# The interpreter with numpy, scipy, numba's kernels and h5py loaded, per rank.
 RUNTIME_BYTES = 250 * 2 ** 20
 
 
