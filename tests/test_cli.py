@@ -119,6 +119,8 @@ def test_errors_are_one_line_exit_2(tmp_path, comm, capsys, argv, match):
     assert len(err) == 1 and match in err[0]
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, capsys, scene_file):
     scene, out = scene_file(sampler={"trace_draws": 64})
     assert run(["run", str(scene), "--set", "sampler.sweeps=3000"], comm) == 0
@@ -143,6 +145,8 @@ def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, cap
     assert page.count("<tr><td>") == 4
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_report_shouts_when_not_converged(tmp_path, comm, capsys, scene_file):
     scene, out = scene_file()
     assert run(["run", str(scene), "--set", "sampler.sweeps=40", "--set", "sampler.burn_in=0"], comm) == 0
@@ -334,6 +338,7 @@ def _mcse_ratio(tmp_path, comm, scene_file, trace_draws):
     return summary["mcse_mean"].values / file_mcse, idata, r
 
 
+@pytest.mark.slow
 def test_arviz_export_of_every_draw_matches_the_files_mcse(tmp_path, comm, scene_file):
     """trace_draws >= sweeps: every recorded sweep is exported, and az.summary's mcse_mean is the file's mcse_W
     within 10% (median over grains; both are estimates of one quantity)."""

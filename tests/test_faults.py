@@ -174,6 +174,8 @@ def test_run_never_writes_onto_its_scene(tmp_path, comm, capsys, write_scene):
     assert p.read_bytes() == before
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_report_refuses_a_file_an_earlier_report_and_unwritable_places(run_file, tmp_path, capsys):
     target = tmp_path / "a_file"
     target.write_text("keep")

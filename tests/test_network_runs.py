@@ -98,6 +98,7 @@ def test_a_checkpoint_of_another_network_file_is_refused(tmp_path, comm, network
         run_scene(load_scene(scene), comm, out_path=out, resume=True)
 
 
+@pytest.mark.slow
 def test_target_stop_judges_the_grains_W(comm, network_scene):
     scene, out = network_scene(rectangular_network(3, 3), sampler={
         "target_G_err": 0.05, "sweeps": 2000, "max_sweeps": 40000, "chains": 4, "trace_draws": 1000,
@@ -110,6 +111,8 @@ def test_target_stop_judges_the_grains_W(comm, network_scene):
     assert read_result(out).stop_reason == "max_sweeps"
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_report_and_exports_of_a_network_run(tmp_path, comm, network_scene, capsys):
     scene, out = network_scene()
     assert main(["run", str(scene)], comm=comm) == 0

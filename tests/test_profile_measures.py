@@ -57,6 +57,7 @@ def test_first_sign_change_interpolates():
     assert np.isnan(first_sign_change([1.0, 2.0, 3.0]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("measure", [crossover_line_centre, crossover_curvature], ids=["line", "curvature"])
 def test_new_crossovers_do_not_move_as_errors_shrink(measure):
     G, x = two_peaks()
@@ -299,6 +300,7 @@ def test_single_peak_within_errors_and_naive_error_bars():
     assert crossover_single_peak(noisy, x, G_err) <= 3.0 or single_peaked(noisy, x, G_err)[-1]
 
 
+@pytest.mark.slow
 def test_hump_centre_bootstrap_over_eight_chains_covers_the_truth():
     from mpiforce.analysis.profile import hump_centre_gap
     G, x = two_peaks()

@@ -114,6 +114,7 @@ def test_a_target_run_shows_its_precision_against_the_target(run):
     assert re.search(r"^mpiforce: max_sweeps reached: worst G_err \S+ \(target 1e-06\)", tail, re.M)
 
 
+@pytest.mark.slow
 def test_a_target_run_that_reaches_its_target_says_so_and_never_goes_back(run):
     text = run(io.StringIO(), sweeps=100, target_G_err=0.2, max_sweeps=2000)
     lines = text.splitlines()
