@@ -9,6 +9,7 @@ steps of any method.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -236,7 +237,8 @@ class BallWalk(_RandomDirection):
         state.radius *= float(np.exp(gain * (acceptance - self.target_acceptance) * 4.0))
 
 
-_SAMPLERS = {cls.method: cls for cls in (CoordinateHitAndRun, HitAndRun, BallWalk)}
+# method -> sampler class (a registry: a test replaces an entry with a biased sampler)
+_SAMPLERS: dict[str, Callable[..., _Sampler]] = {cls.method: cls for cls in (CoordinateHitAndRun, HitAndRun, BallWalk)}
 
 
 def make_sampler(method: str, polytope, scan: str = "systematic", overrelaxation: float = 0.0) -> _Sampler:
@@ -244,5 +246,5 @@ def make_sampler(method: str, polytope, scan: str = "systematic", overrelaxation
     if method not in _SAMPLERS:
         raise ValueError(f"unknown sampler method {method!r}; choose one of {', '.join(METHODS)}")
     if method == "coordinate-hit-and-run":
-        return CoordinateHitAndRun(polytope, scan=scan, overrelaxation=overrelaxation)
+        return _SAMPLERS[method](polytope, scan=scan, overrelaxation=overrelaxation)
     return _SAMPLERS[method](polytope)
