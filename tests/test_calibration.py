@@ -35,7 +35,9 @@ CASES = {"converged": dict(sweeps=3000, **PLAIN), "converged, overrelaxed": dict
          "short": dict(sweeps=60, **PLAIN)}
 
 
-@pytest.fixture(scope="module", params=list(CASES))
+# The converged cases (60 replicas of 3000 sweeps each) are slow; the short one stays in the fast lane.
+@pytest.fixture(scope="module", params=[pytest.param(k, marks=pytest.mark.slow) if k.startswith("converged") else k
+                                        for k in CASES])
 def replicas(request):
     P = hexagonal_packing(3, 3, overload=4.0)
     c, _ = exact_centroid(P.A.toarray(), P.b, P.t0)

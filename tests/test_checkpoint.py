@@ -51,6 +51,7 @@ class StopAfter:
         return self.n < 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["coordinate-hit-and-run", "ball-walk"])
 @pytest.mark.parametrize("stops", [[3], [10, 1, 25]])
 def test_stopped_and_resumed_run_is_bit_identical(tmp_path, comm, scene_at, method, stops):
@@ -77,6 +78,7 @@ def test_stopped_and_resumed_run_is_bit_identical(tmp_path, comm, scene_at, meth
     assert finished_checkpoint(out)  # kept, to extend the run
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stops", [[4], [12, 30]])
 def test_resume_across_the_slow_direction_pilot_is_bit_identical(tmp_path, comm, scene_at, stops):
     """Stops inside the pilot (burn-in sweeps 200-400) and after the directions are learned."""
@@ -349,6 +351,7 @@ def test_chain_file_without_identity_record_is_refused(tmp_path):
 OFF_GRID = {"sampler.sweeps": 613}  # burn-in 40 + 613 is no multiple of refresh_every = 25: the end cuts a block
 
 
+@pytest.mark.slow
 def test_finished_run_extended_with_more_sweeps_is_bit_identical(tmp_path, comm, scene_at):
     """--resume with a larger sampler.sweeps continues the finished run's chains.
 
@@ -368,6 +371,7 @@ def test_finished_run_extended_with_more_sweeps_is_bit_identical(tmp_path, comm,
     assert run_scene(longer, comm, out_path=out, resume=True).status == "already-complete"
 
 
+@pytest.mark.slow
 def test_the_extension_check_can_fail(tmp_path, comm, scene_at, monkeypatch):
     """Negative control: continuing from the chains' end states (not from the cut block's start) changes G."""
     from mpiforce.run.ensemble import RankChains
@@ -386,6 +390,7 @@ def test_the_extension_check_can_fail(tmp_path, comm, scene_at, monkeypatch):
     assert not np.array_equal(read_result(out).G, read_result(ref).G)
 
 
+@pytest.mark.slow
 def test_stopped_run_extended_is_bit_identical(tmp_path, comm, scene_at):
     """Ctrl-C in a run, then --resume asking for more sweeps: the same chains, the same result as asked at first."""
     out, ref = tmp_path / "o.h5", tmp_path / "ref.h5"
@@ -396,6 +401,7 @@ def test_stopped_run_extended_is_bit_identical(tmp_path, comm, scene_at):
     np.testing.assert_array_equal(read_result(out).G, read_result(ref).G)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("change", [{"sampler.target_G_err": 0.004}, {"sampler.max_sweeps": 1500}])
 def test_target_run_extended_is_bit_identical(tmp_path, comm, scene_at, change):
     """A smaller target, or a larger cap, continues a target run's rounds: G as asked from the start."""

@@ -195,6 +195,8 @@ def test_report_refuses_a_file_an_earlier_report_and_unwritable_places(run_file,
     assert not list(rep.glob("*.partial"))
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_report_and_export_arviz_onto_full_or_read_only_file_systems(run_file, capsys, tmpfs):
     full = tmpfs("size=64k")
     read_only = tmpfs("ro,size=64k")
@@ -424,6 +426,8 @@ def test_overflowing_variances_give_nan_errors_and_absurd_forces_are_refused(tmp
     assert main(["export", str(p), "-o", str(tmp_path / "x.npz"), "--set", "load.overload=1e99"]) == 0
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_a_held_lock_refuses_a_second_export_export_arviz_and_report(run_file, tmp_path, capsys, write_scene):
     from mpiforce.store import OutputLock
     p = tiny(write_scene)
@@ -534,6 +538,8 @@ def test_a_fifo_under_a_chain_files_name_is_refused_not_waited_on(tmp_path, writ
         Checkpoint(checkpoint_dir(out), load_scene(p).identity()).load(*map(int, chain.stem.split("-")))
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_report_of_a_run_stopped_before_any_recorded_sweep(tmp_path, comm, capsys, write_scene):
     p = tiny(write_scene, sampler={"burn_in": 100000})
     out = tmp_path / "o.h5"
@@ -547,6 +553,8 @@ def test_report_of_a_run_stopped_before_any_recorded_sweep(tmp_path, comm, capsy
     one_error_line(capsys, "no trace draws")
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_interrupted_report_and_export_arviz_leave_nothing_and_say_one_line(run_file, tmp_path, capsys, monkeypatch):
     import signal
 

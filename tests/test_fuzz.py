@@ -34,6 +34,7 @@ FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCh
                 derandomize=True)
 
 
+@pytest.mark.slow
 def test_validate_accepts_or_names_a_key():
     counts = {"accepted": 0, "refused": 0}
 
@@ -65,6 +66,7 @@ def test_validate_accepts_or_names_a_key():
     assert counts["accepted"] >= 10 and counts["refused"] >= 10, counts
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.binary(max_size=200))
 def test_arbitrary_bytes_as_a_scene_file(tmp_path, capsys, data):
@@ -75,6 +77,7 @@ def test_arbitrary_bytes_as_a_scene_file(tmp_path, capsys, data):
     assert code == 2 and len(err) == 1 and err[0].startswith("mpiforce: error:")
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.lists(st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"),
                         max_size=15), max_size=5))
@@ -168,8 +171,8 @@ PLANTED = [("run", "out.h5.lock"), ("run", "out.h5.partial"), ("run", "out.h5"),
            ("run-resume", "out.h5.ckpt/segments.json"), ("run-resume", "out.h5"),
            ("export", "p.npz.lock"), ("export", "p.npz.partial"), ("export", "p.npz"),
            ("export-arviz", "t.nc.lock"), ("export-arviz", "t.nc.partial"), ("export-arviz", "t.nc"),
-           ("report", "rep/summary.txt"), ("report", "rep/report.html.partial"), ("report", "rep/report.lock"),
-           ("report", "rep/report.pdf")]
+           *(pytest.param("report", name, marks=pytest.mark.slow)  # each renders a report
+             for name in ("rep/summary.txt", "rep/report.html.partial", "rep/report.lock", "rep/report.pdf"))]
 
 
 def _one_line_or_done(code, err):
@@ -254,6 +257,7 @@ def test_a_fifo_or_device_at_a_read_name_is_refused_not_waited_on(tmp_path, smal
     assert stat.S_IFMT(os.lstat(target).st_mode) == (stat.S_IFIFO if kind == "fifo" else stat.S_IFCHR)
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.integers(min_value=2, max_value=20000), st.sampled_from(["[", "{a = ", "[{b = "]),
        st.sampled_from(["scene", "set", "slurm"]))

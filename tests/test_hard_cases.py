@@ -91,6 +91,7 @@ def test_rectangular_large_F_and_gravity():
     assert max(c.max_violation for c in out) <= VIOLATION_TOL and max(c.max_drift for c in out) <= DRIFT_TOL
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("build", [hexagonal_packing, rectangular_packing])
 def test_L60_stays_sparse_and_samples(build):
     P = build(60)

@@ -16,7 +16,7 @@ from mpiforce import load_scene, read_result, run_scene
 from mpiforce.analysis.criteria import WARN_MIN_ESS
 from mpiforce.analysis.report import report_figures, write_report
 
-pytestmark = pytest.mark.report
+pytestmark = [pytest.mark.report, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")

@@ -96,6 +96,8 @@ def test_walled_run_is_mirror_symmetric_within_errors(walled_run):
     assert np.nanmax(np.abs(np.concatenate(shifted))) > K_SIGMA
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_walled_run_reports_exports_and_analyses(walled_run, tmp_path, capsys):
     from mpi4py import MPI
     scene, out = walled_run
