@@ -93,6 +93,7 @@ def _run_script_by_hand(text, tmp_path, env):
     return subprocess.run([shutil.which("bash"), str(script)], capture_output=True, text=True, env=env, timeout=60)
 
 
+@pytest.mark.e2e
 def test_a_failing_preamble_line_or_a_missing_launcher_ends_the_job_with_a_log_line(tmp_path):
     text = render_sbatch(["/x/s.toml"], **{**FIXED, "workdir": str(tmp_path)}, preamble=["true", "false"])
     proc = _run_script_by_hand(text, tmp_path, dict(os.environ))
