@@ -102,6 +102,7 @@ def cmd_run(args, comm, stream=None, should_stop=None):
             print(f"mpiforce: {line}", file=stream)
     else:
         r = outcome.result
+        assert r is not None  # a run that sampled (completed or stopped by a signal) has its result
         if comm.rank == 0:
             verb = "wrote" if outcome.status == "complete" else "stopped by a signal; checkpointed and wrote partial"
             print(f"mpiforce: {verb} {outcome.path} ({r.steps} steps, {r.wall_seconds:.2f} s sampling)", file=stream)
@@ -133,7 +134,10 @@ def cmd_export(args):
 
 
 def default_output(path, suffix: str) -> str:
-    """``path`` with ``suffix`` in place of ``.h5`` (or added): the default ``-o`` of ``export`` and ``export-arviz``."""
+    """``path`` with ``suffix`` in place of ``.h5`` (or added).
+
+    The default ``-o`` of ``export`` and ``export-arviz``.
+    """
     from pathlib import Path
     path = Path(path)
     return str(path.with_suffix(suffix) if path.suffix == ".h5" else path.with_name(path.name + suffix))

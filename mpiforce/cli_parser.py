@@ -98,7 +98,7 @@ EXAMPLES = {
 
 
 def with_help(parser):
-    """Add ``--version``, fill in missing help from :data:`ARGUMENT_HELP` and put :data:`EXAMPLES` under each command."""
+    """Add ``--version``, fill in missing help from :data:`ARGUMENT_HELP`; :data:`EXAMPLES` under each command."""
     from .version import __version__
     parser.add_argument("--version", action="version", version=f"mpiforce {__version__}")
     parser.formatter_class = argparse.RawDescriptionHelpFormatter

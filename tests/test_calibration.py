@@ -10,8 +10,8 @@ batch means with the traces' floor (``estimate_ensemble``).
 - Converged runs (about 300 tau), plain (no overrelaxation, no slow directions): the negative control is the naive
   iid error ``sqrt(var / N)``, which ignores autocorrelation.
 - Converged runs, overrelaxed (``q = 0.9``, no slow directions), and with
-  ``q = 0.95`` and slow directions learned in a 200-sweep pilot (5 of them: d = 6): reflections make lag-1 correlations negative and the
-  slow directions decorrelate the chain, so the naive error is no longer
+  ``q = 0.95`` and slow directions learned in a 200-sweep pilot (5 of them: d = 6): reflections make
+  lag-1 correlations negative and the slow directions decorrelate the chain, so the naive error is no longer
   too small; the negative control is the exact answer of a slightly wrong
   model (lateral stress 3% off), which the same check must reject.
 - Short runs (60 sweeps, 6 to 25 tau: the slowest W has tau of about 9
@@ -35,7 +35,9 @@ CASES = {"converged": dict(sweeps=3000, **PLAIN), "converged, overrelaxed": dict
          "short": dict(sweeps=60, **PLAIN)}
 
 
-@pytest.fixture(scope="module", params=list(CASES))
+# The converged cases (60 replicas of 3000 sweeps each) are slow; the short one stays in the fast lane.
+@pytest.fixture(scope="module", params=[pytest.param(k, marks=pytest.mark.slow) if k.startswith("converged") else k
+                                        for k in CASES])
 def replicas(request):
     P = hexagonal_packing(3, 3, overload=4.0)
     c, _ = exact_centroid(P.A.toarray(), P.b, P.t0)

@@ -5,16 +5,23 @@ status 2 on the command line); nothing else escapes, and no existing output
 is touched.
 """
 
+import hashlib
 import math
+import os
+import stat
+import subprocess
 
+import h5py
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
+from helpers import finished_run, mpiforce_cmd
 from hypothesis import strategies as st
 
 from mpiforce.cli import main
 from mpiforce.errors import SceneError
 from mpiforce.run import plan_scene
-from mpiforce.scene import SCHEMA, validate
+from mpiforce.scene import SCHEMA, toml_text, validate
 
 KEYS = [f"{s}.{k}" if s else k for s, keys in SCHEMA.items() for k in keys] + ["packing.colour", "load.extra", "bogus"]
 VALUES = st.one_of(
@@ -25,32 +32,41 @@ VALUES = st.one_of(
 )
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture],
                 derandomize=True)
-COUNTS = {"tried": 0, "refused": 0}
 
 
-@FUZZ
-@given(st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=10))
-def test_validate_accepts_or_names_a_key(flat):
-    flat = {k: v for k, v in flat.items() if v is not None}
-    flat.setdefault("packing.kind", "hexagonal")
-    flat.setdefault("packing.layers", 2)
-    flat.setdefault("load.overload", 1.0)
-    COUNTS["tried"] += 1
-    try:
-        scene = plan_scene(validate(flat)).scene
-    except SceneError as exc:
-        COUNTS["refused"] += 1
-        msg = str(exc)
-        assert "\n" not in msg and len(msg) < 400
-        return
-    # An accepted scene is physically possible and round-trips.
-    v = scene.values
-    assert v["packing.layers"] >= 1 and v["packing.width"] % 2 == 1 and v["load.overload"] != 0
-    assert math.isfinite(v["load.pressure"]) and v["load.overload"] > -v["load.pressure"]
-    if scene.kind == "rectangular":
-        assert 0 <= v["packing.mu"] < math.tan(math.radians(v["packing.angle"]))
+@pytest.mark.slow
+def test_validate_accepts_or_names_a_key():
+    counts = {"accepted": 0, "refused": 0}
+
+    @FUZZ
+    @given(st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=10))
+    def check(flat):
+        flat = {k: v for k, v in flat.items() if v is not None}
+        flat.setdefault("packing.kind", "hexagonal")
+        flat.setdefault("packing.layers", 2)
+        flat.setdefault("load.overload", 1.0)
+        try:
+            scene = plan_scene(validate(flat)).scene
+        except SceneError as exc:
+            counts["refused"] += 1
+            msg = str(exc)
+            assert "\n" not in msg and len(msg) < 400
+            return
+        counts["accepted"] += 1
+        # An accepted scene is physically possible and round-trips.
+        v = scene.values
+        assert v["packing.layers"] >= 1 and v["packing.width"] % 2 == 1 and v["load.overload"] != 0
+        assert math.isfinite(v["load.pressure"]) and v["load.overload"] > -v["load.pressure"]
+        if scene.kind == "rectangular":
+            assert 0 <= v["packing.mu"] < math.tan(math.radians(v["packing.angle"]))
+
+    check()
+    # Both branches were reached, so the checks above ran on accepted scenes as well as on refused ones
+    # (hypothesis is derandomized: the same examples every time).
+    assert counts["accepted"] >= 10 and counts["refused"] >= 10, counts
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.binary(max_size=200))
 def test_arbitrary_bytes_as_a_scene_file(tmp_path, capsys, data):
@@ -61,6 +77,7 @@ def test_arbitrary_bytes_as_a_scene_file(tmp_path, capsys, data):
     assert code == 2 and len(err) == 1 and err[0].startswith("mpiforce: error:")
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.lists(st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"),
                         max_size=15), max_size=5))
@@ -94,24 +111,14 @@ def test_unwritable_output_places(tmp_path, capsys):
     (tmp_path / "adir").mkdir()
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    for out, match in ((tmp_path / "adir", "directory"), (blocker / "sub" / "o.h5", "cannot create"), (tmp_path / "adir" / "", "directory")):
+    for out, match in ((tmp_path / "adir", "directory"), (blocker / "sub" / "o.h5", "cannot create"),
+                       (tmp_path / "adir" / "", "directory")):
         assert main(["run", str(scene), "-o", str(out)], comm=MPI.COMM_SELF) == 2
         assert match in capsys.readouterr().err
     assert blocker.read_text() == "x"
 
 
 # --- Issue 21: planted links, FIFOs and devices, nesting, absurd magnitudes, crafted run files ---
-
-import hashlib
-import os
-import stat
-import subprocess
-import sys
-
-import h5py
-import numpy as np
-
-from mpiforce.scene import toml_text
 
 SMALL = toml_text({"": {"name": "small"}, "packing": {"kind": "hexagonal", "layers": 3}, "load": {"overload": 5.0},
                    "sampler": {"chains": 2, "sweeps": 60, "burn_in": 10, "trace_draws": 8}})
@@ -141,13 +148,7 @@ def changed(before, after):
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     """A finished run file of the small scene (read-only for the tests)."""
-    from mpi4py import MPI
-
-    from mpiforce import load_scene, run_scene
-    d = tmp_path_factory.mktemp("small_run")
-    (d / "s.toml").write_text(SMALL)
-    run_scene(load_scene(d / "s.toml"), MPI.COMM_SELF, out_path=d / "run.h5", stream=open(os.devnull, "w"))
-    return d / "run.h5"
+    return finished_run(tmp_path_factory.mktemp("small_run"), SMALL)
 
 
 def _commands(tmp_path, run_file):
@@ -170,8 +171,8 @@ PLANTED = [("run", "out.h5.lock"), ("run", "out.h5.partial"), ("run", "out.h5"),
            ("run-resume", "out.h5.ckpt/segments.json"), ("run-resume", "out.h5"),
            ("export", "p.npz.lock"), ("export", "p.npz.partial"), ("export", "p.npz"),
            ("export-arviz", "t.nc.lock"), ("export-arviz", "t.nc.partial"), ("export-arviz", "t.nc"),
-           ("report", "rep/summary.txt"), ("report", "rep/report.html.partial"), ("report", "rep/report.lock"),
-           ("report", "rep/report.pdf")]
+           *(pytest.param("report", name, marks=pytest.mark.slow)  # each renders a report
+             for name in ("rep/summary.txt", "rep/report.html.partial", "rep/report.lock", "rep/report.pdf"))]
 
 
 def _one_line_or_done(code, err):
@@ -226,6 +227,7 @@ READ_NAMES = [("run-resume", "out.h5.ckpt/0-000000.npz"), ("run-resume", "out.h5
               ("export", "s.toml"), ("run", "s.toml"), ("report", "run.h5"), ("export-arviz", "run.h5")]
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("command,name", READ_NAMES)
 @pytest.mark.parametrize("kind", ["fifo", "device"])
 def test_a_fifo_or_device_at_a_read_name_is_refused_not_waited_on(tmp_path, small_run, command, name, kind):
@@ -248,13 +250,14 @@ def test_a_fifo_or_device_at_a_read_name_is_refused_not_waited_on(tmp_path, smal
     target.parent.mkdir(parents=True, exist_ok=True)
     os.mkfifo(target) if kind == "fifo" else _device(target)
     argv, _ = _commands(tmp_path, run_file)[command]
-    proc = subprocess.run([sys.executable, "-m", "mpiforce", *argv], capture_output=True, text=True, timeout=120,
+    proc = subprocess.run(mpiforce_cmd(*argv), capture_output=True, text=True, timeout=120,
                           cwd=tmp_path)
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     _one_line_or_done(proc.returncode, proc.stderr)
     assert stat.S_IFMT(os.lstat(target).st_mode) == (stat.S_IFIFO if kind == "fifo" else stat.S_IFCHR)
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.integers(min_value=2, max_value=20000), st.sampled_from(["[", "{a = ", "[{b = "]),
        st.sampled_from(["scene", "set", "slurm"]))
@@ -373,6 +376,7 @@ def _crafted(run_file):
     return cases
 
 
+@pytest.mark.slow
 def test_crafted_run_files_for_report_and_export_arviz(tmp_path, capsys, small_run):
     """Every hand-made look-alike: refused with one line, or read with the data's own verdict; never a traceback."""
     from mpiforce import read_result

@@ -98,6 +98,7 @@ def test_a_checkpoint_of_another_network_file_is_refused(tmp_path, comm, network
         run_scene(load_scene(scene), comm, out_path=out, resume=True)
 
 
+@pytest.mark.slow
 def test_target_stop_judges_the_grains_W(comm, network_scene):
     scene, out = network_scene(rectangular_network(3, 3), sampler={
         "target_G_err": 0.05, "sweeps": 2000, "max_sweeps": 40000, "chains": 4, "trace_draws": 1000,
@@ -110,6 +111,8 @@ def test_target_stop_judges_the_grains_W(comm, network_scene):
     assert read_result(out).stop_reason == "max_sweeps"
 
 
+@pytest.mark.report
+@pytest.mark.slow
 def test_report_and_exports_of_a_network_run(tmp_path, comm, network_scene, capsys):
     scene, out = network_scene()
     assert main(["run", str(scene)], comm=comm) == 0
@@ -134,6 +137,7 @@ def test_report_and_exports_of_a_network_run(tmp_path, comm, network_scene, caps
     np.testing.assert_allclose(r.reference.stress, np.column_stack([s[:, 0, 0], s[:, 1, 1], s[:, 0, 1]]), atol=1e-12)
 
 
+@pytest.mark.e2e
 def test_the_generator_writes_a_network_with_an_ensemble(tmp_path):
     """scripts/generate_packing.py: a small FIRE packing under gravity, frictionless and frictional."""
     import subprocess

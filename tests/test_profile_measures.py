@@ -57,6 +57,7 @@ def test_first_sign_change_interpolates():
     assert np.isnan(first_sign_change([1.0, 2.0, 3.0]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("measure", [crossover_line_centre, crossover_curvature], ids=["line", "curvature"])
 def test_new_crossovers_do_not_move_as_errors_shrink(measure):
     G, x = two_peaks()
@@ -212,7 +213,7 @@ def test_clipped_half_width_measures_one_peak_not_their_separation():
     # A Gaussian of s = 1.5 sampled on a unit grid, truncated at 3 widths: 0.9866 s.
     assert np.allclose(half[12:], 0.9866 * 1.5, rtol=0.01), half[12:]
     full = clipped_width(G, x)
-    assert np.all(full[12:] > 2 * half[12:])                  # negative control: the full width is the peaks' separation
+    assert np.all(full[12:] > 2 * half[12:])  # negative control: the full width is the peaks' separation
     noisy = G + np.random.default_rng(8).normal(0.0, 2e-3, G.shape)   # far-field noise does not drag it
     assert np.allclose(clipped_half_width(noisy, x)[12:], half[12:], rtol=0.1)
     from mpiforce.analysis.response import broadening
@@ -299,6 +300,7 @@ def test_single_peak_within_errors_and_naive_error_bars():
     assert crossover_single_peak(noisy, x, G_err) <= 3.0 or single_peaked(noisy, x, G_err)[-1]
 
 
+@pytest.mark.slow
 def test_hump_centre_bootstrap_over_eight_chains_covers_the_truth():
     from mpiforce.analysis.profile import hump_centre_gap
     G, x = two_peaks()

@@ -37,8 +37,8 @@ def test_every_statistic_is_carried_by_its_one_name():
 def test_a_statistic_without_its_field_is_found():
     """Negative control: a row added to the table alone (no estimate, no field, a limit that does not exist)."""
     new = GrainStatistic("ess_mean", "mean ESS", "draws", "an ESS", source="traces", worst="min", criterion="nope")
-    assert problems((new,)) == ["ess_mean: no traces estimate of that name", "ess_mean: EnsembleResult has no ess_mean_W",
-                                "ess_mean: no limit nope"]
+    assert problems((new,)) == ["ess_mean: no traces estimate of that name",
+                                "ess_mean: EnsembleResult has no ess_mean_W", "ess_mean: no limit nope"]
 
 
 def test_the_run_file_describes_every_statistic_from_the_table():

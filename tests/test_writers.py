@@ -68,7 +68,8 @@ def _contents(path) -> dict:
 def _differences(a: dict, b: dict) -> list:
     if set(a) != set(b):
         return sorted(set(a) ^ set(b))
-    return [k for k in a if not np.array_equal(np.asarray(a[k]), np.asarray(b[k]), equal_nan=np.asarray(a[k]).dtype.kind == "f")]
+    return [k for k in a
+            if not np.array_equal(np.asarray(a[k]), np.asarray(b[k]), equal_nan=np.asarray(a[k]).dtype.kind == "f")]
 
 
 @pytest.mark.parametrize("writer", backends())

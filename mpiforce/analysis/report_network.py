@@ -12,12 +12,12 @@ def _grains(ax, run, values, cmap, label, norm=None):
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
     net = run.network
-    disks = PatchCollection([Circle(p, r) for p, r in zip(net.position, net.radius)], cmap=cmap, norm=norm,
-                            edgecolor="0.3", linewidth=0.3)
+    disks = PatchCollection([Circle(p, r) for p, r in zip(net.position, net.radius, strict=True)], cmap=cmap,
+                            norm=norm, edgecolor="0.3", linewidth=0.3)
     disks.set_array(np.ma.masked_invalid(np.asarray(values, float)))
     ax.add_collection(disks)
     c = len(net.contacts)
-    for g, nu in zip(net.supports, np.asarray(net.normal)[c:]):
+    for g, nu in zip(net.supports, np.asarray(net.normal)[c:], strict=False):
         foot = net.position[g] - net.radius[g] * nu
         ax.plot(*np.array([foot, foot - 0.4 * net.radius[g] * nu]).T, color="0.4", lw=1.5)
     ax.set_aspect("equal")

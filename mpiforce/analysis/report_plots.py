@@ -130,7 +130,8 @@ def fig_broadening(run, dx_widths=None):
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel(Z_LABEL)
     ax.set_ylabel("dx(z) (grain spacings)")
-    ax.set_title(f"width dx(z): standard deviation of G within {CLIP:g} dx of the loaded grain; errors: batch jackknife")
+    ax.set_title(f"width dx(z): standard deviation of G within {CLIP:g} dx of the loaded grain; "
+                 "errors: batch jackknife")
     ax.legend()
     fig.tight_layout()
     return fig
@@ -148,7 +149,7 @@ def fig_maps(run):
     panels = [s for s in STATISTICS if s.mapped and getattr(run.loaded, s.dataset) is not None]
     rows = 2 if len(panels) > 2 else 1
     fig, axes = plt.subplots(rows, -(-len(panels) // rows), figsize=PAGE, squeeze=False)
-    for ax, stat in zip(axes.ravel(), panels):
+    for ax, stat in zip(axes.ravel(), panels, strict=False):
         v = np.asarray(getattr(run.loaded, stat.dataset), dtype=float)
         limit = LIMITS[stat.criterion][0]
         if stat.units != "draws":
@@ -207,7 +208,7 @@ def fig_traces(run):
     if tr is None or not picks or tr.shape[1] < 4:
         return None
     fig, axes = plt.subplots(len(picks), 2, figsize=PAGE, squeeze=False)
-    for row, (g, k) in zip(axes, picks):
+    for row, (g, k) in zip(axes, picks, strict=False):
         data = tr[:, :, k]
         sweeps = (np.arange(data.shape[1]) + 1) * thin
         for c in range(data.shape[0]):

@@ -223,10 +223,10 @@ def summary_text(run) -> str:
     lines += [f"{'verdict':>17}: {report.verdict[1]}"]
     widths_ = [max(8, len(s.column)) for s in COLUMNS]
     lines += ["", f"{'z':>4} {'sum G':>9} {'max G_err':>10} "
-              + " ".join(f"{s.column:>{w}}" for s, w in zip(COLUMNS, widths_)) + f" {'dx +- error':>15}"]
+              + " ".join(f"{s.column:>{w}}" for s, w in zip(COLUMNS, widths_, strict=False)) + f" {'dx +- error':>15}"]
     for r in report.rows:
         lines.append(f"{r['z']:>4d} {r['sum_G']:>9.5f} {r['max_G_err']:>10.2e} "
-                     + " ".join(f"{_fmt(r[s.name], s.fmt):>{w}}" for s, w in zip(COLUMNS, widths_))
+                     + " ".join(f"{_fmt(r[s.name], s.fmt):>{w}}" for s, w in zip(COLUMNS, widths_, strict=False))
                      + f" {_width(r):>15}")
     lines.append("")
     lines += textwrap.wrap(TABLE_NOTES + " " + WIDTH_NOTE, 110)

@@ -110,8 +110,8 @@ class ChainState:
     slack: np.ndarray
     rng: np.random.Generator
     radius: float = float("nan")
-    directions: np.ndarray = None
-    A_directions: np.ndarray = None
+    directions: np.ndarray = None  # type: ignore[assignment]  # None: no directions (__post_init__: empty)
+    A_directions: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self):
         if self.directions is None:
@@ -159,6 +159,18 @@ class _Sampler:
         """Recompute the slacks; returns ``(relative drift, relative violation)``."""
         return refresh_slack(state.t, state.slack, self.indptr, self.indices, self.data,
                              self.b, self.absdata)
+
+    def numbers_per_sweep(self) -> int:
+        """Random numbers one sweep draws."""
+        raise NotImplementedError
+
+    def draw(self, state, n_sweeps) -> Draws:
+        """The random numbers of ``n_sweeps`` sweeps."""
+        raise NotImplementedError
+
+    def move(self, state) -> Move:
+        """The kernel's arguments for ``state``."""
+        raise NotImplementedError
 
     def max_block(self) -> int:
         """Sweeps whose random numbers fit one block."""
@@ -209,7 +221,8 @@ class CoordinateHitAndRun(_Sampler):
         order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
         self.c_indices = self.indices[order]
         self.c_data = self.data[order]
-        positives = np.add.reduceat((self.c_data > 0).astype(np.int64), self.indptr[:-1]) if self.d else np.zeros(0, np.int64)
+        positives = (np.add.reduceat((self.c_data > 0).astype(np.int64), self.indptr[:-1]) if self.d
+                     else np.zeros(0, np.int64))
         positives[np.diff(self.indptr) == 0] = 0
         self.split = (self.indptr[:-1] + positives).astype(np.int64)
         self.neg_inv = -1.0 / self.c_data

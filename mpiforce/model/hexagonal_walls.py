@@ -159,12 +159,12 @@ def _walled_crossings(self, i, h, a, b, bottom_parity):
     rows, cols, vals = [], [], []
     for q, lower in ((1, lambda u: u - 1 if even else u), (2, lambda u: u if even else u + 1)):
         for u in range(n_here):
-            l = lower(u)
-            if not 0 <= l < (M if (i + 1) % 2 == 0 else M - 1):
+            low = lower(u)
+            if not 0 <= low < (M if (i + 1) % 2 == 0 else M - 1):
                 continue
-            crossing = (u <= J) != (l <= J_below)
+            crossing = (u <= J) != (low <= J_below)
             for j in cuts[crossing]:
-                assert (x[i + 1, l] > x[i, u]) == (u <= J[j]), "a cut crossed the wrong way"
+                assert (x[i + 1, low] > x[i, u]) == (u <= J[j]), "a cut crossed the wrong way"
                 rows.append(j)
                 cols.append(u + q * M)
                 vals.append(0.5)

@@ -21,8 +21,9 @@ So ``f = D t + d0`` with ``D`` holding an identity block for the non-basic
 forces.  A linear map with constant Jacobian, the uniform measure on ``t``
 is the uniform measure on the polytope of forces.  Cost: ``8 r n_f`` bytes
 and ``O(r n_f rho)`` time for ``r`` equations and ``n_f`` forces, once per
-network (a 500-grain frictional network: about 1500 x 2400, tens of MB and
-seconds); the model refuses a network whose factorisation would not fit in
+network (a 500-grain frictional network: about 1500 x 2400, 29 MB; build
+times measured on the 300-grain example: studies/results/network_speed.md);
+the model refuses a network whose factorisation would not fit in
 the memory available.  ``D`` is sparse where the network is (a force that is
 not in a grain's light cone has a zero coefficient); coefficients below
 ``1e-12`` of their column's largest are rounding and are dropped.
@@ -56,6 +57,7 @@ import dataclasses
 import hashlib
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -113,7 +115,7 @@ class Network:
     periodic_x: float | None = None
 
     @classmethod
-    def from_arrays(cls, arrays) -> "Network":
+    def from_arrays(cls, arrays) -> Network:
         """Check a mapping of the file's arrays (names of :data:`FIELDS`) and build the network.
 
         Raises
@@ -139,7 +141,8 @@ class Network:
             a = a.astype(float)
             if a.shape == (0,) and len(shape) == 2:
                 a = a.reshape(0, shape[1])
-            if a.ndim != len(shape) or any(want is not None and got != want for got, want in zip(a.shape, shape)):
+            if a.ndim != len(shape) or any(want is not None and got != want
+                                           for got, want in zip(a.shape, shape, strict=True)):
                 raise _bad(f"{name} must have shape ({', '.join('n' if w is None else str(w) for w in shape)}), "
                            f"got {a.shape}")
             if not np.isfinite(a).all():
@@ -256,7 +259,7 @@ class NetworkLoad:
             raise ParameterError("grain", f"{{grain}} must be a grain index >= 0, got {g!r}")
         object.__setattr__(self, "grain", int(g))
 
-    def reference(self) -> "NetworkLoad":
+    def reference(self) -> NetworkLoad:
         return dataclasses.replace(self, overload=0.0)
 
 
@@ -265,8 +268,8 @@ class _Basis:
     """The equilibrium equations solved once: ``f = Z t + f_of(e)`` for external forces ``e``."""
 
     Z: sp.csr_array            # (n_f, d)
-    solve: object              # e (n_eq,) -> particular forces (n_f,), non-basic zero
-    residual: object           # (f, e) -> balance residual per equation
+    solve: Callable[[np.ndarray], np.ndarray]  # e (n_eq,) -> particular forces (n_f,), non-basic zero
+    residual: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (f, e) -> balance residual per equation
     n_eq: int
 
 
@@ -296,7 +299,8 @@ class NetworkPacking:
 
     file: str
     mu: float
-    network: Network = field(repr=False, compare=False, default=None)
+    network: Network = field(repr=False, compare=False, default=None)  # type: ignore[assignment]  # None: refused
+    _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)  # the basis, once solved
 
     kind: ClassVar[str] = "network"
     layers: ClassVar[int] = 1
@@ -308,7 +312,6 @@ class NetworkPacking:
         object.__setattr__(self, "mu", float(mu))
         if not isinstance(self.network, Network):
             raise ParameterError("file", "{file}: no network was read")
-        object.__setattr__(self, "_cache", {})
         self._check_memory()
         self._basis()
         self._check_bounded()
@@ -347,7 +350,7 @@ class NetworkPacking:
     load_class: ClassVar[type] = NetworkLoad
 
     @classmethod
-    def from_parameters(cls, parameters: dict, read_file) -> "NetworkPacking":
+    def from_parameters(cls, parameters: dict, read_file) -> NetworkPacking:
         """The network of ``parameters["file"]``, read by ``read_file`` (the store's reader), with its ``mu``."""
         path = str(parameters["file"])
         return cls(file=path, mu=parameters["mu"], network=Network.from_arrays(read_file(path)))
@@ -571,7 +574,10 @@ class NetworkPacking:
                        "); fix a support or give a wall a fixed force instead")
 
     def _W_map(self):
-        """``(Wm, wext)``: ``W = Wm f + wext``, the vertical load from contacts above each centre plus its external load."""
+        """``(Wm, wext)``: ``W = Wm f + wext``.
+
+        The vertical load from contacts above each centre plus its external load.
+        """
         net = self.network
         c, K = len(net.contacts), self.n_contacts
         nrm = net.normals()
@@ -595,7 +601,7 @@ class NetworkPacking:
                           shape=(net.n_grains, self.n_forces))
         return Wm, -net.external[:, 1]
 
-    def polytope(self, load: NetworkLoad) -> "NetworkPolytope":
+    def polytope(self, load: NetworkLoad) -> NetworkPolytope:
         """The ensemble under ``load``.
 
         Returns
@@ -675,8 +681,11 @@ class NetworkPacking:
 
 
 def _deepest_point(A, b):
-    """:func:`~mpiforce.model.polytope.deepest_interior_point` by HiGHS's dual simplex, which is about twice as
-    fast as its interior point method on a network's dense constraints (measured on a 300-grain frictional one)."""
+    """:func:`~mpiforce.model.polytope.deepest_interior_point` by HiGHS's dual simplex.
+
+    It is faster than HiGHS's interior point method on a network's dense constraints (measured on the
+    300-grain frictional example: studies/results/network_lp.md).
+    """
     from scipy.optimize import linprog
     m, d = A.shape
     cost = np.zeros(d + 1)
@@ -691,7 +700,10 @@ def _deepest_point(A, b):
 
 
 def _same_pattern(big, small) -> np.ndarray:
-    """``big``'s values at ``small``'s nonzeros (``small``'s pattern is a subset of ``big``'s), aligned with ``small.data``."""
+    """``big``'s values at ``small``'s nonzeros, aligned with ``small.data``.
+
+    ``small``'s pattern is a subset of ``big``'s.
+    """
     small = sp.csr_array(small)
     rows = np.repeat(np.arange(small.shape[0]), np.diff(small.indptr))
     return np.asarray(sp.csr_array(big)[rows, small.indices]).ravel()

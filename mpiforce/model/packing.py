@@ -16,7 +16,8 @@ grain (``L = 1``, ``M = n``).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable, ClassVar, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -72,7 +73,7 @@ class Packing(Protocol):
     def network(self) -> Any: ...
 
     @classmethod
-    def from_parameters(cls, parameters: dict, read_file: Callable[[str], dict]) -> "Packing":
+    def from_parameters(cls, parameters: dict, read_file: Callable[[str], dict]) -> Packing:
         """The packing of the scene's ``[packing]`` values (``kind`` removed), validated.
 
         ``read_file`` reads a network file into its ``{name: array}`` mapping
@@ -96,7 +97,7 @@ class Packing(Protocol):
         """Which forces exist, bool: raveled, one entry per row of ``D`` (a lattice: shape (L, M, len(force_names)))."""
         ...
 
-    def size(self) -> "PolytopeSize":
+    def size(self) -> PolytopeSize:
         """The polytope's sizes, before anything large is built (for the memory check)."""
         ...
 
@@ -108,7 +109,7 @@ class Packing(Protocol):
         """``<W>`` of the reference ensemble where symmetry fixes it exactly, shape (L, M); else None (sampled)."""
         ...
 
-    def polytope(self, load) -> "ForcePolytope":
+    def polytope(self, load) -> ForcePolytope:
         """The force network ensemble under ``load``."""
         ...
 

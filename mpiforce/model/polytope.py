@@ -91,7 +91,7 @@ class ForcePolytope:
         """True where the ensemble is one point (``mu = 0``): ``t0`` is all of it, nothing needs sampling."""
         return self.packing.is_single_point()
 
-    def with_observables(self, C, w0) -> "ForcePolytope":
+    def with_observables(self, C, w0) -> ForcePolytope:
         """The same ensemble recording other affine observables ``C t + w0`` in place of ``W``.
 
         ``W_from_slack`` describes ``W`` only, so it is dropped: the chains then
@@ -145,9 +145,9 @@ class PolytopeSize:
     The dimensions are exact; the nonzeros of ``A`` are estimates from
     formulas in ``L`` and ``M`` that each packing fits to its built
     matrices (``L = 3..60``, ``M = 7..301``), at or above the true counts
-    (periodic sides with layer sums: within 1.3x from ``L = 3``, within 5%
-    from ``L = 20``; a global sum or walls: upper bounds, up to 2.8x); those
-    of ``C`` and ``D`` are upper bounds.
+    (closest with periodic sides and layer sums, loosest between walls: the
+    ratios are in studies/results/model_size.md); those of ``C`` and ``D``
+    are upper bounds.
 
     Attributes
     ----------
@@ -180,7 +180,7 @@ class AffineLayer:
         self.mat = sp.csr_array(mat)
 
     @classmethod
-    def constant(cls, values, d: int) -> "AffineLayer":
+    def constant(cls, values, d: int) -> AffineLayer:
         values = np.asarray(values, dtype=float)
         m = len(values)
         return cls(sp.csr_array((values, (np.arange(m), np.full(m, d))), shape=(m, d + 1)))
@@ -199,12 +199,12 @@ class AffineLayer:
     def __neg__(self):
         return AffineLayer(-self.mat)
 
-    def shift(self, k: int) -> "AffineLayer":
+    def shift(self, k: int) -> AffineLayer:
         """Row ``j`` of the result is row ``(j + k) mod M`` of this one."""
         m = self.mat.shape[0]
         return AffineLayer(self.mat[(np.arange(m) + k) % m])
 
-    def take(self, rows) -> "AffineLayer":
+    def take(self, rows) -> AffineLayer:
         """Row ``j`` of the result is row ``rows[j]`` of this one, or zero where ``rows[j] < 0`` (no wrap)."""
         rows = np.asarray(rows)
         keep = np.flatnonzero(rows >= 0)

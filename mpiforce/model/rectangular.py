@@ -143,7 +143,7 @@ class RectangularPacking(LatticeMembers):
         L, M, mu, w = self.layers, self.width, self.mu, load.gravity
         d = L * M
         per_grain, w_rows = [], []
-        up = None
+        up: tuple = ()  # the layer above's (Na, Ta, Nb, Tb), from layer 1 on
         for i in range(L):
             free = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
             if i == 0:

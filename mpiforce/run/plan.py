@@ -73,7 +73,9 @@ class SamplerPlan:
 
     def chain_settings(self) -> ChainSettings:
         """What the chains need; a target run's chains may go to ``max_sweeps`` (rounds stop them earlier)."""
-        return ChainSettings(method=self.method, sweeps=self.max_sweeps if self.target_run else self.sweeps,
+        sweeps = self.max_sweeps if self.target_run else self.sweeps
+        assert sweeps is not None  # a target run has max_sweeps (filled in by the plan)
+        return ChainSettings(method=self.method, sweeps=sweeps,
                              burn_in=self.burn_in, seed=self.seed, n_batches=self.batches,
                              refresh_every=self.refresh_every, trace_draws=self.trace_draws, options=self.options)
 
@@ -81,15 +83,17 @@ class SamplerPlan:
         """Sweep counts (burn-in included) after which the chains are pooled: the end, or a target run's rounds."""
         if not self.target_run:
             return [self.burn_in + self.sweeps]
+        assert self.max_sweeps is not None  # a target run has max_sweeps (filled in by the plan)
         n = -(-self.max_sweeps // self.sweeps)
         return [self.burn_in + min(k * self.sweeps, self.max_sweeps) for k in range(1, 1 + n)]
 
 
 # Bytes per estimated nonzero of A held while one polytope is built and sampled (A, C, D in CSR/CSC, the
-# sampler's column copies and the build's temporaries): 92-105 measured at peak RSS, hexagonal and
-# rectangular L = 40, 60.
+# sampler's column copies and the build's temporaries). The peak RSS per nonzero and the runtime's own peak
+# are measured in studies/results/model_size.md; there the hexagonal packing holds more per nonzero than
+# this constant (open: the check may underestimate a large hexagonal model).
 MODEL_BYTES_PER_NONZERO = 120
-# The interpreter with numpy, scipy, numba's kernels, h5py and arviz loaded: about 200 MB measured per rank.
+# The interpreter with numpy, scipy, numba's kernels and h5py loaded, per rank.
 RUNTIME_BYTES = 250 * 2 ** 20
 
 
@@ -218,7 +222,7 @@ class RunPlan:
             batches=sampled * (local + 2 * s.chains) * batches,
             checkpoints=min(sampled, 1) * (trace + batches + point))
 
-    def with_output(self, path) -> "RunPlan":
+    def with_output(self, path) -> RunPlan:
         """The same plan writing to ``path`` (``-o``); the scene's own ``output.path`` is kept in its text."""
         return RunPlan(self.name, self.packing, self.load, self.sampler, OutputPlan(str(path), self.output.writer),
                        self.scene)

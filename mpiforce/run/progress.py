@@ -26,6 +26,7 @@ import os
 import sys
 import time
 from contextlib import contextmanager
+from typing import Any
 
 from ..agreement import Mailbox
 
@@ -69,7 +70,7 @@ class RunProgress:
 
     def __init__(self, comm, stream=None, every: float | None = None):
         self.rank, self.size = comm.rank, comm.size
-        self.pcomm = comm.Dup() if comm.size > 1 else None
+        self.pcomm: Any = comm.Dup() if comm.size > 1 else None
         self.stream = sys.stderr if stream is None else stream
         self.every = log_interval() if every is None else every
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
@@ -82,8 +83,8 @@ class RunProgress:
         self.burn_in = 0
         self.target_text = ""
         self.started = self.last_line = 0.0
-        self.last_n = None  # the count of the last line printed
-        self.pending = []  # a log's start-up stage lines, written once sampling starts
+        self.last_n: int | None = None  # the count of the last line printed
+        self.pending: list[str] = []  # a log's start-up stage lines, written once sampling starts
         self.live = False  # start() was called: stage lines are written as they end
 
     # -- start-up stages -------------------------------------------------
@@ -226,7 +227,10 @@ class RunProgress:
             self.bar.refresh()
 
     def finish_target(self, line: str) -> None:
-        """A target run's end: the display completed and ``line`` (``target reached ...``, ``max_sweeps reached ...``)."""
+        """A target run's end: the display completed and ``line``.
+
+        The line is ``target reached ...`` or ``max_sweeps reached ...``.
+        """
         if self.rank != 0:
             return
         self.total = max(self.count(), 1)

@@ -12,8 +12,8 @@ was.  The communicator, where one is needed, is passed in.
 """
 
 from .checkpoint import Checkpoint, CheckpointError, checkpoint_dir
-from .files import (OutputFileError, check_not_input, file_fingerprint, check_regular_input, check_space, check_writable,
-                    open_regular, parent_problem, partial_path, written_new, written_together)
+from .files import (OutputFileError, check_not_input, file_fingerprint, check_regular_input, check_space,
+                    check_writable, open_regular, parent_problem, partial_path, written_new, written_together)
 from .lock import OutputLock
 from .network_file import read_network_file, write_network_file
 from .result import (ENSEMBLES, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult, SamplingInfo,

@@ -199,12 +199,14 @@ def publish(tmp, path, replace: bool) -> None:
     try:
         os.link(tmp, path)
     except FileExistsError:
-        raise OutputFileError(f"{path}: output file appeared while it was written; pass --force to replace it")
+        raise OutputFileError(f"{path}: output file appeared while it was written; "
+                              "pass --force to replace it") from None
     except OSError as exc:
         if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
             raise
         if path.exists():  # a file system without hard links: check, then rename
-            raise OutputFileError(f"{path}: output file appeared while it was written; pass --force to replace it")
+            raise OutputFileError(f"{path}: output file appeared while it was written; "
+                                  "pass --force to replace it") from exc
         os.replace(tmp, path)
         return
     tmp.unlink()

@@ -255,7 +255,7 @@ _ENSEMBLE_FIELDS = {**{s.dataset: "/ensembles/{}/" + s.dataset for s in STATISTI
 
 
 def dataset_path(field: str, ensemble: str | None = None) -> str:
-    """The path of the dataset that holds a result's ``field`` (``"G"``; ``"mcse_W"`` or ``"trace"`` of ``ensemble``)."""
+    """The path of the dataset that holds a result's ``field`` (``"G"``; ``"mcse_W"``, ``"trace"`` of ``ensemble``)."""
     if ensemble is None:
         return _FIELDS[field]
     if ensemble not in ENSEMBLES:

@@ -34,7 +34,7 @@ class OutputLock:
         self.path = Path(str(out_path) + ".lock")
         self.fh = None
 
-    def acquire(self) -> "OutputLock":
+    def acquire(self) -> OutputLock:
         while True:
             fh = self._open()
             try:
@@ -44,7 +44,7 @@ class OutputLock:
                 holder = fh.read(200).strip() or "another process"
                 fh.close()
                 raise SceneError(f"{self.path.with_suffix('')}: another mpiforce run or export ({holder}) is "
-                                 "writing this output")
+                                 "writing this output") from None
             if self._still_at_path(fh):
                 break
             fh.close()  # its holder removed it before we locked it: lock the new one
@@ -55,7 +55,7 @@ class OutputLock:
         self.fh = fh
         return self
 
-    def __enter__(self) -> "OutputLock":
+    def __enter__(self) -> OutputLock:
         return self.acquire()
 
     def __exit__(self, *exc) -> None:

@@ -99,7 +99,8 @@ STATISTICS = (
     GrainStatistic("mean", "mean of W", "force", "ensemble mean of W, the vertical force on grain (i, j) from above",
                    required=True),
     GrainStatistic("mcse", "Monte Carlo standard error", "force",
-                   "Monte Carlo standard error of mean_W (batch means, pooled over chains; 0 where exact)", required=True),
+                   "Monte Carlo standard error of mean_W (batch means, pooled over chains; 0 where exact)",
+                   required=True),
     GrainStatistic("var", "variance of W", "force^2", "variance of W over the ensemble", required=True),
     GrainStatistic("rhat", "split R-hat", "1", "classic split R-hat over half-chains (NaN where W is constant or "
                    "exact)", worst="max", criterion="rhat", warning="rhat", column="worst rhat", fmt=".4f",
