@@ -13,6 +13,8 @@ only through ``store``.  Never runs a sampler.
 - :mod:`~mpiforce.analysis.profile`: peaks, the crossover depths, the width's slope;
 - :mod:`~mpiforce.analysis.bootstrap`: chain bootstrap and batch jackknife errors of derived observables;
 - :mod:`~mpiforce.analysis.elasticity`: Flamant's collapse, the width's exponent, linearity;
+- :mod:`~mpiforce.analysis.elastic_slab`: the isotropic elastic slab on a rigid base (the continuum null model);
+- :mod:`~mpiforce.analysis.stress`: the hexagonal stress response (mean forces from the mean ``W``, grain stress);
 - :mod:`~mpiforce.analysis.qmodel`: the q-model's mean response;
 - :mod:`~mpiforce.analysis.report`, :mod:`~mpiforce.analysis.interop`: the report, the arviz export.
 """

@@ -17,7 +17,7 @@ paper's frictional L = 20 runs, the boundary runs), and reports, per run:
 
 and for each pair of runs that differ only in the sign of ``F``, the
 linearity test ``(G(F) - G(-F)) / sigma``: its worst value and ``chi^2`` per
-grain (1 for a linear response). Writes ``results.md`` and ``collapse.png``
+grain (1 for a linear response). Writes ``flamant.md`` and ``collapse.png``
 beside this script.
 
 Note that ``alpha = 1`` alone does not tell an elastic response from two
@@ -131,7 +131,7 @@ def main():
         lines.append(f"| {name} vs {other.path.stem} | {worst:.2f} | {chi2:.2f} | {np.nanmax(diff):.4f} | "
                      f"{np.nanmax(sigma):.4f} | {int(np.isfinite(zmap).sum())} |")
         print(lines[-1], flush=True)
-    write_table(HERE / "results", lines)
+    write_table(HERE / "flamant", lines)
     print("\n".join(lines))
 
 

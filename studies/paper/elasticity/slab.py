@@ -13,7 +13,10 @@ sampled on the grains' ``(x, s)``.  Writes ``slab.md`` and ``slab.png``:
 - per run, over the depths with ``s / H <= 1/2`` (``z >= 3``): the rms of ``G - G_model`` in units of
   ``G_err`` and relative to Flamant's peak, for each model;
 - the width's exponent ``alpha`` (``clipped_width ~ s^alpha``, ``s / H <= 1/2`` only, ``z >= 3``),
-  with its batch-jackknife error, beside the same fit on each continuum model sampled on the grains.
+  with its batch-jackknife error, beside the same fit on each continuum model sampled on the grains;
+  and, to show why the fit must stop there, the same over ``z = 4 .. L`` (issue 15's range): there the
+  floor and the packing's width (the clipping window, three widths, reaches the periodic image) pull
+  every model's ``alpha`` below 1, Flamant's included.
 """
 
 from __future__ import annotations
@@ -94,8 +97,9 @@ def main():
               "| run | scene | chains x sweeps | worst R-hat / min bulk ESS | max G_err (z >= 2) | z compared | "
               "rms (G - slab rough) / G_err | rms (G - slab smooth) / G_err | rms (G - Flamant) / G_err | "
               "rms (G - slab rough) / (2/pi) | alpha (run) | alpha (slab rough / smooth / Flamant on the grains) | "
+              "alpha over z = 4..L, not to be used (run; slab rough / smooth / Flamant) | "
               "s G(0) at s/H = 0.2, 0.45, 0.7, 0.95 (run; slab rough) |",
-              "|" + "---|" * 13]
+              "|" + "---|" * 14]
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for name, r in runs.items():
@@ -114,6 +118,9 @@ def main():
         z_range = (int(zs[0]), int(zs[-1]))
         alpha, alpha_err = r.jackknife(lambda G: profile_width_exponent(G, r.x, z_range))
         alphas = [profile_width_exponent(G_models[m], r.x, z_range) for m in models]
+        full = (4, r.L)  # the whole depth, as issue 15's table fitted it (floor and width included)
+        alpha_full, alpha_full_err = r.jackknife(lambda G: profile_width_exponent(G, r.x, full))
+        alpha_full_m = [profile_width_exponent(G_models[m], r.x, full) for m in models]
         h = r.packing.layer_spacing
         centre = np.array([r.G[i][np.argmin(np.abs(r.x[i]))] for i in range(r.L)])
         c_err = np.array([r.G_err[i][np.argmin(np.abs(r.x[i]))] for i in range(r.L)])
@@ -128,7 +135,9 @@ def main():
         lines.append(f"| {name} | {describe(r)} | {r.precision} | {converged(r)} | {np.nanmax(r.G_err[1:]):.4f} | "
                      f"{z_range[0]}-{z_range[1]} | {rms['rough']:.1f} | {rms['smooth']:.1f} | {rms['flamant']:.1f} | "
                      f"{rel:.3f} | {alpha:.3f} +- {alpha_err:.3f} | "
-                     f"{alphas[0]:.3f} / {alphas[1]:.3f} / {alphas[2]:.3f} | {'<br>'.join(at)} |")
+                     f"{alphas[0]:.3f} / {alphas[1]:.3f} / {alphas[2]:.3f} | "
+                     f"{alpha_full:.3f} +- {alpha_full_err:.3f}; {alpha_full_m[0]:.3f} / {alpha_full_m[1]:.3f} / "
+                     f"{alpha_full_m[2]:.3f} | {'<br>'.join(at)} |")
         print(lines[-1], flush=True)
         even = np.array([np.any(np.isclose(r.x[i], 0.0)) for i in range(r.L)])  # a grain on the axis
         sel = even & (np.arange(r.L) >= 1)
