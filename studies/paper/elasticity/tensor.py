@@ -1,6 +1,6 @@
 """Issue 20, item 6: the tensorial stress response of the hexagonal packing, against elasticity and a two-peak closure.
 
-Usage: .venv/bin/python studies/paper/elasticity/tensor.py RUN.h5 [RUN.h5 ...] [--width 1.5] [--out DIR]
+Usage: .venv/bin/python studies/paper/elasticity/tensor.py RUN.h5 [RUN.h5 ...] [--widths 1.5 2] [--out DIR]
 
 For each hexagonal run (periodic sides, one lateral sum per layer, pegs; the reference exact by symmetry):
 
@@ -10,7 +10,7 @@ For each hexagonal run (periodic sides, one lateral sum per layer, pegs; the ref
   ``d sigma_ab = (<sigma_ab>_F - <sigma_ab>_0) / F`` (Love-Weber grain stress,
   :func:`~mpiforce.analysis.stress.grain_stress`); its error is the batch jackknife of the run;
 - **the bulk condition** of isotropic elasticity, ``lap(d sigma_xx + d sigma_zz) = 0``: the Laplacian of
-  the trace coarse-grained with a Gaussian of width ``w`` (``--width``, grain spacings;
+  the trace coarse-grained with a Gaussian of width ``w`` (``--widths``, grain spacings;
   :func:`~mpiforce.analysis.stress.smoothed_laplacian`), at centres on the axis and off it where the
   Gaussian lies within the determined layers (3 w from the top cut and from the deepest layer), beside
   the Laplacian of ``d sigma_zz`` alone.  ``R = sum lap(tr)^2 / sum lap(zz)^2`` over the centres is 0 for
@@ -158,7 +158,8 @@ def converged(r) -> str:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", nargs="+")
-    ap.add_argument("--width", type=float, default=1.5)
+    ap.add_argument("--widths", type=float, nargs="+", default=[1.5, 2.0],
+                    help="coarse-graining widths of the bulk test; the figure uses the first")
     ap.add_argument("--out", default=str(HERE))
     args = ap.parse_args()
     out = Path(args.out)
@@ -167,15 +168,17 @@ def main():
              "from the mean W); errors: batch jackknife over each run's Welford batches. Models on the same grains: "
              "the periodic elastic slab (rough base, nu_2d = 1/3, the run's width M and thickness H = L h), "
              "Flamant's half-plane, and the lattice-line response (t0: the two-peak closure).", "",
-             f"## The bulk condition lap(d sigma_xx + d sigma_zz) = 0 (Gaussian coarse-graining, w = {args.width:g})",
+             "## The bulk condition lap(d sigma_xx + d sigma_zz) = 0 (Gaussian coarse-graining of width w)",
              "",
              "Centres: x = -4 .. 4, every layer spacing in depth, the Gaussian within the determined layers. "
-             "R = sum lap(tr)^2 / sum lap(zz)^2 over the centres (elastic: 0; two-peak closure: 16/9 = 1.78). "
+             "R = sum lap(tr)^2 / sum lap(zz)^2 over the centres (elastic: 0; two-peak closure: 16/9 = 1.78); "
+             "R0: the same with each sum's noise (sum of squared jackknife errors) taken off, since noise alone "
+             "makes R positive. "
              "chi^2 / n: of lap(tr) against 0 in units of its jackknife error (the centres are correlated: "
              "indicative).", "",
-             "| run | scene | chains x sweeps | worst R-hat / min bulk ESS | centres (depths) | R (run) | R (slab) | "
-             "R (Flamant) | R (lattice lines) | rms lap(tr) / rms lap(zz), run | chi^2 / n of lap(tr) | "
-             "chi^2 / n of lap(zz) |", "|" + "---|" * 12]
+             "| run | scene | chains x sweeps | worst R-hat / min bulk ESS | w | centres (depths) | R (run) | R0 (run) | "
+             "R (slab) | R (Flamant) | R (lattice lines) | chi^2 / n of lap(tr) | chi^2 / n of lap(zz) |",
+             "|" + "---|" * 13]
     ratio_lines = ["", "## The ratios d sigma_xx : d sigma_xz : d sigma_zz at s/H <= 1/2", "",
                    "u = x / ((z - 1) h), from the loaded grain's centre (the lattice lines at u = +-0.577). Windows: "
                    "inner |u| <= 0.3, outer 0.8 <= |u| <= 1.5. A_xx = sum d sigma_xx / sum d sigma_zz, A_xz = sum "
@@ -191,23 +194,26 @@ def main():
     fig, axes = plt.subplots(len(paths), 3, figsize=(14, 3.8 * len(paths)), squeeze=False)
     for row, path in zip(axes, paths):
         r = RunFile(path)
-        T = Tensor(r, args.width)
-        value, err = r.jackknife(lambda G: T.statistics(T.run_stress(G)))
-        lt, lz, R, rat = T.unpack(value)
-        elt, elz, _, erat = T.unpack(err)
-        models = {"slab": T.slab_stress(), "flamant": T.flamant(), "lines": T.lines()}
-        mstat = {k: T.unpack(T.statistics(v)) for k, v in models.items()}
-        ok = np.isfinite(lt) & (elt > 0)
-        chi_t = float(np.mean((lt[ok] / elt[ok]) ** 2))
-        chi_z = float(np.mean((lz[ok] / elz[ok]) ** 2))
-        rms_ratio = float(np.sqrt(np.mean(lt ** 2) / np.mean(lz ** 2)))
-        zc = np.unique(T.centres[:, 1])
-        _, _, R_err, _ = T.unpack(err)
-        lines.append(f"| {r.path.stem} | {describe(r)} | {r.precision} | {converged(r)} | {len(T.centres)} "
-                     f"({zc.min():.1f}-{zc.max():.1f}) | {R:.3f} +- {R_err:.3f} | {mstat['slab'][2]:.4f} | "
-                     f"{mstat['flamant'][2]:.4f} | {mstat['lines'][2]:.3f} | {rms_ratio:.3f} | {chi_t:.2f} | "
-                     f"{chi_z:.2f} |")
-        print(lines[-1], flush=True)
+        for width in args.widths:
+            T = Tensor(r, width)
+            value, err = r.jackknife(lambda G: T.statistics(T.run_stress(G)))
+            lt, lz, R, rat = T.unpack(value)
+            elt, elz, R_err, erat = T.unpack(err)
+            models = {"slab": T.slab_stress(), "flamant": T.flamant(), "lines": T.lines()}
+            mstat = {k: T.unpack(T.statistics(v)) for k, v in models.items()}
+            ok = np.isfinite(lt) & (elt > 0)
+            chi_t = float(np.mean((lt[ok] / elt[ok]) ** 2))
+            chi_z = float(np.mean((lz[ok] / elz[ok]) ** 2))
+            R0 = float((np.sum(lt ** 2) - np.sum(elt ** 2)) / (np.sum(lz ** 2) - np.sum(elz ** 2)))
+            zc = np.unique(T.centres[:, 1])
+            lines.append(f"| {r.path.stem} | {describe(r)} | {r.precision} | {converged(r)} | {width:g} | "
+                         f"{len(T.centres)} ({zc.min():.1f}-{zc.max():.1f}) | {R:.3f} +- {R_err:.3f} | {R0:.3f} | "
+                         f"{mstat['slab'][2]:.4f} | {mstat['flamant'][2]:.4f} | {mstat['lines'][2]:.3f} | "
+                         f"{chi_t:.2f} | {chi_z:.2f} |")
+            print(lines[-1], flush=True)
+            if width == args.widths[0]:
+                first = (T, lt, lz, elt, elz, rat, erat, models, mstat)
+        T, lt, lz, elt, elz, rat, erat, models, mstat = first
         for q, z in enumerate(T.depths):
             ms = {k: v[3][..., q] for k, v in mstat.items()}
             cells = []
@@ -258,7 +264,7 @@ def main():
         row[2].plot(zc, mstat["lines"][0][on_axis], "C0:", lw=0.8, label="lap(tr), lattice lines")
         row[2].axhline(0, color="k", lw=0.5)
         row[2].set_xlabel("depth of the centre (x = 0), grain spacings")
-        row[2].set_ylabel(f"Laplacian, coarse-grained (w = {args.width:g})")
+        row[2].set_ylabel(f"Laplacian, coarse-grained (w = {args.widths[0]:g})")
         row[2].legend(fontsize=6)
     save_figure(fig, out / "tensor")
     write_table(out / "tensor", lines + ratio_lines)
