@@ -9,7 +9,8 @@ pegs' at ``L h``), on a rough or a smooth rigid base, two-dimensional Poisson ra
 (plane stress at ``nu = 1/3``; the triangular lattice's), and Flamant's half-plane.  The continuum is
 sampled on the grains' ``(x, s)``.  Writes ``slab.md`` and ``slab.png``:
 
-- ``s G(0)`` against ``s / H`` (the run, the slabs, Flamant) and the issue's reference values;
+- ``s G(0)`` against ``s / H`` (the run, the slabs, Flamant) and the issue's reference values (the table: at the grain
+  nearest the axis, ``x = 0`` or ``+-1/2``, the slab at the same grain; the figure: the layers with a grain on the axis);
 - per run, over the depths with ``s / H <= 1/2`` (``z >= 3``): the rms of ``G - G_model`` in units of
   ``G_err`` and relative to Flamant's peak, for each model;
 - the width's exponent ``alpha`` (``clipped_width ~ s^alpha``, ``s / H <= 1/2`` only, ``z >= 3``),
@@ -98,7 +99,7 @@ def main():
               "rms (G - slab rough) / G_err | rms (G - slab smooth) / G_err | rms (G - Flamant) / G_err | "
               "rms (G - slab rough) / (2/pi) | alpha (run) | alpha (slab rough / smooth / Flamant on the grains) | "
               "alpha over z = 4..L, not to be used (run; slab rough / smooth / Flamant) | "
-              "s G(0) at s/H = 0.2, 0.45, 0.7, 0.95 (run; slab rough) |",
+              "s G at the grain nearest the axis (x = 0, or +-1/2 in odd layers), s/H = 0.2, 0.45, 0.7, 0.95 (run; slab rough) |",
               "|" + "---|" * 14]
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
