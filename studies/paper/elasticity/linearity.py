@@ -3,7 +3,7 @@
 Usage: .venv/bin/python studies/paper/elasticity/linearity.py [--runs runs/elasticity] [--out DIR]
 
 Reads the pairs ``lin-rect-L10-F+X-mu0.7`` / ``lin-rect-L10-F-X-mu0.7`` (X = 0.1, 0.25, 0.5; scenes beside this
-script, at a fixed precision in ``W``: ``W_err = 0.005`` for X = 0.5, ``0.0075`` for the others).  With ``W(F) = p + F G1 + F^2 G2 + ...``,
+script, at a fixed precision in ``W``: ``W_err = 0.005`` for X = 0.5 and 0.25, ``0.0075`` for X = 0.1).  With ``W(F) = p + F G1 + F^2 G2 + ...``,
 ``D(F) = G(F) - G(-F) = 2 F G2 + O(F^3)``: linear response has ``D = 0``, the first correction grows as ``F``.
 Per pair, over the grains at ``z >= 2``: ``chi^2`` per grain of ``D`` against 0 and its worst value in sigma;
 the centre's sum ``S(F) = sum_z D(0, z)`` (the grain nearest the axis of each depth) and ``S(F) / F``;
@@ -57,8 +57,8 @@ def main():
         D_of[F] = (D, sig, ok, a, b)
     Dm, sm, okm, _, _ = D_of[F_max]
     lines = ["# Linearity at mu = 0.7 (issue 20, item 6): G(F) - G(-F) against F", "",
-             "Rectangular mu = 0.7, L = 10; a fixed precision in W (target G_err = 0.005 / |F| at F = 0.5, "
-             "0.0075 / |F| at 0.25 and 0.1). "
+             "Rectangular mu = 0.7, L = 10; a fixed precision in W (target G_err = 0.005 / |F| at F = 0.5 and "
+             "0.25, 0.0075 / |F| at 0.1). "
              "D(F) = G(F) - G(-F) over the grains at z >= 2; errors: the runs' G_err in quadrature.", "",
              "| F | runs (+F; -F): chains x sweeps, worst R-hat / min bulk ESS | max G_err | grains | "
              "chi^2 / grain of D | worst abs(D) / sigma | S(F) = sum_z D(0, z) | S(F) / F | "
