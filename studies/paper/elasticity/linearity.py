@@ -8,7 +8,8 @@ script, at a fixed precision in ``W``: ``W_err = 0.005`` for X = 0.5 and 0.25, `
 Per pair, over the grains at ``z >= 2``: ``chi^2`` per grain of ``D`` against 0 and its worst value in sigma;
 the centre's sum ``S(F) = sum_z D(0, z)`` (the grain nearest the axis of each depth) and ``S(F) / F``;
 and, against the largest ``F``'s ``D`` scaled by ``F / F_max``, the ``chi^2`` per grain of ``D(F) - (F /
-F_max) D(F_max)`` (scaling holds: about 1) beside that of ``D(F) - D(F_max)`` (no scaling).  Errors: the
+F_max) D(F_max)`` (scaling holds: about 1) beside that of ``D(F) - D(F_max)`` (no scaling: ``D``
+independent of ``F``, which a response with a cusp at ``F = 0`` gives, ``W(F) + W(-F) - 2 p ~ |F|``).  Errors: the
 runs' ``G_err`` (batch means), independent runs adding in quadrature.  Writes ``linearity.md`` and
 ``linearity.png``.
 """
