@@ -14,7 +14,7 @@ def test_thick_slab_is_flamants_half_plane():
     x = np.linspace(-4, 4, 17)
     got = slab_stress(x, [1.0, 2.0], 1e5)
     want = flamant_stress(x[None, :], np.array([[1.0], [2.0]]))
-    for g, w in zip(got, want):
+    for g, w in zip(got, want, strict=False):
         np.testing.assert_allclose(g, w, atol=2e-5)
     # Negative control: a slab twice as thick as the depth is not a half-plane.
     thin = slab_stress(x, [1.0], 2.0)
