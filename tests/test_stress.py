@@ -60,7 +60,7 @@ def test_layer_sums_of_the_stress_response_in_any_network():
 
 
 def test_lattice_line_response_is_the_hyperbolic_closure():
-    """At t0 the overload runs down the lattice lines: d sigma_xx / d sigma_zz = 1/3, d sigma_xz = +-d sigma_zz/sqrt 3."""
+    """At t0 the load runs down the lattice lines: d sigma_xx / d sigma_zz = 1/3, d sigma_xz = +-d sigma_zz/sqrt 3."""
     F, M = 2.0, 13
     P, R = hexagonal_packing(6, M, overload=F), hexagonal_packing(6, M, overload=0.0)
     d = grain_stress(uniform_forces(P) - uniform_forces(R))[:, 1:-1]
