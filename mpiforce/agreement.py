@@ -151,7 +151,7 @@ class Mailbox:
 
     def __init__(self, comm, tag: int):
         self.comm, self.tag = comm, tag
-        self._sends = []
+        self._sends: list = []
 
     def post(self, message, dest: int) -> None:
         """Send ``message`` to rank ``dest`` without waiting (completed sends are forgotten)."""

@@ -16,6 +16,8 @@ Dependency rule: ``mpiforce.errors`` only.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
+from typing import Any
 
 from .errors import SceneError
 
@@ -37,6 +39,8 @@ class _SignalHandlers:
     """Handlers ``_handle`` for the signals named in ``SIGNALS``; :meth:`restore` puts the previous ones back."""
 
     SIGNALS: tuple = ()
+    previous: dict  # signal number -> the handler it had before install()
+    _handle: Callable[[int, Any], None]  # defined by each subclass
 
     def install(self):
         import signal

@@ -147,6 +147,15 @@ class LatticeMembers:
     load_class: ClassVar[type] = Load
     network = None
 
+    if TYPE_CHECKING:  # supplied by each lattice's dataclass
+        kind: ClassVar[str]
+        layers: int
+        width: int
+
+        def size(self) -> PolytopeSize: ...
+
+        def grains(self) -> np.ndarray: ...
+
     @classmethod
     def from_parameters(cls, parameters: dict, read_file=None):
         return cls(**parameters)

@@ -223,5 +223,5 @@ def rectangular_packing(layers: int, width: int | None = None, *, overload: floa
     Shorthand for ``RectangularPacking(layers, width, mu, angle, floor, free_variable).polytope(Load(overload,
     pressure, gravity))``.  ``overload`` has no default, as in a scene (``load.overload``).
     """
-    return RectangularPacking(layers, width, mu, angle, floor, free_variable).polytope(
+    return RectangularPacking(layers, width, mu, angle, floor, free_variable).polytope(  # type: ignore[arg-type]
         Load(overload, pressure, gravity))

@@ -76,6 +76,7 @@ class JobStop:
         self.closed = True
         if self.comm.size == 1:
             return
+        assert self.mailbox is not None  # made whenever comm.size > 1
         senders = sum(self.comm.allgather(self.announced)) - int(self.announced)
         while self.heard < senders:
             self.mailbox.wait_one()

@@ -75,9 +75,10 @@ class RunProgress:
         self.every = log_interval() if every is None else every
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.bar = None
-        self.done = {}  # rank 0: (ensemble, chain) -> sweeps done, over all ranks
-        self.local = {}  # this rank's chains
+        self.done: dict = {}  # rank 0: (ensemble, chain) -> sweeps done, over all ranks
+        self.local: dict = {}  # this rank's chains
         self.mailbox = Mailbox(self.pcomm, _TAG) if self.pcomm is not None else None
+        self.finished: set  # rank 0: the ranks whose final message came in
         self.finished, self.last_sent, self.last_poll = set(), 0.0, 0.0
         self.total = self.start_n = 0
         self.burn_in = 0
@@ -194,6 +195,7 @@ class RunProgress:
             return
         if self.rank != 0:
             self._send(final=True)
+            assert self.mailbox is not None  # set whenever pcomm is
             self.mailbox.settle()
             return
         while True:
@@ -257,6 +259,7 @@ class RunProgress:
         return sum(self.done.values())
 
     def _send(self, final: bool) -> None:
+        assert self.mailbox is not None  # only called with more than one rank
         self.mailbox.post((final, dict(self.local)), dest=0)
 
     def _receive(self) -> None:

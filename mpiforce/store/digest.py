@@ -82,7 +82,7 @@ def digest_of_result(datasets, per_chain, root, groups, comm) -> str:
         if isinstance(value, PerRank):
             mine = _row_hashes(value.rows, value.shape)
             parts = comm.allgather(mine) if comm is not None and comm.size > 1 else [mine]
-            merged = {}
+            merged: dict = {}
             for part in parts:
                 merged.update(part)
             nan_row = _array_hash(np.full(value.shape[1:], np.nan))
