@@ -37,7 +37,8 @@ def periodic_polytope(self, load: Load) -> ForcePolytope:
     sums = self.lateral_force(load, grains=M)
     total = sum(sums.tolist())
     per_grain, w_rows = [], []
-    a_up = b_up = None
+    a_up: AffineLayer | None = None  # the layer above's a and b (from layer 1 on)
+    b_up: AffineLayer | None = None
     zero = AffineLayer.constant(np.zeros(M), d)
     cut = zero  # flat floor: sum over the layers above of h[i, j] + a[i, j+1] / 2, the forces crossing cut j
     for i in range(L):
@@ -46,6 +47,7 @@ def periodic_polytope(self, load: Load) -> ForcePolytope:
             W = AffineLayer.constant(load.top(M), d)
             aUR = bUL = zero
         else:
+            assert a_up is not None and b_up is not None
             aUR = a_up.shift(1)
             bUL = b_up
             W = (SQRT3 / 2) * (bUL + aUR)
@@ -92,7 +94,7 @@ def periodic_polytope(self, load: Load) -> ForcePolytope:
         t0 = np.repeat(self.lateral_force(load), nfree)[:d]
         return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
                              x=self.positions(), packing=self, load=load,
-                             W_from_slack=slack_map(*_W_from_forces(self, load), C, w0))
+                             W_from_slack=slack_map(*_W_from_forces(self, load), C, w0))  # type: ignore[call-arg]  # a pair
     exists = self.contacts().ravel()
     d0 = np.where(exists, d0, np.nan)
     A, b = sp.csc_array(D[exists]), d0[exists]

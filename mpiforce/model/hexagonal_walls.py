@@ -49,7 +49,8 @@ def walled_polytope(self, load: Load) -> ForcePolytope:
 
     per_grain, w_rows = [], []
     walls_above = [zero, zero]  # each wall's total over the even layers so far (rows 0 and M-1)
-    a_up = b_up = None
+    a_up: AffineLayer | None = None  # the layer above's a and b (from layer 1 on)
+    b_up: AffineLayer | None = None
     n = 0  # parameters numbered so far
     for i in range(L):
         even = i % 2 == 0
@@ -62,10 +63,12 @@ def walled_polytope(self, load: Load) -> ForcePolytope:
             W = AffineLayer.constant(load.top(M), d)
             aUR = bUL = zero
         elif even:  # upper-left (i-1, j-1), upper-right (i-1, j): none past the odd layer's ends
+            assert a_up is not None and b_up is not None
             bUL = b_up.take(np.arange(-1, M - 1))
             aUR = a_up.take(np.concatenate([np.arange(M - 1), [-1]]))
             W = (SQRT3 / 2) * (bUL + aUR)
         else:  # upper-left (i-1, j), upper-right (i-1, j+1)
+            assert a_up is not None and b_up is not None
             bUL = b_up.take(np.concatenate([np.arange(M - 1), [-1]]))
             aUR = a_up.take(np.concatenate([np.arange(1, M), [-1]]))
             W = (SQRT3 / 2) * (bUL + aUR)

@@ -72,7 +72,7 @@ def read_result(path) -> RunResult:
             result = RunResult(x=f["geometry/x"][()], z=f["geometry/z"][()],
                              recorded=f["geometry/recorded"][()] if "geometry/recorded" in f
                              else np.ones(len(f["geometry/z"]), bool),
-                             G=f["response/G"][()], G_err=f["response/G_err"][()], **ensembles,
+                             G=f["response/G"][()], G_err=f["response/G_err"][()], **ensembles,  # type: ignore[arg-type]  # keys: the ensemble fields
                              warnings=[] if warnings is None else ([warnings] if isinstance(warnings, str) else
                                                                    list(warnings)), network=network, **root)
         except (KeyError, ValueError, TypeError, OSError, AttributeError, IndexError) as exc:
@@ -116,7 +116,7 @@ def _inconsistency(r: RunResult) -> str | None:
             C, B, n = (np.shape(c.batch_mean) + (None, None, None))[:3] if np.ndim(c.batch_mean) == 3 else (0, 0, 0)
             if not C:
                 return f"chains/{ens_name}/batch_mean is not (chains, batches, grains)"
-            expect = {"sweeps_done": (C,), "batch_size": (C,), "trace_thin": (C,), "trace_draws": (C,),
+            expect: dict[str, tuple] = {"sweeps_done": (C,), "batch_size": (C,), "trace_thin": (C,), "trace_draws": (C,),
                       "batch_count": (C, B), "batch_m2": (C, B, n), "recorded_grains": (n,)}
             for key in _CHAIN_TABLES + _PER_CHAIN:
                 if np.asarray(getattr(c, key)).dtype.kind not in "fiu":
