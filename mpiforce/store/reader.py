@@ -116,7 +116,8 @@ def _inconsistency(r: RunResult) -> str | None:
             C, B, n = (np.shape(c.batch_mean) + (None, None, None))[:3] if np.ndim(c.batch_mean) == 3 else (0, 0, 0)
             if not C:
                 return f"chains/{ens_name}/batch_mean is not (chains, batches, grains)"
-            expect: dict[str, tuple] = {"sweeps_done": (C,), "batch_size": (C,), "trace_thin": (C,), "trace_draws": (C,),
+            expect: dict[str, tuple]  # name -> shape
+            expect = {"sweeps_done": (C,), "batch_size": (C,), "trace_thin": (C,), "trace_draws": (C,),
                       "batch_count": (C, B), "batch_m2": (C, B, n), "recorded_grains": (n,)}
             for key in _CHAIN_TABLES + _PER_CHAIN:
                 if np.asarray(getattr(c, key)).dtype.kind not in "fiu":
