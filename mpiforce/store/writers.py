@@ -20,6 +20,7 @@ agree through :mod:`mpiforce.agreement`.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -86,7 +87,7 @@ class GatherWriter(Writer):
             if isinstance(rows, PerRank):
                 parts = comm.gather(rows.rows, root=0) if size > 1 else [rows.rows]
                 if parts is not None:
-                    merged = {}
+                    merged: dict = {}
                     for part in parts:
                         merged.update(part)
                     rows = PerRank(rows.shape, merged).full()
@@ -129,11 +130,12 @@ class MpioWriter(Writer):
             comm = MPI.COMM_SELF
         shared(comm, lambda: files.check_space(path, contents.nbytes()) if comm.rank == 0 else None)
         datasets, per_chain = contents.datasets, contents.per_chain
-        reserved = {}
+        reserved: dict = {}
         shared(comm, lambda: reserved.update(tmp=reserve_partial(path)) if comm.rank == 0 else None)
         tmp = Path(comm.bcast(str(reserved.get("tmp")), root=0))  # one name, unique to rank 0's process
-        state = {"file": None}
-        handles, chain_sets = {}, {}
+        state: dict[str, Any] = {"file": None}
+        handles: dict = {}
+        chain_sets: dict = {}
 
         def open_file():
             state["file"] = h5py.File(tmp, "w", driver="mpio", comm=comm)
@@ -183,9 +185,9 @@ class MpioWriter(Writer):
                 pass
         if comm.rank == 0:
             tmp.unlink(missing_ok=True)
-        exc = OutputFileError(f"{path}: writing failed ({failure}); nothing was written")
-        exc.collective = True
-        raise exc
+        err = OutputFileError(f"{path}: writing failed ({failure}); nothing was written")
+        err.collective = True
+        raise err
 
 
 def _rows(value, rank: int) -> dict:
