@@ -137,6 +137,7 @@ class _Sampler:
     method = ""
     estimator = "point"
     options: ClassVar[tuple] = ()
+    kernel: ClassVar[int]  # each sampler's kernel number (mpiforce.kernels)
 
     def __init__(self, polytope):
         A = polytope.A
@@ -211,7 +212,7 @@ class CoordinateHitAndRun(_Sampler):
         Option("slow_lag", (int,), None, "the slow directions' lag in sweeps; by default burn_in // 400", low=1),
     )
 
-    def __init__(self, polytope, *, scan: str = options[0].default, overrelaxation: float = options[1].default,
+    def __init__(self, polytope, *, scan: str = options[0].default, overrelaxation: float = options[1].default,  # type: ignore[assignment]  # declared str, float
                  slow_directions: int | None = None, slow_lag: int | None = None):
         """``slow_directions`` and ``slow_lag`` are the chains' to use (:class:`~mpiforce.chains.ChainRunner`)."""
         super().__init__(polytope)
@@ -316,7 +317,7 @@ METHODS = tuple(SAMPLERS)
 DEFAULT_METHOD = CoordinateHitAndRun.method
 
 
-def sampler_class(method: str) -> type:
+def sampler_class(method: str) -> type[_Sampler]:
     """The sampler of ``method``, one of :data:`METHODS`."""
     if method not in SAMPLERS:
         raise ValueError(f"unknown sampler method {method!r}; choose one of {', '.join(METHODS)}")
@@ -331,7 +332,7 @@ def all_options() -> dict:
     dict
         ``{name: (Option, methods)}``.  Two samplers that share an option share its declaration.
     """
-    out = {}
+    out: dict = {}
     for method, cls in SAMPLERS.items():
         for option in cls.options:
             known, methods = out.get(option.name, (option, ()))
