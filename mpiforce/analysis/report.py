@@ -173,7 +173,7 @@ def _cell(value, spec, bad) -> str:
 def _html(report, figures, images, acf_notes) -> str:
     run = report.run
     warn = report.warnings
-    head = ("<tr><th>z</th><th>sum G</th><th>max G_err</th>" + "".join(f"<th>{html.escape(s.column)}</th>"
+    head = ("<tr><th>z</th><th>sum G</th><th>max G_err</th>" + "".join(f"<th>{html.escape(s.column)}</th>"  # type: ignore[arg-type]  # COLUMNS: each has one
                                                                       for s in COLUMNS)
             + "<th>dx +- error</th></tr>")
     body = "".join(

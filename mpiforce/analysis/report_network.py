@@ -47,7 +47,7 @@ def fig_network(run, key="f"):
         # along the normal by the sum of the radii: a periodic contact is drawn to its partner's image
         ends = np.stack([net.position[i], net.position[i] + np.asarray(net.normal)[:c] *
                          (net.radius[i] + net.radius[j])[:, None]], axis=1)
-        lines = LineCollection(ends, array=N, cmap="viridis", linewidths=0.5 + 4 * N / max(N.max(), 1e-300))
+        lines = LineCollection(ends, array=N, cmap="viridis", linewidths=0.5 + 4 * N / max(N.max(), 1e-300))  # type: ignore[arg-type]  # (n, 2, 2): n segments
         ax.add_collection(lines)
         fig.colorbar(lines, ax=ax, label="<N> (force), loaded ensemble")
         ax.set_title("mean normal force of every contact (loaded ensemble); width and colour by <N>")

@@ -151,6 +151,7 @@ def fig_maps(run):
     fig, axes = plt.subplots(rows, -(-len(panels) // rows), figsize=PAGE, squeeze=False)
     for ax, stat in zip(axes.ravel(), panels, strict=False):
         v = np.asarray(getattr(run.loaded, stat.dataset), dtype=float)
+        assert stat.criterion is not None  # a mapped statistic is judged
         limit = LIMITS[stat.criterion][0]
         if stat.units != "draws":
             _bricks(ax, run, v, stat.label, cmap="viridis_r", label=stat.label, norm=Normalize(*RHAT_SCALE),

@@ -221,7 +221,7 @@ def summary_text(run) -> str:
     lines = [f"mpiforce report: {scene_name(run)}", ""]
     lines += [f"{label:>17}: {value}" for label, value in identity(run)[1:]]
     lines += [f"{'verdict':>17}: {report.verdict[1]}"]
-    widths_ = [max(8, len(s.column)) for s in COLUMNS]
+    widths_ = [max(8, len(s.column)) for s in COLUMNS]  # type: ignore[arg-type]  # COLUMNS: each has a column
     lines += ["", f"{'z':>4} {'sum G':>9} {'max G_err':>10} "
               + " ".join(f"{s.column:>{w}}" for s, w in zip(COLUMNS, widths_, strict=False)) + f" {'dx +- error':>15}"]
     for r in report.rows:
