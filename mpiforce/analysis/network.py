@@ -15,7 +15,9 @@ Both are computed from the run file (:class:`~mpiforce.store.RunResult` with
   receives), so compression is positive; ``A_i = pi r_i^2``, the grain's own
   area (divide by the packing fraction for the continuum stress).  It is
   linear in the forces, so its mean is that of the mean forces, exact
-  from ``mean_f``.
+  from ``mean_f``; :func:`stress_mcse` gives its Monte Carlo standard error
+  by the same batch means as ``mcse_f``, applied to the map
+  (:func:`stress_map`) of every chain's per-batch mean forces.
 
 The force distribution of the frictionless force network ensemble falls
 faster than exponentially at large ``f`` (Snoeijer, Vlugt, van Hecke and
@@ -89,6 +91,88 @@ def force_distribution(run, ensemble: str = "loaded", bins: int = BINS, f_max: f
 def grain_stress(run, ensemble: str = "loaded") -> np.ndarray:
     """Mean coarse-grained stress of every grain from ``mean_f`` (compression positive); shape (n, 2, 2)."""
     return stress(run.network, run.ensembles[ensemble].mean_f)
+
+
+def stress_map(net, n_forces: int):
+    """The linear map from forces to every grain's ``(sxx, syy, sxy)``: a sparse matrix of shape (3 n, n_f).
+
+    Row ``3 g + k`` is component ``k`` of grain ``g``'s stress (:func:`grain_stress`; ``sxy`` is the
+    symmetric part, ``(sigma_xy + sigma_yx) / 2``); column ``q`` is force ``q`` of ``mean_f``'s order.
+    """
+    import scipy.sparse as sp
+    n = len(net.position)
+    c, K = len(net.contacts), len(net.contacts) + len(net.supports)
+    nrm = np.asarray(net.normal, float)
+    tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])
+    r = np.asarray(net.radius, float)
+    i, j = np.asarray(net.contacts).reshape(-1, 2).T
+    grains = [i, j, np.asarray(net.supports)]
+    sites = [np.arange(c), np.arange(c), c + np.arange(K - c)]
+    rows, colidx, vals = [], [], []
+    for g, k in zip(grains, sites):
+        lever = r[g, None] * nrm[k]  # r_ic, with the sign that makes the product compressive-positive
+        for q0, direction in ((0, nrm[k]), (K, tan[k])):
+            if q0 and n_forces < 2 * K:
+                continue
+            outer = lever[:, :, None] * direction[:, None, :] / (np.pi * r[g] ** 2)[:, None, None]
+            for comp, value in ((0, outer[:, 0, 0]), (1, outer[:, 1, 1]), (2, 0.5 * (outer[:, 0, 1] + outer[:, 1, 0]))):
+                rows.append(3 * g + comp)
+                colidx.append(q0 + k)
+                vals.append(value)
+    return sp.csr_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(colidx))), shape=(3 * n, n_forces))
+
+
+def stress_mcse(net, batches, force_cols) -> np.ndarray:
+    """Monte Carlo standard error of every grain's mean stress, shape (n, 3) (``sxx, syy, sxy``).
+
+    The batch-means estimator of ``mcse_f`` (:func:`~mpiforce.analysis.summarize_chains`) applied to the
+    stress: each chain's per-batch mean forces are mapped by :func:`stress_map` (the stress is linear in
+    the forces, so a batch's mean stress is the map of its mean forces), the asymptotic variance is
+    ``sum_b n_b (s_b - s)^2 / (B - 1)`` averaged over chains, and ``mcse^2`` is that over the draws.
+    NaN where a chain has one batch only.  (The run's ``mcse_f`` may also carry a floor from the
+    traces where batches are too short; this does not.)
+
+    Parameters
+    ----------
+    net : NetworkGeometry
+    batches : sequence of ``(count, mean)``
+        Every chain's used batches: counts (B,) and per-batch means (B, n_obs) of the recorded rows.
+    force_cols : ndarray of int, shape (n_f,)
+        The recorded column of every force, in ``mean_f``'s order.
+    """
+    n = len(net.position)
+    S = stress_map(net, len(force_cols))
+    sigma2, N, C = np.zeros(3 * n), 0, 0
+    for count, bmean in batches:
+        count = np.asarray(count, float)
+        if len(count) < 2:
+            return np.full((n, 3), np.nan)
+        s_b = (S @ np.asarray(bmean)[:, force_cols].T).T  # (B, 3n)
+        s = (count[:, None] * s_b).sum(axis=0) / count.sum()
+        sigma2 += (count[:, None] * (s_b - s) ** 2).sum(axis=0) / (len(count) - 1)
+        N += count.sum()
+        C += 1
+    if not C:
+        return np.full((n, 3), np.nan)
+    return np.sqrt(sigma2 / C / N).reshape(n, 3)
+
+
+def grain_stress_mcse(run, ensemble: str = "loaded") -> np.ndarray:
+    """:func:`stress_mcse` from a run file's chain tables (the batch summaries it stores), shape (n, 3).
+
+    Zero for an ensemble that was not sampled (a single point); works on run files written before
+    ``/ensembles/*/stress_mcse`` was stored.
+    """
+    ens = run.ensembles[ensemble]
+    n = len(run.network.position)
+    if ens.chains is None:
+        return np.zeros((n, 3))
+    rec = np.asarray(ens.chains.recorded_grains)
+    n_f = len(run.network.force)
+    force_cols = np.array([int(np.flatnonzero(rec == n + q)[0]) for q in range(n_f)])
+    counts, means = np.asarray(ens.chains.batch_count), np.asarray(ens.chains.batch_mean)
+    batches = [(cnt[cnt > 0], mean[cnt > 0]) for cnt, mean in zip(counts, means)]
+    return stress_mcse(run.network, batches, force_cols)
 
 
 def stress(net, mean_f) -> np.ndarray:

@@ -169,12 +169,19 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
 
 
 def _network_observables(geometry, results, pooled, packing) -> None:
-    """Each ensemble's grain stress (from ``mean_f``) and, where sampled, ``P(f / <f>)`` from the pooled traces."""
+    """Each ensemble's grain stress (from ``mean_f``) and its MCSE and, where sampled, ``P(f / <f>)`` from the pooled traces."""
     n, c = packing.width, len(packing.network.contacts)
     for e, ens in enumerate(results):
         s = network_analysis.stress(geometry, ens.mean_f)
         ens.stress = np.column_stack([s[:, 0, 0], s[:, 1, 1], 0.5 * (s[:, 0, 1] + s[:, 1, 0])])
         chains = pooled.chains[e] if e < len(pooled.chains) else []
+        if chains:
+            rows = np.asarray(packing.recorded_rows())
+            force_cols = np.searchsorted(rows, n + np.arange(packing.n_forces))
+            ens.stress_mcse = network_analysis.stress_mcse(geometry, [ch.batches.used()[:2] for ch in chains],
+                                                            force_cols)
+        else:  # exact (a single point): no error
+            ens.stress_mcse = np.zeros_like(ens.stress)
         draws = min((ch.trace.n_draws for ch in chains), default=0)
         if draws > 0 and c:
             rows = np.asarray(packing.recorded_rows())

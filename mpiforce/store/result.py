@@ -151,6 +151,7 @@ class EnsembleResult:
     P_f: np.ndarray | None = None
     P_f_err: np.ndarray | None = None
     stress: np.ndarray | None = None
+    stress_mcse: np.ndarray | None = None
 
 
 @dataclass
@@ -159,7 +160,8 @@ class NetworkGeometry:
 
     With it, each :class:`EnsembleResult` has ``mean_f`` and ``mcse_f``,
     shape (n_f,): every force in the order of ``force``; ``stress`` (n, 3),
-    the mean coarse-grained stress of every grain (``sxx, syy, sxy``); and,
+    the mean coarse-grained stress of every grain (``sxx, syy, sxy``), and
+    ``stress_mcse`` its MCSE; and,
     where sampled, ``P_f`` and ``P_f_err`` (bins,), the distribution of
     ``f / <f>`` over the grain-grain normal forces on bins centred at ``f_bin``
     (``mpiforce.analysis.network``).
@@ -351,6 +353,9 @@ _DATASET_META = {
                                   "sqrt(chains)", ("f_bin",)),
     "/ensembles/*/stress": ("force / length", "mean coarse-grained stress of grain j, (1 / pi r^2) sum_c r_c (x) "
                                               "f_c, compression positive (from mean_f)", ("j", "stress_component")),
+    "/ensembles/*/stress_mcse": ("force / length", "Monte Carlo standard error of stress (batch means of the stress "
+                                                   "of each batch's mean forces, pooled over chains)",
+                                 ("j", "stress_component")),
     "/ensembles/*/mcse_f": ("force", "Monte Carlo standard error of mean_f (batch means, pooled over chains)",
                             ("force",)),
 }
@@ -433,7 +438,7 @@ def _layout(result: RunResult):
         g = f"/ensembles/{name}"
         for key in _ESTIMATES:
             datasets[f"{g}/{key}"] = getattr(ens, key)
-        for key in ("mean_f", "mcse_f", "P_f", "P_f_err", "stress"):
+        for key in ("mean_f", "mcse_f", "P_f", "P_f_err", "stress", "stress_mcse"):
             if getattr(ens, key) is not None:
                 datasets[f"{g}/{key}"] = getattr(ens, key)
         attrs = {"sampled": ens.sampled, "draws": ens.draws}
@@ -909,7 +914,7 @@ def _inconsistency(r: RunResult) -> str | None:
 def _read_ensemble(f, name) -> EnsembleResult:
     g = f[f"ensembles/{name}"]
     values = {key: g[key][()] for key in _ESTIMATES}
-    values.update({key: g[key][()] for key in _DIAGNOSTICS + ("mean_f", "mcse_f", "P_f", "P_f_err", "stress")
+    values.update({key: g[key][()] for key in _DIAGNOSTICS + ("mean_f", "mcse_f", "P_f", "P_f_err", "stress", "stress_mcse")
                    if key in g})
     attrs = {k: _plain(v) for k, v in g.attrs.items()}
     info = None
