@@ -93,15 +93,27 @@ def network(x, r, width, k, g, mass):
                 supports=sup, support_normal=np.tile([0.0, 1.0], (len(sup), 1)), external=external)
 
 
-def loaded_grain(arrays) -> int:
-    """The highest grain in the middle third of the box that touches no wall and rests on two or more grains."""
+def loaded_grain(arrays, overload: float) -> int:
+    """The highest grain in the middle third of the box that touches no wall, rests on two or more grains and can
+    take ``overload`` downward in the frictionless ensemble (some frictionless grains cannot: their contacts
+    below do not span the vertical, and the ensemble of the loaded packing is empty)."""
+    from mpiforce.errors import ParameterError
+    from mpiforce.model import NetworkLoad, network_packing
     x, y = arrays["position"].T
     lo, hi = np.quantile(x, [1 / 3, 2 / 3])
     i, j = arrays["contacts"].T
     below = np.zeros(len(x), int)
     np.add.at(below, np.where(y[i] < y[j], j, i), 1)  # the upper grain of each contact rests on the lower one
     ok = (x > lo) & (x < hi) & (arrays["external"][:, 0] == 0) & (below >= 2)
-    return int(np.flatnonzero(ok)[np.argmax(y[ok])])
+    packing = network_packing(arrays, mu=0.0)
+    candidates = np.flatnonzero(ok)
+    for g in candidates[np.argsort(-y[candidates])]:
+        try:
+            packing.polytope(NetworkLoad(overload, int(g)))
+        except ParameterError:
+            continue
+        return int(g)
+    raise SystemExit("no grain in the middle third can take the overload: try another --seed")
 
 
 def main(argv=None):
@@ -131,11 +143,12 @@ def main(argv=None):
     write_network_file(args.output, arrays)
     c, s = len(arrays["contacts"]), len(arrays["supports"])
     m = len(arrays["position"])
-    grain = loaded_grain(arrays)
+    grain = loaded_grain(arrays, args.gravity * np.pi * 0.7 ** 2)
     print(f"{args.output}: {m} grains ({n - m} without contacts dropped), {c} contacts, {s} floor supports, "
           f"box width {width}, {rows} starting rows, FIRE {steps} steps; mean contacts per grain "
           f"{(2 * c + s) / m:.3f} (frictionless: d = {c + s - 2 * m} if the equations are independent); "
-          f"top-centre grain {grain} at {arrays['position'][grain].round(3).tolist()}")
+          f"top-centre grain {grain} at {arrays['position'][grain].round(3).tolist()} (the highest that can take "
+          f"the weight of a large disk, {args.gravity * np.pi * 0.49:.4g}, frictionless)")
 
 
 if __name__ == "__main__":

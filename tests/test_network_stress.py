@@ -91,3 +91,45 @@ def test_the_run_file_stores_the_stress_mcse(comm, tmp_path):
         assert ens.stress_mcse.shape == ens.stress.shape == (6, 3)
         assert (ens.stress_mcse[:, 1] > 0).any()
         np.testing.assert_allclose(grain_stress_mcse(r, name), ens.stress_mcse, rtol=1e-10)
+
+
+# -- the CSV contact list: one line per malformed input ------------------------------------------------------
+
+GOOD_CSV = ["kind,i,j,nx,ny", "grain,0,,0.0,0.0", "grain,1,,1.0,0.0", "radius,0,,0.5,", "radius,1,,0.5,",
+            "external,1,,0.0,-1.0", "contact,0,1,,", "support,0,,1.0,0.0", "support,1,,0.0,1.0"]
+
+
+@pytest.mark.parametrize("change,match", [
+    (("grain,1,,2.0,0.0",), ":10: a second grain row for grain 1"),
+    (("radius,1,,0.6,",), ":10: a second radius row for grain 1"),
+    (("external,1,,0.0,-2.0",), ":10: a second external row for grain 1"),
+    (("contact,0,,,",), ":10: this contact row needs j"),
+    (("support,,,0.0,1.0",), ":10: this support row needs i"),
+    (("external,0,,1.0,",), ":10: this external row needs nx, ny"),
+    (("wall,0,,1.0,0.0",), ":10: unknown kind 'wall'"),
+    (("contact,0,1",), ":10: expected 5 fields"),
+    (("contact,0,x,,",), ":10: i, j must be integers"),
+    (("grain,3,,5.0,0.0", "radius,3,,0.5,"), "number the grains 0..n-1"),
+    (("radius,7,,0.5,",), "names grain 7, which has no grain row"),
+    (("grain,2,,5.0,0.0",), "grain 2 has no radius row"),
+    (("grain,2,,,",), ":10: this grain row needs nx, ny"),
+    (("periodic_x,,,4.0,", "periodic_x,,,5.0,"), ":11: a second periodic_x row"),
+])
+def test_malformed_csv_rows_are_refused_with_their_line(tmp_path, change, match):
+    from mpiforce import SceneError
+    from mpiforce.store import read_network_file
+    path = tmp_path / "net.csv"
+    path.write_text("\n".join(GOOD_CSV + list(change)) + "\n")
+    with pytest.raises(SceneError) as exc:
+        read_network_file(path)
+    text = str(exc.value)
+    assert match in text and "\n" not in text
+
+
+def test_a_wellformed_csv_is_a_network(tmp_path):
+    from mpiforce.model import Network
+    from mpiforce.store import read_network_file
+    path = tmp_path / "net.csv"
+    path.write_text("\n".join(GOOD_CSV + ["periodic_x,,,4.0,"]) + "\n")
+    net = Network.from_arrays(read_network_file(path))
+    assert net.n_grains == 2 and net.periodic_x == 4.0 and net.external[1, 1] == -1.0

@@ -12,7 +12,8 @@ checks (:class:`~mpiforce.model.network.Network`):
   ``nx``), ``external`` (``i``, force ``nx, ny``), ``contact`` (pair ``i, j``),
   ``support`` (grain ``i``, inward normal ``nx, ny``), ``periodic_x`` (box
   width in ``nx``).  Lines starting with ``#`` and a header line starting with
-  ``kind`` are skipped.
+  ``kind`` are skipped.  Every grain needs a grain and a radius row (at most one
+  of each, and of external); a malformed row is refused with its line number.
 
 Dependency rule: numpy, h5py and ``mpiforce.errors``.
 """
@@ -85,22 +86,30 @@ def _read_csv(path: Path) -> dict:
             b = float(parts[4]) if parts[4] else 0.0
         except ValueError:
             raise SceneError(f"{path}:{number}: i, j must be integers and nx, ny numbers: {line!r}") from None
-        if kind == "grain":
-            grains[i] = (a, b)
-        elif kind == "radius":
-            radius[i] = a
-        elif kind == "external":
-            external[i] = (a, b)
+        needs = {"grain": "i", "radius": "i", "external": "i", "contact": "ij", "support": "i", "periodic_x": ""}
+        if kind not in needs:
+            raise SceneError(f"{path}:{number}: unknown kind {parts[0]!r} (grain, radius, external, contact, "
+                             "support, periodic_x)")
+        for field, value in (("i", parts[1]), ("j", parts[2])):
+            if field in needs[kind] and not value:
+                raise SceneError(f"{path}:{number}: this {kind} row needs {field}: {line!r}")
+        if kind in ("grain", "radius", "external"):
+            table = {"grain": grains, "radius": radius, "external": external}[kind]
+            if i in table:
+                raise SceneError(f"{path}:{number}: a second {kind} row for grain {i}")
+            if not (parts[3] and (kind == "radius" or parts[4])):
+                raise SceneError(f"{path}:{number}: this {kind} row needs {'nx' if kind == 'radius' else 'nx, ny'}: "
+                                 f"{line!r}")
+            table[i] = a if kind == "radius" else (a, b)
         elif kind == "contact":
             contacts.append((i, j))
         elif kind == "support":
             supports.append(i)
             normals.append((a, b))
-        elif kind == "periodic_x":
-            periodic = a
         else:
-            raise SceneError(f"{path}:{number}: unknown kind {parts[0]!r} (grain, radius, external, contact, "
-                             "support, periodic_x)")
+            if periodic is not None:
+                raise SceneError(f"{path}:{number}: a second periodic_x row")
+            periodic = a
     n = len(grains)
     if sorted(grains) != list(range(n)):
         raise SceneError(f"{path}: the grain rows must number the grains 0..n-1, each once")
@@ -108,6 +117,9 @@ def _read_csv(path: Path) -> dict:
         extra = sorted(set(table) - set(grains))
         if extra:
             raise SceneError(f"{path}: a {name} row names grain {extra[0]}, which has no grain row")
+    missing = sorted(set(grains) - set(radius))
+    if missing:
+        raise SceneError(f"{path}: grain {missing[0]} has no radius row (every grain needs one)")
     out = {
         "position": np.array([grains[g] for g in range(n)], float).reshape(n, 2),
         "radius": np.array([radius.get(g, np.nan) for g in range(n)], float),
