@@ -41,7 +41,8 @@ def _at(run, grid, pick) -> str:
 
 
 def run_numbers(run) -> RunNumbers:
-    """The worst R-hat (split and rank), smallest bulk ESS and worst ``G_err`` (depth 2 and below) of a run."""
+    """The worst R-hat (split and rank), smallest bulk ESS and worst ``G_err`` (depth 2 and below; every grain of a
+    network, as its target run judges) of a run."""
     sampled = [e for e in run.ensembles.values() if e.sampled]
     rhats = [g for e in sampled for g in (e.rhat_W, e.rhat_rank_W) if g is not None]
     bulk = [e.ess_bulk_W for e in sampled if e.ess_bulk_W is not None]
@@ -53,7 +54,8 @@ def run_numbers(run) -> RunNumbers:
     if min_bulk is not None:
         where["ess"] = next(_at(run, g, np.nanargmin) for g in bulk if finite_min(g) == min_bulk)
     deep = np.asarray(run.G_err, dtype=float).copy()
-    deep[np.asarray(run.z) < 2] = np.nan
+    if getattr(run, "network", None) is None:  # a lattice's depth 1 is the load itself; a network's grains all count
+        deep[np.asarray(run.z) < 2] = np.nan
     worst_err = finite_max(deep)
     if worst_err is not None:
         where["err"] = _at(run, deep, np.nanargmax)
