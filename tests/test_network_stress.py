@@ -75,6 +75,7 @@ def test_sampled_stress_is_exact_within_its_mcse(name):
 
 def test_the_run_file_stores_the_stress_mcse(comm, tmp_path):
     from conftest import scene_text
+
     from mpiforce import read_result
     from mpiforce.cli import main
     from mpiforce.store import write_network_file
