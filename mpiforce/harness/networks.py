@@ -2,7 +2,8 @@
 
 Each function returns the ``{name: array}`` mapping of a network file
 (docs/networks.md), ready for :func:`~mpiforce.store.write_network_file`
-or :func:`~mpiforce.model.network_packing`.
+or :func:`~mpiforce.model.network_packing` (:func:`hexagonal_walled_network`
+also returns where each force and grain sits in the hexagonal kind).
 """
 
 from __future__ import annotations
