@@ -30,7 +30,7 @@ _CHAIN_TABLES = ("sweeps_done", "batch_count", "batch_mean", "batch_m2", "batch_
                  "recorded_grains")
 _PER_CHAIN = ("trace", "final_t")
 # A network run's per-ensemble datasets beside the statistics (docs/networks.md).
-_NETWORK_ESTIMATES = ("mean_f", "mcse_f", "P_f", "P_f_err", "stress")
+_NETWORK_ESTIMATES = ("mean_f", "mcse_f", "P_f", "P_f_err", "stress", "stress_mcse")
 _REQUIRED = ("response/G", "response/G_err", "geometry/x", "geometry/z") + tuple(
     f"ensembles/{name}/{s.dataset}" for name in ENSEMBLES for s in ESTIMATES if s.required)
 
@@ -107,6 +107,9 @@ _DATASET_META = {
                                   "sqrt(chains)", ("f_bin",)),
     "/ensembles/*/stress": ("force / length", "mean coarse-grained stress of grain j, (1 / pi r^2) sum_c r_c (x) "
                                               "f_c, compression positive (from mean_f)", ("j", "stress_component")),
+    "/ensembles/*/stress_mcse": ("force / length", "Monte Carlo standard error of stress (batch means of the stress "
+                                                   "of each batch's mean forces, pooled over chains)",
+                                 ("j", "stress_component")),
     "/ensembles/*/mcse_f": ("force", "Monte Carlo standard error of mean_f (batch means, pooled over chains)",
                             ("force",)),
 }

@@ -137,6 +137,7 @@ class EnsembleResult:
     P_f: np.ndarray | None = None
     P_f_err: np.ndarray | None = None
     stress: np.ndarray | None = None
+    stress_mcse: np.ndarray | None = None
 
 
 @dataclass
@@ -145,7 +146,8 @@ class NetworkGeometry:
 
     With it, each :class:`EnsembleResult` has ``mean_f`` and ``mcse_f``,
     shape (n_f,): every force in the order of ``force``; ``stress`` (n, 3),
-    the mean coarse-grained stress of every grain (``sxx, syy, sxy``); and,
+    the mean coarse-grained stress of every grain (``sxx, syy, sxy``), and
+    ``stress_mcse`` its MCSE; and,
     where sampled, ``P_f`` and ``P_f_err`` (bins,), the distribution of
     ``f / <f>`` over the grain-grain normal forces on bins centred at ``f_bin``
     (``mpiforce.analysis.network``).
