@@ -23,7 +23,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from .chains import METHODS, SCANS, ChainSettings
+from .chains import METHODS, SCANS, STARTS, ChainSettings
 from .errors import SceneError
 from .model import PACKINGS, HexagonalPacking, Load, RectangularPacking
 
@@ -72,6 +72,7 @@ SCHEMA = {
         "overrelaxation": (_NUM, _model_default(ChainSettings, "overrelaxation")),
         "slow_directions": ((int,), None),  # by packing (mpiforce.run.plan.SLOW_DIRECTIONS), filled in by the plan
         "slow_lag": ((int,), _model_default(ChainSettings, "slow_lag")),
+        "start": ((str,), _model_default(ChainSettings, "start")),
         "target_G_err": (_NUM, None),
         "max_sweeps": ((int,), None),
     },
@@ -97,7 +98,8 @@ BASELINES = ("auto", "sampled")
 WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
-LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs"}
+LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
+              "sampler.start": "interior"}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.
 QUIET_KEYS = {"packing.floor": "pegs"}
@@ -339,6 +341,7 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
             raise SceneError(f"{key} must be >= {low}, got {values[key]}")
     _check_choice("sampler.method", values["sampler.method"], METHODS)
     _check_choice("sampler.scan", values["sampler.scan"], SCANS)
+    _check_choice("sampler.start", values["sampler.start"], STARTS)
     for key in ("sampler.scan", "sampler.overrelaxation", "sampler.slow_directions", "sampler.slow_lag"):
         if key in flat and values["sampler.method"] != "coordinate-hit-and-run":
             raise SceneError(f"{key} applies to coordinate-hit-and-run only")

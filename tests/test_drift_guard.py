@@ -1,8 +1,11 @@
 """The guard against a run still moving away from its start (``criteria.drift_warnings``, issue 26).
 
-A short run from the package's start ``t0`` must warn; a converged small run
-(its negative control) must not.  On synthetic traces: a drift that split
-R-hat lets pass is still caught, and stationary draws are not flagged.
+A short run must warn, from the dispersed starts (the default) and from the
+common interior start ``t0``; a converged small run (its negative control)
+must not.  On synthetic traces: a drift that split R-hat lets pass is still
+caught; chains coming in from different sides are caught when each is
+compared with its own start (and, the negative control, not when their
+moves are simply averaged); stationary draws are not flagged.
 """
 
 import numpy as np
@@ -30,12 +33,13 @@ def _moving(r):
     return [w for w in r.warnings if "W still moving" in w]
 
 
-def test_a_short_run_from_t0_warns(tmp_path):
-    # L = 10, F = 10: t0 puts the whole overload on the lattice lines; 100 sweeps, no burn-in.
-    r = _run(tmp_path, "short", layers=10, overload=10.0, sweeps=100, burn_in=0, seed=1)
+@pytest.mark.parametrize("start", ["dispersed", "interior"])
+def test_a_short_run_warns(tmp_path, start):
+    # L = 10, F = 10, 100 sweeps, no burn-in; t0 puts the whole overload on the lattice lines.
+    r = _run(tmp_path, f"short-{start}", layers=10, overload=10.0, sweeps=100, burn_in=0, seed=1, start=start)
     moving = _moving(r)
     assert len(moving) == 1 and moving[0].startswith("loaded:")
-    assert "away from the chains' start" in moving[0]
+    assert "away from the chains' starts" in moving[0]
 
 
 def test_a_converged_run_does_not_warn(tmp_path):
@@ -58,6 +62,30 @@ def test_a_drift_that_split_rhat_passes_is_caught():
     z, _ = drift_z(traces)
     assert np.median(np.abs(z)) > DRIFT_LIMIT
     assert len(drift_warnings("loaded", traces, start=np.full(50, -1.0))) == 1
+
+
+def _coming_in(seed=0, chains=4, draws=1024, n_obs=50, tau=400.0, height=1.5):
+    """Chains relaxing (time constant ``tau`` draws) from starts at +-height, alternately, and their starts."""
+    rng = np.random.default_rng(seed)
+    side = np.where(np.arange(chains) % 2 == 0, 1.0, -1.0)[:, None, None]
+    relax = height * side * np.exp(-np.arange(draws) / tau)[None, :, None]
+    start = np.broadcast_to(height * side[:, 0], (chains, n_obs))
+    return rng.standard_normal((chains, draws, n_obs)) + relax, start
+
+
+def test_chains_coming_in_from_different_sides_are_caught_against_their_own_starts():
+    traces, start = _coming_in()
+    assert len(drift_warnings("loaded", traces, start=start)) == 1
+    # Negative control: their moves averaged without their starts cancel, and nothing is seen.
+    assert drift_warnings("loaded", traces) == []
+    assert np.sqrt(np.nanmean(drift_z(traces)[0] ** 2)) < 2
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_stationary_draws_from_dispersed_starts_are_not_flagged(seed):
+    _, start = _coming_in(seed)
+    traces = _synthetic(0.0, seed=seed, draws=1024)
+    assert drift_warnings("loaded", traces, start=start) == []
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -197,3 +197,20 @@ def test_slow_directions_are_the_slow_mode_of_a_known_process():
     U = slow_directions(x @ mix.T, lag=10, n_directions=1)
     assert U.shape == (1, 2) and abs(abs(U[0] @ mix[:, 0]) - 1) < 0.05
     assert slow_directions(x[:10], lag=2, n_directions=1).shape == (0, 2)  # too short: none
+
+
+def test_slow_directions_from_a_pilot_of_too_few_timescales_are_refused():
+    """The slow AR(1) mode (timescale 100 steps) is kept from 4,000 steps (40 timescales), refused from 1,000 (10).
+
+    Negative control: with the timescale check off, the 1,000-step pilot gives a direction.
+    """
+    from mpiforce.chains.directions import MIN_PILOT_TIMESCALES, slow_directions
+    assert MIN_PILOT_TIMESCALES == 20
+    rng = np.random.default_rng(1)
+    n = 4000
+    x = np.zeros((n, 2))
+    for k in range(1, n):
+        x[k] = np.array([0.99, 0.2]) * x[k - 1] + rng.standard_normal(2)
+    assert slow_directions(x, lag=10, n_directions=1).shape == (1, 2)
+    assert slow_directions(x[:1000], lag=10, n_directions=1).shape == (0, 2)
+    assert slow_directions(x[:1000], lag=10, n_directions=1, min_timescales=0).shape == (1, 2)

@@ -16,8 +16,11 @@ and the red cells of the report all use these thresholds and functions.
   warned about on its own, since it names a different failure;
 - a run still moving away from its start (:func:`drift_warnings`): the
   first and last thirds of the recorded traces disagree by more than
-  :data:`DRIFT_LIMIT` standard errors at some grain, whatever R-hat says.  All chains start at the same point, so they can
-  drift together while agreeing with each other.
+  :data:`DRIFT_LIMIT` standard errors at some grain, whatever R-hat says.
+  Each chain's move is counted from its own start towards the ensemble, so
+  chains from a common start that drift together while agreeing with each
+  other are caught, and so are chains from dispersed starts that are still
+  coming in from different sides.
 
 One verdict (:func:`verdict`) ends every run, heads the report and decides
 ``--require-converged``: *converged* when every R-hat is at most
@@ -45,7 +48,8 @@ TARGET_MIN_ESS = 400  # the smallest bulk ESS of a converged run (target or not)
 WARN_MIN_ESS = 100
 # Warnings that say something about a run without saying it has not converged (prefixes).
 SINGLE_POINT_NOTE = "mu = 0: the ensemble is a single point"
-NOTES = (SINGLE_POINT_NOTE,)
+LEARNING_NOTE = "fewer slow directions learned than asked"
+NOTES = (SINGLE_POINT_NOTE, LEARNING_NOTE)
 DRIFT_LIMIT = 5.0
 DRIFT_BATCHES = 8  # batches per third and chain, for the thirds' standard errors
 DRIFT_MIN_DRAWS = 6 * DRIFT_BATCHES  # trace draws per chain below which the thirds are too short to compare
@@ -114,6 +118,42 @@ def ensemble_warnings(name: str, rhats: list, ess, ess_bulk=None, rhat_tail=None
         out.append(f"{name}: smallest bulk ESS {bulk:.0f} < {WARN_MIN_ESS} (arviz, of {trace_draws} trace draws): "
                    "too few independent draws to confirm convergence")
     return out
+
+
+def learning_note(name: str, asked: int, learned, pilot_sweeps: int, min_timescales: float,
+                  min_draws: int) -> list[str]:
+    """A note (:data:`LEARNING_NOTE`) on the chains that learned fewer slow directions than asked; empty if none.
+
+    A chain keeps only the directions its burn-in's pilot resolves
+    (``mpiforce.chains.directions.slow_directions``); the others would be
+    noise.  Its recorded sweeps are then those of a sampler with fewer
+    directions, which keep the uniform measure: the run's convergence is
+    judged by its R-hat and ESS as always, so this is a note, not a reason to
+    distrust the result.
+
+    Parameters
+    ----------
+    name : str
+        ``"loaded"`` or ``"reference"``.
+    asked : int
+        ``sampler.slow_directions`` of the run.
+    learned : sequence of int
+        Directions each chain past its burn-in learned.
+    pilot_sweeps : int
+        Sweeps of the pilot (the second half of burn-in).
+    min_timescales : float
+        Implied timescales a pilot must span for a direction to be kept.
+    min_draws : int
+        Pilot draws below which no direction is kept.
+    """
+    learned = list(learned)
+    short = [k for k in learned if k < asked]
+    if not short:
+        return []
+    return [f"{LEARNING_NOTE} ({name}: {len(short)} of {len(learned)} chains, as few as {min(short)} of {asked}): "
+            f"their pilot of {pilot_sweeps} sweeps (the second half of burn-in) spans fewer than {min_timescales:g} "
+            f"of the missing directions' implied timescales (or holds fewer than {min_draws} draws), so they would "
+            "be noise; the draws are uniform all the same, and a longer sampler.burn_in learns them"]
 
 
 # A checked point outside the polytope by more than this (relative to its constraint's scale: -s / (|b| + |A| |t|))
@@ -303,11 +343,12 @@ def verdict(worst_rhat, min_bulk_ess, worst_err=None, target=None, warnings=(), 
     if not everything:
         return Verdict(True, limits=limits)
     return Verdict(False, everything[0], len(everything) - 1, limits)
-def drift_z(traces, n_batches: int = DRIFT_BATCHES):
+def drift_z(traces, n_batches: int = DRIFT_BATCHES, signs=None):
     """How far the last third of the traces has moved from the first third, in standard errors.
 
     For every observable, ``D`` is the mean over chains of (mean of the last
-    third of the chain's draws minus mean of its first third).  Each third
+    third of the chain's draws minus mean of its first third), each chain's
+    difference multiplied by its ``signs`` where they are given.  Each third
     of each chain is cut into ``n_batches`` batches; the variance of a
     batch mean, pooled over chains and both thirds (``C * 2 * (n_batches
     - 1)`` degrees of freedom), gives ``var(D) = 2 s^2 / (n_batches C)``.
@@ -319,6 +360,12 @@ def drift_z(traces, n_batches: int = DRIFT_BATCHES):
     traces : ndarray, shape (chain, draw, n_obs)
         Evenly thinned draws of the recorded sweeps, in order.
     n_batches : int
+    signs : ndarray, shape (chain, n_obs), optional
+        +1 or -1 (0: leave the chain out of ``D``) for each chain and
+        observable: the direction in which a move counts as positive.
+        Chains from different starts move in different directions while they
+        forget them; signed by their own start, their moves add up instead of
+        cancelling (:func:`drift_warnings`).
 
     Returns
     -------
@@ -334,7 +381,10 @@ def drift_z(traces, n_batches: int = DRIFT_BATCHES):
     n = (N // 3) // n_batches * n_batches
     first = traces[:, :n].reshape(C, n_batches, n // n_batches, n_obs).mean(axis=2)
     last = traces[:, N - n:].reshape(C, n_batches, n // n_batches, n_obs).mean(axis=2)
-    D = (last.mean(axis=1) - first.mean(axis=1)).mean(axis=0)
+    diff = last.mean(axis=1) - first.mean(axis=1)
+    if signs is not None:
+        diff = diff * np.broadcast_to(np.asarray(signs, dtype=float), diff.shape)
+    D = diff.mean(axis=0)
     s2 = (((first - first.mean(axis=1, keepdims=True)) ** 2).sum(axis=(0, 1))
           + ((last - last.mean(axis=1, keepdims=True)) ** 2).sum(axis=(0, 1))) / (C * 2 * (n_batches - 1))
     err = np.sqrt(2 * s2 / (n_batches * C))
@@ -349,7 +399,12 @@ def drift_warnings(name: str, traces, start=None, labels=None) -> list[str]:
     Warns when some observable's :func:`drift_z` exceeds :data:`DRIFT_LIMIT`
     in size: between the first and the last third the mean has moved by
     more than its errors allow, so the chains have not yet forgotten their
-    common start (the burn-in or the run is too short).  The limit is a
+    starts (the burn-in or the run is too short).  With ``start`` given,
+    each chain's move is signed by the way from its own start to the
+    ensemble's mean (the mean of all the traces), positive away from its
+    start: chains that start apart and come in from different sides then
+    add up instead of cancelling, and a common start gives the unsigned
+    test (the same sign for every chain).  The limit is a
     many-grain one: with ``C * 2 * (DRIFT_BATCHES - 1)`` = 56 degrees of
     freedom (4 chains), a chance excursion beyond 5 has a probability of
     about 1e-5 per grain.
@@ -359,13 +414,21 @@ def drift_warnings(name: str, traces, start=None, labels=None) -> list[str]:
     name : str
         ``"loaded"`` or ``"reference"``.
     traces : ndarray, shape (chain, draw, n_obs)
-    start : ndarray, shape (n_obs,), optional
-        The observables at the chains' starting point: the warning then
-        says how many of the moving ones move away from it.
+    start : ndarray, shape (n_obs,) or (chain, n_obs), optional
+        The observables at the chains' starting points (one row a chain,
+        or one row for a common start): the moves are signed by them, and
+        the warning says how many of the moving grains move away from them.
     labels : list of str, optional
         A name for each observable, for the worst one.
     """
-    z, D = drift_z(traces)
+    traces = np.asarray(traces, dtype=float)
+    signs = None
+    if traces.ndim != 3 or traces.shape[1] < max(DRIFT_MIN_DRAWS, 6 * DRIFT_BATCHES):  # as drift_z: too short
+        return []
+    if start is not None:
+        start = np.broadcast_to(np.asarray(start, dtype=float), (traces.shape[0], traces.shape[2]))
+        signs = np.sign(traces.mean(axis=(0, 1)) - start)  # from each chain's start towards the ensemble
+    z, D = drift_z(traces, signs=signs)
     if z is None:
         return []
     use = ~np.isnan(z)
@@ -381,8 +444,6 @@ def drift_warnings(name: str, traces, start=None, labels=None) -> list[str]:
             f"{size[k]:.1f} standard errors at {worst} (> {DRIFT_LIMIT:g}; {int(moving.sum())} of "
             f"{int(use.sum())} grains beyond 3)")
     if start is not None:
-        traces = np.asarray(traces, dtype=float)
-        first = traces[:, :traces.shape[1] // 3].mean(axis=(0, 1))
-        away = moving & (np.sign(D) == np.sign(first - np.asarray(start, dtype=float)))
-        line += f", {int(away.sum())} of those moving away from the chains' start"
+        away = moving & (z > 0)
+        line += f", {int(away.sum())} of those moving away from the chains' starts (each chain from its own)"
     return [line + ": the chains have not forgotten their start; burn in and run longer, whatever R-hat says"]

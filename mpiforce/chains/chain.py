@@ -23,6 +23,7 @@ from .accumulate import BatchWelford, ThinnedTrace
 from .directions import slow_directions
 from ..kernels import Recorder
 from .samplers import ChainState, make_sampler
+from .starts import start_point
 
 ENSEMBLES = ("loaded", "reference")
 
@@ -55,8 +56,12 @@ class ChainSettings:
     from the second half of burn-in (:mod:`~mpiforce.chains.directions`),
     with lag ``slow_lag`` sweeps (default ``burn_in // 400``, at least one
     pilot draw); one chord along each after every recorded sweep.  0 (the
-    default here) turns them off; a burn-in too short for a pilot of 64
-    draws learns none.  A scene's default depends on its packing
+    default here) turns them off.  A chain keeps only the directions whose
+    implied timescale its pilot spans at least 20 times, in at least 64
+    draws (:func:`~mpiforce.chains.directions.slow_directions`): from a
+    shorter pilot they are noise that costs a dense chord per sweep
+    (measured: studies/results/speed_slow_directions.md), so a short
+    burn-in learns fewer or none, and the run's warnings say so.  A scene's default depends on its packing
     (``mpiforce.run.plan.SLOW_DIRECTIONS``).
     """
 
@@ -71,6 +76,7 @@ class ChainSettings:
     overrelaxation: float = 0.95
     slow_directions: int = 0
     slow_lag: int | None = None
+    start: str = "dispersed"
 
     @property
     def pilot_start(self) -> int:
@@ -114,14 +120,19 @@ class Chain:
         Thinned points ``t`` of the second half of burn-in, from which the slow
         directions are learned; None when there is none (other methods,
         ``slow_directions = 0``, or once the directions are learned).
+    start_W : ndarray, shape (n_obs,) or None
+        The recorded ``W`` at the chain's starting point (the drift guard
+        compares each chain with its own start); None for a chain restored
+        from a checkpoint written before it was kept.
     resume_point : dict or None
         :meth:`to_arrays` of the chain at the start of the last block, where
         :meth:`ChainRunner.advance` ended that block early at its ``until``;
         the checkpoint to continue from (None: the chain's state itself).
     """
 
-    def __init__(self, index, ensemble, state, n_obs, settings):
+    def __init__(self, index, ensemble, state, n_obs, settings, start_W=None):
         self.index, self.ensemble, self.state = index, ensemble, state
+        self.start_W = start_W
         self.batches = BatchWelford(n_obs, 2 * settings.n_batches)
         self.trace = ThinnedTrace(n_obs, settings.trace_draws)
         self.pilot = ThinnedTrace(len(state.t), ChainSettings.PILOT_DRAWS) if settings.learns_directions else None
@@ -142,6 +153,8 @@ class Chain:
         arrays.update(self.batches.to_arrays("batch_"))
         arrays.update(self.trace.to_arrays("trace_"))
         arrays.update(directions=self.state.directions, A_directions=self.state.A_directions)
+        if self.start_W is not None:
+            arrays["start_W"] = self.start_W
         if self.pilot is not None:
             arrays.update(self.pilot.to_arrays("pilot_"))
         return arrays
@@ -161,6 +174,7 @@ class Chain:
         chain.batches = BatchWelford.from_arrays(arrays, "batch_")
         chain.trace = ThinnedTrace.from_arrays(arrays, "trace_")
         chain.pilot = ThinnedTrace.from_arrays(arrays, "pilot_") if "pilot_values" in arrays else None
+        chain.start_W = np.array(arrays["start_W"], dtype=float) if "start_W" in arrays else None
         chain.resume_point = None
         return chain
 
@@ -186,6 +200,7 @@ class ChainRunner:
         self.from_slack = polytope.W_from_slack is not None
         R, w0 = polytope.W_from_slack if self.from_slack else (polytope.C, polytope.w0)
         R = R[rows]
+        self._R = R
         self.c_parts = (np.ascontiguousarray(R.indptr, dtype=np.int64),
                         np.ascontiguousarray(R.indices, dtype=np.int64),
                         np.ascontiguousarray(R.data, dtype=np.float64))
@@ -193,10 +208,19 @@ class ChainRunner:
         self.work = np.zeros(len(self.w0))
         self._pilot_parts = None
 
-    def new_chain(self, index: int) -> Chain:
+    def new_chain(self, index: int, at=None) -> Chain:
+        """Chain ``index`` at its start (:func:`~mpiforce.chains.starts.start_point`), before its first sweep.
+
+        ``at``: start there instead (no linear programme; for a chain about to
+        be overwritten by its checkpoint).
+        """
         s = self.settings
-        rng = np.random.Generator(np.random.PCG64(chain_seed(s.seed, self.ensemble, index)))
-        return Chain(index, self.ensemble, self.sampler.init(self.polytope.t0, rng), len(self.w0), s)
+        seq = chain_seed(s.seed, self.ensemble, index)
+        t = start_point(self.polytope, s.start, seq.spawn(1)[0]) if at is None else np.array(at, dtype=float)
+        rng = np.random.Generator(np.random.PCG64(seq))
+        state = self.sampler.init(t, rng)
+        start_W = self._R @ (state.slack if self.from_slack else state.t) + self.w0
+        return Chain(index, self.ensemble, state, len(self.w0), s, start_W=np.asarray(start_W, dtype=float))
 
     def total(self) -> int:
         return self.settings.burn_in + self.settings.sweeps
@@ -230,7 +254,7 @@ class ChainRunner:
             return
         s = self.settings
         settings = ChainSettings(s.method, 2, 1, 0, n_batches=1, refresh_every=1, trace_draws=2, scan=s.scan,
-                                 overrelaxation=s.overrelaxation, slow_directions=0)
+                                 overrelaxation=s.overrelaxation, slow_directions=0, start="interior")
         probe = ChainRunner(self.polytope, settings, 0, np.arange(1))
         probe.advance(probe.new_chain(0))
 

@@ -6,8 +6,9 @@ import numpy as np
 
 from ..analysis import network as network_analysis
 from ..analysis.criteria import (SINGLE_POINT_NOTE, VIOLATION_LIMIT, drift_warnings, ensemble_warnings,
-                                 sampling_warnings, unknown_error_warning)
+                                 learning_note, sampling_warnings, unknown_error_warning)
 from ..analysis.response import response
+from ..chains.directions import MIN_PILOT_DRAWS, MIN_PILOT_TIMESCALES
 from ..store import (ENSEMBLES, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult, SamplingInfo,
                      identity_text)
 from ..version import __version__
@@ -37,26 +38,44 @@ def chain_warnings(name: str, chains, dim: int) -> list[str]:
                              chains=len(chains))
 
 
+def learning_notes(ensembles, pooled) -> list[str]:
+    """Notes on chains that learned fewer slow directions than asked (:func:`~mpiforce.analysis.criteria.learning_note`)."""
+    out = []
+    for e, ens in enumerate(ensembles):
+        settings = ens.runner.settings
+        if not (ens.sampled and settings.learns_directions and e < len(pooled.chains)):
+            continue
+        done = [c for c in pooled.chains[e] if c.done >= settings.burn_in]
+        out += learning_note(ENSEMBLES[e], settings.slow_directions, [c.n_directions for c in done],
+                             settings.burn_in - settings.pilot_start, MIN_PILOT_TIMESCALES, MIN_PILOT_DRAWS)
+    return out
+
+
 def drift_warnings_of(pooled, polytope, rows) -> list[str]:
     """Warnings for sampled ensembles whose recorded ``W`` still moves (:func:`~mpiforce.analysis.criteria.drift_warnings`).
 
     The traces are cut to the shortest chain's draws, as for the trace
-    diagnostics; the loaded ensemble's warning also says how many of the
-    moving grains move away from the chains' start ``polytope.t0``.
+    diagnostics.  Each chain's move is signed by the way from its own start
+    (``Chain.start_W``; the loaded ensemble's ``t0`` for a chain restored
+    from a checkpoint that did not keep it) to the ensemble, and the
+    warning says how many of the moving grains move away from the starts.
     """
     out = []
     x = polytope.x.ravel()
     keep = [i for i, r in enumerate(rows) if r < x.size]  # the grains' W (a network also records its forces)
     rows = [rows[i] for i in keep]
     labels = [f"z = {r // polytope.width + 1}, x = {x[r]:g}" for r in rows]
-    start = polytope.C[rows] @ polytope.t0 + polytope.w0[rows]
+    t0_W = polytope.C[rows] @ polytope.t0 + polytope.w0[rows]
     for e, (name, s) in enumerate(zip(ENSEMBLES, pooled.summaries)):
         chains = pooled.chains[e] if e < len(pooled.chains) else []
         if s.exact or not chains or len({c.trace.thin for c in chains}) != 1:
             continue
         draws = min(c.trace.n_draws for c in chains)
         traces = np.stack([c.trace.values[:draws][:, keep] for c in chains])
-        out += drift_warnings(name, traces, start=start if e == 0 else None, labels=labels)
+        starts = [c.start_W[keep] if getattr(c, "start_W", None) is not None else t0_W if e == 0 else None
+                  for c in chains]
+        start = np.array(starts, dtype=float) if all(x is not None for x in starts) else None
+        out += drift_warnings(name, traces, start=start, labels=labels)
     return out
 
 
@@ -142,6 +161,7 @@ def assemble_result(plan, comm, ensembles, pooled, *, stop_reason, wall_seconds,
     for e, name in enumerate(ENSEMBLES):
         if e < len(ensembles) and ensembles[e].sampled:
             warnings += chain_warnings(name, pooled.chains[e], ensembles[e].polytope.dim)
+    warnings += learning_notes(ensembles, pooled)
     results, steps = [], 0
     for e, summary in enumerate(pooled.summaries):
         if e < len(ensembles) and ensembles[e].sampled:

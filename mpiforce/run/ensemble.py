@@ -42,12 +42,12 @@ class RankChains:
 
     def _restore(self, index):
         """Chain ``index`` from its checkpoint (checked against this run), or from its seed if it has none."""
-        fresh = self.runner.new_chain(index)
+        fresh = self.runner.new_chain(index, at=self.polytope.t0)  # its shapes; no start's linear programme
         # The slow directions are learned at the end of burn-in: their number is checked below, not their shape.
         shapes = {k: np.shape(v) for k, v in fresh.to_arrays().items() if k not in ("meta", "directions", "A_directions")}
         arrays = self.ckpt.load(self.ensemble, index, shapes)
         if arrays is None:
-            return fresh
+            return self.runner.new_chain(index)
         path = self.ckpt.chain_path(self.ensemble, index)
         try:
             chain = Chain.from_arrays(arrays)
@@ -104,6 +104,7 @@ class RankChains:
 def _light(chain):
     c = copy.copy(chain)
     c.radius = chain.state.radius
+    c.n_directions = len(chain.state.directions)
     c.state = c.resume_point = None
     return c
 

@@ -43,6 +43,8 @@ class SamplerPlan:
         tICA directions learned in burn-in (coordinate moves).
     slow_lag : int or None
         Their lag in sweeps (None: ``burn_in // 400``).
+    start : str
+        Where the chains start: ``"dispersed"`` or ``"interior"`` (:mod:`mpiforce.chains.starts`).
     baseline : str
         ``"exact-symmetry"`` or ``"sampled"`` (``"auto"`` resolved against the packing).
     depths : tuple of int
@@ -69,6 +71,7 @@ class SamplerPlan:
     slow_lag: int | None
     target_G_err: float | None
     max_sweeps: int | None
+    start: str = "dispersed"
 
     @property
     def target_run(self) -> bool:
@@ -81,7 +84,7 @@ class SamplerPlan:
                              refresh_every=self.refresh_every, trace_draws=self.trace_draws, scan=self.scan,
                              overrelaxation=self.overrelaxation,
                              slow_directions=self.slow_directions if self.method == "coordinate-hit-and-run" else 0,
-                             slow_lag=self.slow_lag)
+                             slow_lag=self.slow_lag, start=self.start)
 
     def round_ends(self) -> list[int]:
         """Sweep counts (burn-in included) after which the chains are pooled: the end, or a target run's rounds."""
@@ -293,7 +296,7 @@ def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
                           checkpoint_every=s["checkpoint_every"], scan=s["scan"],
                           overrelaxation=float(s["overrelaxation"]), slow_directions=s["slow_directions"],
                           slow_lag=s["slow_lag"], target_G_err=s["target_G_err"],
-                          max_sweeps=s["max_sweeps"])
+                          max_sweeps=s["max_sweeps"], start=s["start"])
     output = OutputPlan(path=scene["output.path"], writer=scene["output.writer"])
     return RunPlan(name=scene["name"], packing=packing, load=load, sampler=sampler, output=output, scene=scene)
 

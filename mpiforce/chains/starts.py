@@ -1,0 +1,94 @@
+"""Where a chain starts: its own point, spread over the polytope, strictly inside it.
+
+R-hat compares the spread between chains with the spread within them; it can
+reveal a chain that has not yet forgotten where it started only if the
+chains start apart (Gelman and Rubin 1992; Vehtari et al. 2021).  Chains
+that all start from the interior point ``t0`` agree with each other at first
+for the wrong reason: they have not moved.
+
+The *dispersed* start of chain ``c`` (the default) is
+
+    t_c = t0 + SHRINK * (v_c - t0),
+
+where ``v_c`` is the vertex that maximises ``g_c . t`` over the polytope,
+``g_c`` a standard normal vector drawn from the chain's own start stream
+(``chain_seed(seed, ensemble, c).spawn(1)[0]``, so the Markov stream itself
+is the same as with the interior start).  A linear programme's optimum lies
+at the far end of the polytope in the direction ``g_c``, along the slow,
+long directions too, where a short random walk from ``t0`` would not reach.
+Shrinking by ``SHRINK = 3/4`` towards ``t0`` keeps every slack at least a
+quarter of ``t0``'s (the polytope is convex), so the start is strictly
+inside.  Measured at L = 10, the starts' ``W`` spread 1.1-1.4 times as
+widely as the ensemble's at the five slowest grains of the rectangular
+packing (F = 3, mu = 0.5) and 1.1-1.7 times on the hexagonal one (F = 10)
+(studies/results/speed_starts.md): over-dispersed, as R-hat wants.  A start
+costs one linear programme: 0.05 CPU s at L = 10, 0.5-1.5 s at L = 20,
+4-19 s at L = 30.
+
+The point depends only on the seed, the ensemble and the chain's global
+index, never on the rank that runs it, so results stay bit-identical on any
+number of ranks.  If the programme fails (it should not for a bounded
+polytope), the vertex is replaced by the end of the chord from ``t0`` along
+``g_c``.  A single-point ensemble starts at ``t0``; so does every chain with
+``start = "interior"`` (the package's behaviour before dispersed starts).
+
+References
+----------
+Gelman, A. and Rubin, D. B. (1992).  Inference from iterative simulation
+using multiple sequences.  Statistical Science 7, 457.
+Vehtari, A., Gelman, A., Simpson, D., Carpenter, B. and Buerkner, P.-C.
+(2021).  Rank-normalization, folding, and localization: an improved R-hat
+for assessing convergence of MCMC.  Bayesian Analysis 16, 667.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+STARTS = ("dispersed", "interior")
+
+# How far from t0 towards the random vertex a dispersed start lies.
+SHRINK = 0.75
+
+
+def start_point(polytope, start: str, seed_sequence: np.random.SeedSequence) -> np.ndarray:
+    """The starting point of one chain, shape (d,).
+
+    Parameters
+    ----------
+    polytope : ForcePolytope
+    start : str
+        ``"dispersed"`` or ``"interior"`` (:data:`STARTS`).
+    seed_sequence : numpy.random.SeedSequence
+        The chain's own start stream (used only for a dispersed start).
+    """
+    if start not in STARTS:
+        raise ValueError(f"unknown start {start!r}; choose one of {', '.join(STARTS)}")
+    t0 = np.asarray(polytope.t0, dtype=float)
+    if start == "interior" or polytope.is_single_point or polytope.dim == 0:
+        return t0.copy()
+    g = np.random.Generator(np.random.PCG64(seed_sequence)).standard_normal(polytope.dim)
+    v = _vertex(polytope.A, polytope.b, g)
+    if v is None:
+        v = _chord_end(polytope, t0, g)
+    t = t0 + SHRINK * (v - t0)
+    # Convexity keeps (1 - SHRINK) of t0's slack; a rounding-level violation of the vertex is absorbed by it.
+    if not np.all(polytope.slack(t) > 0):
+        t = t0 + SHRINK * (_chord_end(polytope, t0, g) - t0)
+    return t
+
+
+def _vertex(A, b, g):
+    """A maximiser of ``g . t`` on ``{A t + b >= 0}`` (HiGHS, through :func:`scipy.optimize.linprog`), or None."""
+    from scipy.optimize import linprog
+    res = linprog(-g, A_ub=-A, b_ub=b, bounds=[(None, None)] * A.shape[1], method="highs-ipm")
+    return res.x if res.status == 0 else None
+
+
+def _chord_end(polytope, t0, g):
+    """The far end of the chord from ``t0`` along ``g``."""
+    Ag = polytope.A @ g
+    s = polytope.slack(t0)
+    neg = Ag < 0
+    hi = float(np.min(-s[neg] / Ag[neg])) if neg.any() else 0.0
+    return t0 + hi * g
