@@ -61,7 +61,8 @@ class ChainSettings:
     draws (:func:`~mpiforce.chains.directions.slow_directions`): from a
     shorter pilot they are noise that costs a dense chord per sweep
     (measured: studies/results/speed_slow_directions.md), so a short
-    burn-in learns fewer or none, and the run's warnings say so.  A scene's default depends on its packing
+    burn-in learns fewer or none, and the run's warnings say so in a note
+    (``mpiforce.analysis.criteria.learning_note``).  A scene's default depends on its packing
     (``mpiforce.run.plan.SLOW_DIRECTIONS``).
     """
 
