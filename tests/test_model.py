@@ -190,7 +190,7 @@ def test_matrices_stay_sparse_at_L20_with_the_known_column_counts():
     R = rectangular_packing(20)
     for Q in (P, R):
         assert sp.issparse(Q.A) and Q.A.format == "csc" and sp.issparse(Q.C) and sp.issparse(Q.D)
-    assert np.diff(P.A.indptr).mean() == pytest.approx(84.95)
+    assert np.diff(P.A.indptr).mean() == pytest.approx(65.0)  # the neighbour-pair basis (84.95 with h itself)
     assert np.diff(R.A.indptr).mean() == pytest.approx(194.0)
     assert P.A.nnz < 0.05 * P.A.shape[0] * P.A.shape[1]
 

@@ -13,7 +13,7 @@ exact baseline.
 
 # Bumped whenever a packing's parametrisation or constraints change, so that
 # a checkpoint of the old model is refused.
-MODEL_VERSION = 1
+MODEL_VERSION = 2  # 2: the hexagonal layer-sum packing in the neighbour-pair basis (cut sums)
 
 from .hexagonal import HexagonalPacking, hexagonal_packing  # noqa: E402
 from .lattice import grain_positions  # noqa: E402

@@ -3,7 +3,10 @@
 Three boundaries (``sides``, ``lateral_sum``):
 
 - periodic sides, one lateral sum per layer (the default): free parameters
-  ``h[i, 0..M-2]`` of every layer, ``h[i, M-1]`` from the layer's sum;
+  the cut sums ``u[i, j] = h[i, 0] + ... + h[i, j]``, ``j = 0..M-2``, of every
+  layer (so ``h[i, j] = u[i, j] - u[i, j-1]`` and ``h[i, M-1] = S_i - u[i, M-2]``:
+  a coordinate step moves two neighbouring contacts, one up, one down, and
+  keeps the layer's sum; no contact closes the sum for the whole layer);
   ``d = L (M - 1)``, ``3 L M`` rows;
 - periodic sides, one global lateral sum: every ``h`` but the last,
   ``d = L M - 1``, ``3 L M`` rows;
@@ -264,8 +267,12 @@ class HexagonalPacking:
                 h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, d + 1)))
             else:
                 lateral_sum = sums[i]
-                # h[i, j] for j < M-1 is parameter i*(M-1)+j; h[i, M-1] = sum - others.
-                rows = np.concatenate([np.arange(nfree), np.full(nfree, M - 1), [M - 1]])
+                # Parameter u = i*(M-1)+j is the cut sum h[i, 0] + ... + h[i, j]: h[i, j] = u_j - u_{j-1},
+                # h[i, M-1] = sum - u_{M-2}.  A step in u_j moves h[i, j] up and h[i, j+1] down.  (With
+                # h[i, j] itself as the parameter, every step moved the closing h[i, M-1] too, whose slack then cut
+                # every chord of the layer: 2.2x the tau of the slowest W at L = 20,
+                # studies/results/speed_hexagonal_basis.md.)
+                rows = np.concatenate([np.arange(nfree), np.arange(1, nfree + 1), [M - 1]])
                 cols = np.concatenate([i * nfree + np.arange(nfree), i * nfree + np.arange(nfree), [d]])
                 vals = np.concatenate([np.ones(nfree), -np.ones(nfree), [lateral_sum]])
                 h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, d + 1)))
@@ -281,7 +288,10 @@ class HexagonalPacking:
         D, d0 = assemble(per_grain, d)
         C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
         if not flat:
-            t0 = np.concatenate([np.full(nfree, k * (p + (i + 0.5) * w) / SQRT3) for i in range(L)])[:d]
+            # Every h[i, j] = k (p + (i + 1/2) w) / sqrt(3): the parameters themselves with a global sum, their cut
+            # sums j + 1 times that with layer sums.
+            scale = np.ones(nfree) if one_sum else np.arange(1.0, nfree + 1)
+            t0 = np.concatenate([scale * (k * (p + (i + 0.5) * w) / SQRT3) for i in range(L)])[:d]
             return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
                                  x=self.positions(), packing=self, load=load,
                                  W_from_slack=slack_map(*self._W_from_forces(load), C, w0))
