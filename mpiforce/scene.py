@@ -28,7 +28,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from .chains import DEFAULT_METHOD, METHODS, ChainSettings, all_options
+from .chains import DEFAULT_METHOD, METHODS, STARTS, ChainSettings, all_options
 from .errors import SceneError
 from .model import PACKINGS, HexagonalPacking, Load, RectangularPacking
 
@@ -75,6 +75,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "refresh_every": ((int,), _model_default(ChainSettings, "refresh_every")),
         "trace_draws": ((int,), _model_default(ChainSettings, "trace_draws")),
         "checkpoint_every": ((int,), 1000),
+        "start": ((str,), _model_default(ChainSettings, "start")),
         # Then every sampler's own options, as it declares them (mpiforce.chains.samplers), and:
         "target_G_err": (_NUM, None),
         "max_sweeps": ((int,), None),
@@ -118,7 +119,7 @@ WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
 LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
-              "packing.free_variable": "Ta",
+              "packing.free_variable": "Ta", "sampler.start": "interior",
               **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.
@@ -370,6 +371,7 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
             raise SceneError(f"{key} must be >= {low}, got {values[key]}")
     _check_choice("sampler.method", values["sampler.method"], METHODS)
     _check_sampler_options(flat, values)
+    _check_choice("sampler.start", values["sampler.start"], STARTS)
     _check_choice("sampler.baseline", values["sampler.baseline"], BASELINES)
     _check_choice("output.writer", values["output.writer"], WRITERS)
     for key in ("sampler.trace_draws",):

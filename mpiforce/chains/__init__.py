@@ -8,10 +8,11 @@ from .accumulate import BatchWelford, ThinnedTrace, merge_many, merge_welford
 from .chain import Chain, ChainRunner, ChainSettings, chain_seed, chains_of_rank, run_chains
 from .samplers import (DEFAULT_METHOD, METHODS, SAMPLERS, SCANS, ChainState, Option, StepInfo, all_options,
                        describe_options, make_sampler, resolve_options, sampler_class)
+from .starts import STARTS, start_point
 
 __all__ = [
     "BatchWelford", "Chain", "ChainRunner", "ChainSettings", "ChainState", "DEFAULT_METHOD", "METHODS", "Option",
-    "SAMPLERS", "SCANS", "StepInfo", "ThinnedTrace", "all_options", "chain_seed", "chains_of_rank",
+    "SAMPLERS", "SCANS", "STARTS", "StepInfo", "ThinnedTrace", "all_options", "chain_seed", "chains_of_rank",
     "describe_options", "make_sampler", "merge_many", "merge_welford", "resolve_options", "run_chains",
-    "sampler_class",
+    "sampler_class", "start_point",
 ]

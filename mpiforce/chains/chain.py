@@ -24,6 +24,7 @@ from .accumulate import BatchWelford, ThinnedTrace
 from .directions import slow_directions
 from ..kernels import Recorder
 from .samplers import ChainState, make_sampler, resolve_options
+from .starts import start_point
 
 # Options of coordinate moves the chains use themselves (they learn the slow directions in burn-in).
 CHAIN_OPTIONS = ("slow_directions", "slow_lag")
@@ -54,10 +55,16 @@ class ChainSettings:
 
     ``slow_directions`` (coordinate moves): ``K`` tICA directions learned
     from the second half of burn-in (:mod:`~mpiforce.chains.directions`),
-    with lag ``slow_lag`` sweeps (None: ``burn_in // 400``, at least one
-    pilot draw); one chord along each after every recorded sweep.  None or 0
-    turns them off; a burn-in too short for a pilot of 64 draws learns none.
-    A scene's default depends on its packing (``mpiforce.run.plan.SLOW_DIRECTIONS``).
+    with lag ``slow_lag`` sweeps (default ``burn_in // 400``, at least one
+    pilot draw); one chord along each after every recorded sweep.  0 (the
+    default here) turns them off.  A chain keeps only the directions whose
+    implied timescale its pilot spans at least 20 times, in at least 64
+    draws (:func:`~mpiforce.chains.directions.slow_directions`): from a
+    shorter pilot they are noise that costs a dense chord per sweep
+    (measured: studies/results/speed_slow_directions.md), so a short
+    burn-in learns fewer or none, and the run's warnings say so in a note
+    (``mpiforce.analysis.criteria.learning_note``).  A scene's default depends on its packing
+    (``mpiforce.run.plan.SLOW_DIRECTIONS``).
 
     Attributes
     ----------
@@ -74,13 +81,15 @@ class ChainSettings:
     n_batches: int = 32
     refresh_every: int = 50
     trace_draws: int = 512
+    start: str = "dispersed"
     options: dict = field(default_factory=dict)
 
     def __init__(self, method: str, sweeps: int, burn_in: int, seed: int, *, n_batches: int = 32,
-                 refresh_every: int = 50, trace_draws: int = 512, options: dict | None = None, **given):
+                 refresh_every: int = 50, trace_draws: int = 512, start: str = "dispersed",
+                 options: dict | None = None, **given):
         for name, value in (("method", method), ("sweeps", sweeps), ("burn_in", burn_in), ("seed", seed),
                             ("n_batches", n_batches), ("refresh_every", refresh_every),
-                            ("trace_draws", trace_draws),
+                            ("trace_draws", trace_draws), ("start", start),
                             ("options", resolve_options(method, {**(options or {}), **given}))):
             object.__setattr__(self, name, value)
 
@@ -136,14 +145,19 @@ class Chain:
         Thinned points ``t`` of the second half of burn-in, from which the slow
         directions are learned; None when there is none (other methods,
         ``slow_directions = 0``, or once the directions are learned).
+    start_W : ndarray, shape (n_obs,) or None
+        The recorded ``W`` at the chain's starting point (the drift guard
+        compares each chain with its own start); None for a chain restored
+        from a checkpoint written before it was kept.
     resume_point : dict or None
         :meth:`to_arrays` of the chain at the start of the last block, where
         :meth:`ChainRunner.advance` ended that block early at its ``until``;
         the checkpoint to continue from (None: the chain's state itself).
     """
 
-    def __init__(self, index, ensemble, state, n_obs, settings):
+    def __init__(self, index, ensemble, state, n_obs, settings, start_W=None):
         self.index, self.ensemble, self.state = index, ensemble, state
+        self.start_W = start_W
         self.batches = BatchWelford(n_obs, 2 * settings.n_batches)
         self.trace = ThinnedTrace(n_obs, settings.trace_draws)
         self.pilot = ThinnedTrace(len(state.t), ChainSettings.PILOT_DRAWS) if settings.learns_directions else None
@@ -164,6 +178,8 @@ class Chain:
         arrays.update(self.batches.to_arrays("batch_"))
         arrays.update(self.trace.to_arrays("trace_"))
         arrays.update(directions=self.state.directions, A_directions=self.state.A_directions)
+        if self.start_W is not None:
+            arrays["start_W"] = self.start_W
         if self.pilot is not None:
             arrays.update(self.pilot.to_arrays("pilot_"))
         return arrays
@@ -183,6 +199,7 @@ class Chain:
         chain.batches = BatchWelford.from_arrays(arrays, "batch_")
         chain.trace = ThinnedTrace.from_arrays(arrays, "trace_")
         chain.pilot = ThinnedTrace.from_arrays(arrays, "pilot_") if "pilot_values" in arrays else None
+        chain.start_W = np.array(arrays["start_W"], dtype=float) if "start_W" in arrays else None
         chain.resume_point = None
         return chain
 
@@ -208,6 +225,7 @@ class ChainRunner:
         self.from_slack = polytope.W_from_slack is not None
         R, w0 = polytope.W_from_slack if self.from_slack else (polytope.C, polytope.w0)
         R = R[rows]
+        self._R = R
         self.c_parts = (np.ascontiguousarray(R.indptr, dtype=np.int64),
                         np.ascontiguousarray(R.indices, dtype=np.int64),
                         np.ascontiguousarray(R.data, dtype=np.float64))
@@ -215,10 +233,19 @@ class ChainRunner:
         self.work = np.zeros(len(self.w0))
         self._pilot_parts: tuple | None = None
 
-    def new_chain(self, index: int) -> Chain:
+    def new_chain(self, index: int, at=None) -> Chain:
+        """Chain ``index`` at its start (:func:`~mpiforce.chains.starts.start_point`), before its first sweep.
+
+        ``at``: start there instead (no linear programme; for a chain about to
+        be overwritten by its checkpoint).
+        """
         s = self.settings
-        rng = np.random.Generator(np.random.PCG64(chain_seed(s.seed, self.ensemble, index)))
-        return Chain(index, self.ensemble, self.sampler.init(self.polytope.t0, rng), len(self.w0), s)
+        seq = chain_seed(s.seed, self.ensemble, index)
+        t = start_point(self.polytope, s.start, seq.spawn(1)[0]) if at is None else np.array(at, dtype=float)
+        rng = np.random.Generator(np.random.PCG64(seq))
+        state = self.sampler.init(t, rng)
+        start_W = self._R @ (state.slack if self.from_slack else state.t) + self.w0
+        return Chain(index, self.ensemble, state, len(self.w0), s, start_W=np.asarray(start_W, dtype=float))
 
     def total(self) -> int:
         return self.settings.burn_in + self.settings.sweeps
@@ -255,7 +282,7 @@ class ChainRunner:
         # Every option as the run's (the kernels compile for the same types), but no slow directions to learn.
         no_pilot = {"slow_directions": 0} if "slow_directions" in s.options else {}
         settings = dataclasses.replace(s, sweeps=2, burn_in=1, seed=0, n_batches=1, refresh_every=1, trace_draws=2,
-                                       options={**s.options, **no_pilot})
+                                       start="interior", options={**s.options, **no_pilot})
         probe = ChainRunner(self.polytope, settings, 0, np.arange(1))
         probe.advance(probe.new_chain(0))
 

@@ -43,6 +43,8 @@ class SamplerPlan:
         them (:attr:`~mpiforce.chains.samplers._Sampler.options`; coordinate
         moves: ``scan``, ``overrelaxation``, ``slow_directions``, ``slow_lag``),
         the packing's default of ``slow_directions`` filled in.
+    start : str
+        Where the chains start: ``"dispersed"`` or ``"interior"`` (:mod:`mpiforce.chains.starts`).
     baseline : str
         ``"exact-symmetry"`` or ``"sampled"`` (``"auto"`` resolved against the packing).
     depths : tuple of int
@@ -66,6 +68,7 @@ class SamplerPlan:
     options: dict
     target_G_err: float | None
     max_sweeps: int | None
+    start: str = "dispersed"
 
     @property
     def target_run(self) -> bool:
@@ -77,7 +80,8 @@ class SamplerPlan:
         assert sweeps is not None  # a target run has max_sweeps (filled in by the plan)
         return ChainSettings(method=self.method, sweeps=sweeps,
                              burn_in=self.burn_in, seed=self.seed, n_batches=self.batches,
-                             refresh_every=self.refresh_every, trace_draws=self.trace_draws, options=self.options)
+                             refresh_every=self.refresh_every, trace_draws=self.trace_draws, options=self.options,
+                             start=self.start)
 
     def round_ends(self) -> list[int]:
         """Sweep counts (burn-in included) after which the chains are pooled: the end, or a target run's rounds."""
@@ -277,7 +281,7 @@ def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
                           refresh_every=s["refresh_every"], trace_draws=s["trace_draws"],
                           checkpoint_every=s["checkpoint_every"], options={k: s[k] for k in declared},
                           target_G_err=s["target_G_err"],
-                          max_sweeps=s["max_sweeps"])
+                          max_sweeps=s["max_sweeps"], start=s["start"])
     output = OutputPlan(path=scene["output.path"], writer=scene["output.writer"])
     return RunPlan(name=scene["name"], packing=packing, load=load, sampler=sampler, output=output, scene=scene)
 
