@@ -46,6 +46,14 @@ class RunFile:
         self._bootstrap = None
 
     @property
+    def convergence(self) -> str:
+        """``"worst R-hat / smallest bulk ESS"`` of the loaded ensemble (split and rank R-hat): a table's cell."""
+        loaded = self.result.loaded
+        rank = np.nanmax(loaded.rhat_rank_W) if loaded.rhat_rank_W is not None else np.nan
+        bulk = np.nanmin(loaded.ess_bulk_W) if loaded.ess_bulk_W is not None else np.nan
+        return f"{max(np.nanmax(loaded.rhat_W), rank):.3f} / {bulk:.0f}"
+
+    @property
     def precision(self) -> str:
         """``"chains x recorded sweeps"`` of the run (a target run's sweeps as it stopped, not its round)."""
         s = self.scene["sampler"]

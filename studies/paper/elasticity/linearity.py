@@ -28,12 +28,6 @@ HERE = Path(__file__).resolve().parent
 PATTERN = re.compile(r"lin-rect-L(\d+)-F\+([0-9.]+)-mu0\.7$")
 
 
-def converged(r) -> str:
-    res = r.result
-    worst = max(np.nanmax(res.loaded.rhat_W), np.nanmax(res.loaded.rhat_rank_W))
-    return f"{worst:.3f} / {np.nanmin(res.loaded.ess_bulk_W):.0f}"
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", default="runs/elasticity")
@@ -79,7 +73,7 @@ def main():
             s2 = sig ** 2 + (F / F_max * sm) ** 2
             scaled = f"{np.mean((D - F / F_max * Dm)[both] ** 2 / s2[both]):.2f}"
             const = f"{np.mean((D - Dm)[both] ** 2 / (sig ** 2 + sm ** 2)[both]):.2f}"
-        lines.append(f"| {F:g} | {a.precision}, {converged(a)}; {b.precision}, {converged(b)} | "
+        lines.append(f"| {F:g} | {a.precision}, {a.convergence}; {b.precision}, {b.convergence} | "
                      f"{max(np.nanmax(a.G_err[1:]), np.nanmax(b.G_err[1:])):.4f} | {int(ok.sum())} | "
                      f"{np.mean(z ** 2):.2f} | {np.max(np.abs(z)):.2f} | {S:+.4f} +- {S_err:.4f} | "
                      f"{S / F:+.3f} +- {S_err / F:.3f} | {scaled} | {const} |")

@@ -65,12 +65,6 @@ def describe(r) -> str:
             f"{pk.get('lateral_sum', 'layer')} sum{'s' if pk.get('lateral_sum', 'layer') == 'layer' else ''}")
 
 
-def converged(r) -> str:
-    res = r.result
-    worst = max(np.nanmax(res.loaded.rhat_W), np.nanmax(res.loaded.rhat_rank_W))
-    return f"{worst:.3f} / {np.nanmin(res.loaded.ess_bulk_W):.0f}"
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", nargs="+")
@@ -133,7 +127,7 @@ def main():
             if z <= r.L:
                 at.append(f"{s[z - 1] * centre[z - 1]:.3f} +- {s[z - 1] * c_err[z - 1]:.3f}; "
                           f"{s[z - 1] * slab_c[z - 1]:.3f} (z = {z})")
-        lines.append(f"| {name} | {describe(r)} | {r.precision} | {converged(r)} | {np.nanmax(r.G_err[1:]):.4f} | "
+        lines.append(f"| {name} | {describe(r)} | {r.precision} | {r.convergence} | {np.nanmax(r.G_err[1:]):.4f} | "
                      f"{z_range[0]}-{z_range[1]} | {rms['rough']:.1f} | {rms['smooth']:.1f} | {rms['flamant']:.1f} | "
                      f"{rel:.3f} | {alpha:.3f} +- {alpha_err:.3f} | "
                      f"{alphas[0]:.3f} / {alphas[1]:.3f} / {alphas[2]:.3f} | "

@@ -149,12 +149,6 @@ def describe(r) -> str:
     return f"hexagonal L = {r.L}, F = {r.F:g}, k = {r.scene['packing'].get('lateral', 1.0):g}, layer sums"
 
 
-def converged(r) -> str:
-    res = r.result
-    worst = max(np.nanmax(res.loaded.rhat_W), np.nanmax(res.loaded.rhat_rank_W))
-    return f"{worst:.3f} / {np.nanmin(res.loaded.ess_bulk_W):.0f}"
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", nargs="+")
@@ -206,7 +200,7 @@ def main():
             chi_z = float(np.mean((lz[ok] / elz[ok]) ** 2))
             R0 = float((np.sum(lt ** 2) - np.sum(elt ** 2)) / (np.sum(lz ** 2) - np.sum(elz ** 2)))
             zc = np.unique(T.centres[:, 1])
-            lines.append(f"| {r.path.stem} | {describe(r)} | {r.precision} | {converged(r)} | {width:g} | "
+            lines.append(f"| {r.path.stem} | {describe(r)} | {r.precision} | {r.convergence} | {width:g} | "
                          f"{len(T.centres)} ({zc.min():.1f}-{zc.max():.1f}) | {R:.3f} +- {R_err:.3f} | {R0:.3f} | "
                          f"{mstat['slab'][2]:.4f} | {mstat['flamant'][2]:.4f} | {mstat['lines'][2]:.3f} | "
                          f"{chi_t:.2f} | {chi_z:.2f} |")
