@@ -136,10 +136,12 @@ def test_kill_9_at_random_moments_then_resume_on_other_rank_counts(tmp_path):
     out = tmp_path / "out.h5"
     rng = np.random.default_rng(2026)
     ranks = [2, 1, 3]
-    for k, delay in enumerate(rng.uniform(1.5, 4.0, size=3)):
+    for k, delay in enumerate(rng.uniform(0.0, 2.5, size=3)):
         extra = ["--resume"] if k else []
         job = subprocess.Popen(mpi_cmd(ranks[k], scene, out, *extra), env=mpi_env(), start_new_session=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        if k == 0:  # the first kill lands after a checkpoint exists, however loaded the machine: there is one
+            wait_for_first_checkpoint(out, job)  # to resume from; the later ones at any moment of their run
         time.sleep(delay)
         os.killpg(job.pid, signal.SIGKILL)
         job.wait(timeout=60)
