@@ -120,11 +120,11 @@ class RectangularPacking(LatticeMembers):
 
     def size(self) -> PolytopeSize:
         """``d = L M``, ``m = 4 L M``; a change of a grain's free variable spreads in a cone below it, so ``A``
-        has about ``(3.3 L^2 + 0.33 L^3) M`` nonzeros with ``Ta`` and ``(2.2 L^2 + 0.66 L^3) M`` with the
+        has about ``(3.3 L^2 + 0.33 L^3) M`` nonzeros with ``Ta`` and ``(2.5 L^2 + 0.66 L^3) M`` with the
         half-difference (fitted to the counts at L = 10 and 20; at most ``m d``); ``C`` and ``D`` have fewer."""
         L, M = self.layers, self.width
         d, m = L * M, 4 * L * M
-        a, b = (3.3, 0.33) if self.free_variable == "Ta" else (2.2, 0.66)
+        a, b = (3.3, 0.33) if self.free_variable == "Ta" else (2.5, 0.66)
         nnz = min(round((a * L * L + b * L ** 3) * M), m * d)
         return PolytopeSize(dim=d, n_constraints=m, n_grains=L * M, n_forces=m, nnz_A=nnz, nnz_C=nnz, nnz_D=nnz)
 
