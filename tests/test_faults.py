@@ -383,7 +383,9 @@ def test_degenerate_chords_are_warned_and_their_errors_are_nan(tmp_path, comm, w
     """lateral = 1e16: every chord degenerate, the chains never move; said, and G_err NaN (not 0)."""
     from mpiforce.analysis.report import verdict_warnings
     p = tiny(write_scene)
-    bad = run_scene(load_scene(p, ["packing.lateral=1e16"]), comm, out_path=tmp_path / "bad.h5").result
+    # From t0 (a dispersed start's LP lands elsewhere in this absurd box): the chords there are degenerate.
+    bad = run_scene(load_scene(p, ["packing.lateral=1e16", "sampler.start=interior"]), comm,
+                    out_path=tmp_path / "bad.h5").result
     assert any("degenerate" in w for w in bad.warnings), bad.warnings
     assert any("not a finite number" in w for w in bad.warnings)
     assert np.isnan(bad.G_err[1:]).all()  # below the loaded layer W varies, but the chains never moved it
@@ -653,8 +655,9 @@ def test_rectangular_mu_just_below_tan_angle_is_warned(tmp_path, comm, write_sce
     import math
     angle = 80.0
     mu = math.tan(math.radians(angle)) * (1 - 1e-14)
-    p = write_scene(packing={"kind": "rectangular", "layers": 6, "mu": mu, "angle": angle},
-                    sampler={"chains": 2, "sweeps": 100, "burn_in": 20, "trace_draws": 16})
+    # From t0 in Ta's coordinates (0.2.0's chains), where the rounding shows; elsewhere it may not.
+    p = write_scene(packing={"kind": "rectangular", "layers": 6, "mu": mu, "angle": angle, "free_variable": "Ta"},
+                    sampler={"chains": 2, "sweeps": 100, "burn_in": 20, "trace_draws": 16, "start": "interior"})
     r = run_scene(load_scene(p), comm, out_path=tmp_path / "o.h5").result
     assert r.loaded.info.max_violation > 1e-3
     assert any("left the polytope" in w for w in r.warnings), r.warnings
