@@ -23,7 +23,6 @@ slowest W (Sokal), and the worst grain's ``var_W x tau x CPU ms per sweep``
 
 import argparse
 import dataclasses
-import time
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +31,8 @@ import scipy.sparse.linalg as spla
 
 from mpiforce import rectangular_packing
 from mpiforce.analysis.convergence import autocorrelation_times
-from mpiforce.chains import ChainRunner, ChainSettings
+from mpiforce.chains import ChainSettings
+from mpiforce.harness import run_chains_timed
 
 FORCES = {"Na": [(0, 1.0)], "Ta": [(1, 1.0)], "Nb": [(2, 1.0)], "Tb": [(3, 1.0)], "Ta-Tb": [(1, 0.5), (3, -0.5)]}
 
@@ -80,20 +80,11 @@ def main():
         P = P0 if choice == "Ta" else reparametrised(P0, choice)
         assert np.all(P.slack(P.t0) > 0)
         np.testing.assert_allclose(P.slack(P.t0), P0.slack(P0.t0), atol=1e-9)
-        settings = ChainSettings("coordinate-hit-and-run", args.sweeps, args.sweeps // 10, 1, trace_draws=4096)
-        runner = ChainRunner(P, settings, 0, rows)
-        runner.warm_up()
-        traces, cpu, thin = [], 0.0, 1
-        for k in range(args.chains):
-            chain = runner.new_chain(k)
-            runner.advance(chain, until=settings.burn_in)
-            t0 = time.process_time()
-            runner.advance(chain)
-            cpu += time.process_time() - t0
-            traces.append(chain.trace.used().copy())
-            thin = chain.trace.thin
-            assert chain.max_violation < 1e-9, chain.max_violation
-        traces = np.array(traces)
+        settings = ChainSettings("coordinate-hit-and-run", args.sweeps, args.sweeps // 10, 1, trace_draws=4096,
+                                 start="interior")
+        chains, cpu = run_chains_timed(P, settings, rows, args.chains, recorded_only=True)
+        assert max(c.max_violation for c in chains) < 1e-9
+        traces, thin = np.array([c.trace.used().copy() for c in chains]), chains[-1].trace.thin
         taus, _ = autocorrelation_times(traces, thin)
         per_sweep = 1e3 * cpu / (args.chains * args.sweeps)
         var = traces.reshape(-1, traces.shape[2]).var(axis=0)

@@ -44,7 +44,6 @@ Writes ``studies/results/speed_hexagonal_basis_L{L}.md``.
 
 import argparse
 import dataclasses
-import time
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +52,8 @@ import scipy.sparse.linalg as spla
 
 from mpiforce import hexagonal_packing
 from mpiforce.analysis.convergence import autocorrelation_times
-from mpiforce.chains import ChainRunner, ChainSettings
+from mpiforce.chains import ChainSettings
+from mpiforce.harness import run_chains_timed
 
 
 BASES = ("closing", "pairs", "ring")
@@ -118,20 +118,11 @@ def packages_basis(P):
 
 
 def run(P, rows, sweeps, chains):
+    """Traces (chain, draw, grain), their thinning and CPU ms per recorded sweep of ``chains`` chains from ``t0``."""
     settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, 1, trace_draws=4096, start="interior")
-    runner = ChainRunner(P, settings, 0, rows)
-    runner.warm_up()
-    traces, cpu, thin = [], 0.0, 1
-    for k in range(chains):
-        chain = runner.new_chain(k)
-        runner.advance(chain, until=settings.burn_in)
-        t0 = time.process_time()
-        runner.advance(chain)
-        cpu += time.process_time() - t0
-        traces.append(chain.trace.used().copy())
-        thin = chain.trace.thin
-        assert chain.max_violation < 1e-9, chain.max_violation
-    return np.array(traces), thin, 1e3 * cpu / (chains * sweeps)
+    out, cpu = run_chains_timed(P, settings, rows, chains, recorded_only=True)
+    assert max(c.max_violation for c in out) < 1e-9
+    return np.array([c.trace.used().copy() for c in out]), out[-1].trace.thin, 1e3 * cpu / (chains * sweeps)
 
 
 def main():

@@ -58,17 +58,25 @@ def run_replica(polytope, settings: ChainSettings, rows, index: int, checkpoints
     return out
 
 
-def run_chains_timed(polytope, settings: ChainSettings, rows, n_chains: int, ensemble: int = 0):
-    """``n_chains`` chains one after another; returns ``(chains, CPU seconds)``, compilation excluded."""
+def run_chains_timed(polytope, settings: ChainSettings, rows, n_chains: int, ensemble: int = 0,
+                     recorded_only: bool = False):
+    """``n_chains`` chains one after another; returns ``(chains, CPU seconds)``, compilation excluded.
+
+    ``recorded_only``: the clock runs over the recorded sweeps alone, each chain's burn-in left out.
+    """
     runner = ChainRunner(polytope, settings, ensemble, rows)
     runner.warm_up()
-    t0 = time.process_time()
+    cpu = 0.0
     chains = []
     for c in range(n_chains):
         chain = runner.new_chain(c)
+        if recorded_only:
+            runner.advance(chain, until=settings.burn_in)
+        t0 = time.process_time()
         runner.advance(chain)
+        cpu += time.process_time() - t0
         chains.append(chain)
-    return chains, time.process_time() - t0
+    return chains, cpu
 
 
 def mixing_summary(chains, rows, cpu_seconds: float, width: int) -> dict:
