@@ -281,6 +281,25 @@ def test_a_refused_resume_prints_the_command_that_resumes(tmp_path, comm, capsys
     assert read_result(out).loaded.chains.sweeps_done.tolist() == [3050, 3050]
 
 
+def test_a_checkpoint_from_before_a_later_key_resumes_with_that_keys_earlier_value(tmp_path, comm, capsys, scene_file):
+    """A run that did not record sampler.start (it started at t0) is refused under today's default with the
+    command that resumes it: ``--set sampler.start="interior"``, not "unset" (which no scene can say)."""
+    import shlex
+
+    from mpiforce.cli import cmd_run, _parser
+    scene, out = scene_file(sampler={"checkpoint_every": 50})
+    args = _parser().parse_args(["run", str(scene), "-o", str(out), "--set", 'sampler.start="interior"'])
+    calls = iter(range(10 ** 6))
+    assert cmd_run(args, comm, should_stop=lambda: next(calls) >= 20) == 3
+    capsys.readouterr()
+    assert run(["run", str(scene), "-o", str(out), "--resume"], comm) == 2
+    err = last_lines(capsys)[0]
+    assert 'sampler.start = "interior" there, "dispersed" here' in err and "unset" not in err, err
+    argv = shlex.split(err.split("to resume it: ", 1)[1].split("; to discard", 1)[0])
+    assert 'sampler.start="interior"' in argv
+    assert run(argv[1:], comm) == 0
+
+
 def test_sweeps_written_as_a_float_that_is_an_integer_are_accepted(write_scene):
     from mpiforce import load_scene, SceneError
     path = write_scene(sampler={"sweeps": 1e4, "burn_in": 2e2})

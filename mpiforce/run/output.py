@@ -50,7 +50,11 @@ def mismatch_message(what: str, differ: dict, resume_command=None, verb="resume 
 
     ``resume_command(differ)`` (from the command line) gives that command
     with the old values; ``--force`` is named only as the way to discard.
+    A key added later (:data:`~mpiforce.scene.LATER_KEYS`) that the older
+    run did not record had that key's earlier value, and is named with it.
     """
+    from ..scene import LATER_KEYS
+    differ = {k: (LATER_KEYS[k] if old is None and k in LATER_KEYS else old, new) for k, (old, new) in differ.items()}
     listed = ", ".join(f"{k} = {_value(old)} there, {_value(new)} here" for k, (old, new) in differ.items())
     if resume_command is not None:
         how = resume_command(differ)
