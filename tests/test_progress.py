@@ -49,7 +49,9 @@ def test_a_log_shows_the_stages_then_lines_up_to_the_whole_run(run, tmp_path):
     text = run(io.StringIO())
     lines = text.splitlines()
     assert re.match(r"mpiforce: building the model \(hexagonal L = 3, M = 7\) \.\.\. \d+\.\d s$", lines[0])
-    assert re.match(r"mpiforce: compiling the kernels .* \.\.\. \d+\.\d s$", lines[1])
+    assert re.match(r"mpiforce: choosing 4 dispersed starting points \(a linear programme each\) \.\.\. \d+\.\d s$",
+                    lines[1])  # 2 chains in each of the 2 ensembles
+    assert re.match(r"mpiforce: compiling the kernels .* \.\.\. \d+\.\d s$", lines[2])
     progress = sampling_lines(text)
     total = tqdm.format_sizeof(2 * 2 * (300 + 50))  # both ensembles, burn-in included
     assert progress[0].startswith("mpiforce: sampling:   0%") and "past burn-in: 0/4 chains" in progress[0]
@@ -164,3 +166,24 @@ def test_under_mpirun_rank_0_shows_every_ranks_chains(tmp_path):
     assert progress[-1].startswith(f"mpiforce: sampling: 100% {total}/{total}"), progress[-1]
     assert "past burn-in: 0/6 chains" in progress[0]
     assert proc.stderr.count("building the model") == 1  # rank 0 alone speaks
+
+
+def test_a_long_stage_is_written_to_a_log_when_it_starts():
+    """A stage that can take minutes (the dispersed starts' LPs) is in the log while it runs, after the ones before."""
+    from mpi4py import MPI
+
+    from mpiforce.run.progress import RunProgress
+    stream = io.StringIO()
+    progress = RunProgress(MPI.COMM_SELF, stream)
+    with progress.stage("building the model"):
+        pass
+    with progress.stage("choosing 8 dispersed starting points", now=True):
+        during = stream.getvalue()
+    assert re.fullmatch(r"mpiforce: building the model \.\.\. \d+\.\d s\nmpiforce: choosing 8 dispersed starting "
+                        r"points \.\.\.", during)
+    assert re.fullmatch(during.replace(".", r"\.") + r" \d+\.\d s\n", stream.getvalue())
+    stream = io.StringIO()
+    with pytest.raises(RuntimeError):
+        with RunProgress(MPI.COMM_SELF, stream).stage("choosing 2 dispersed starting points", now=True):
+            raise RuntimeError("LP failed")
+    assert stream.getvalue().endswith(" ... failed\n")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
@@ -121,8 +122,9 @@ def _sample(plan, polytopes, progress, comm, status, should_stop) -> RunOutcome:
     s = plan.sampler
     rows = plan.recorded_rows
     exact_reference = None if s.baseline == "sampled" else polytopes[0].exact_baseline().ravel()[rows]
-    ensembles = on_every_rank(comm, lambda: [RankChains(P, s, e, rows, comm, ckpt, resuming)
-                                             for e, P in enumerate(polytopes)])
+    with _starts_stage(progress, s, len(polytopes), resuming):
+        ensembles = on_every_rank(comm, lambda: [RankChains(P, s, e, rows, comm, ckpt, resuming)
+                                                 for e, P in enumerate(polytopes)])
     with progress.stage("compiling the kernels (numba, cached after the first run)"):
         ensembles[0].runner.warm_up()  # compile before the clock starts
     sampled = [ens for ens in ensembles if ens.sampled]
@@ -208,6 +210,14 @@ def _extended_to(plan) -> str:
     if s.target_run:
         return f"sampler.target_G_err = {s.target_G_err:g}, sampler.max_sweeps = {s.max_sweeps}"
     return f"sampler.sweeps = {s.sweeps}"
+
+
+def _starts_stage(progress, sampler, n_ensembles: int, resuming: bool):
+    """The stage of the dispersed starts' linear programmes (minutes on a large packing), or nothing."""
+    if resuming or sampler.start != "dispersed":
+        return contextlib.nullcontext()
+    n = sampler.chains * n_ensembles
+    return progress.stage(f"choosing {n} dispersed starting points (a linear programme each)", now=True)
 
 
 def _model_stage(plan) -> str:

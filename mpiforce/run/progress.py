@@ -90,7 +90,7 @@ class RunProgress:
 
     # -- start-up stages -------------------------------------------------
     @contextmanager
-    def stage(self, text: str):
+    def stage(self, text: str, now: bool = False):
         """``with progress.stage("compiling the kernels"):`` shows ``text ...`` and its time when done.
 
         On a terminal the line is shown at once and completed at the end.  In a
@@ -98,22 +98,27 @@ class RunProgress:
         is done, and the start-up stages only once sampling starts (:meth:`start`):
         a user error found before then (a checkpoint of another run, a
         scene with no ensemble) stays the one line the command line prints.
-        A stage that fails shows nothing.
+        A stage that fails shows nothing.  ``now``: a stage that can take
+        minutes, after every user error is found, is written to a log at its
+        start (with the stages before it), so that a log is never silent.
         """
         start = time.perf_counter()
-        if self.rank == 0 and self.tty:
+        at_once = self.rank == 0 and (self.tty or now)
+        if at_once:
+            if not self.tty:
+                self._flush_pending()
             self.stream.write(f"mpiforce: {text} ...")
             self.stream.flush()
         try:
             yield
         except BaseException:
-            if self.rank == 0 and self.tty:
-                self.stream.write("\r\033[K")
+            if at_once:
+                self.stream.write("\r\033[K" if self.tty else " failed\n")
                 self.stream.flush()
             raise
         if self.rank == 0:
             done = f" {time.perf_counter() - start:.1f} s\n"
-            if self.tty:
+            if at_once:
                 self.stream.write(done)
                 self.stream.flush()
             else:
