@@ -251,3 +251,28 @@ def test_the_one_verdict_reads_the_limits_and_the_warnings():
     assert sweeps_needed(1000, worst_err=0.02, target=0.01) == 4000
     assert sweeps_needed(1000, min_bulk_ess=100.0) == 4000
     assert sweeps_needed(1000, worst_rhat=1.005, min_bulk_ess=800.0) is None
+
+
+def test_a_w_that_does_not_vary_is_exact_though_rounding_leaves_coefficients(tmp_path, comm, write_scene):
+    """At a contact angle of 40 degrees the second layer's W is fixed, but its row of C holds coefficients of
+    1.1e-16 (rounding). It must be reported as a constant (exact mean, no R-hat), not by an R-hat of its
+    rounding noise, which a target run can never bring to 1.01."""
+    from mpiforce.analysis.diagnostics import CONSTANT_COEFFICIENT, varies
+
+    plan = load_scene(write_scene(packing={"kind": "rectangular", "layers": 4, "mu": 0.5, "angle": 40.0},
+                                  load={"overload": 3.0},
+                                  sampler={"chains": 4, "sweeps": 2000, "burn_in": 200, "seed": 5}))
+    P = plan.polytope()
+    M = P.width
+    second = np.arange(M, 2 * M)
+    residue = abs(P.C.tocsr()[second]).max(axis=1).todense()
+    assert np.all((residue > 0) & (residue < 1e3 * np.finfo(float).eps))  # the model's rounding is there
+    assert not varies(P, second).any() and varies(P, np.arange(2 * M, 3 * M)).all()
+    naive = np.asarray(abs(P.C.tocsr()[second]).sum(axis=1)).ravel() > 0  # the old test: any coefficient
+    assert naive.all()  # negative control: it calls them varying
+    assert CONSTANT_COEFFICIENT < 1e-6  # far below any real coefficient (the smallest here: 1.3)
+    run_scene(plan, comm, out_path=tmp_path / "o.h5")
+    r = read_result(tmp_path / "o.h5")
+    assert np.all(np.isnan(r.loaded.rhat_W[1])) and np.all(np.isnan(r.loaded.rhat_rank_W[1]))
+    assert np.all(r.G_err[1] == 0) and np.all(r.loaded.mean_W[1] == P.w0[second])
+    assert np.all(np.isfinite(r.loaded.rhat_W[2])) and np.all(r.G_err[2] > 0)

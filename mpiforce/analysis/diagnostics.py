@@ -17,7 +17,7 @@ summaries of each half.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -123,13 +123,46 @@ def estimate_ensemble(chains, polytope, rows):
         return summary, None, np.zeros(len(rows), bool)
     diagnostics = trace_diagnostics(chains, len(rows))
     summary, floored = with_trace_floor(summary, diagnostics.ess_bulk, diagnostics.draws)
-    return unknown_where_stuck(summary, varies(polytope, rows)), diagnostics, floored
+    varying = varies(polytope, rows)
+    summary = unknown_where_stuck(summary, varying)
+    return constant_where_fixed(summary, diagnostics, varying, polytope.w0[np.asarray(rows)]) + (floored,)
+
+
+# A row of C whose coefficients are all below this (they are dimensionless: W and t are both forces) is a
+# constant W whose coefficients are rounding residue: at a contact angle of 40 degrees the second layer's
+# W = C t + w0 has coefficients of 1.1e-16 where the exact ones are 0.
+CONSTANT_COEFFICIENT = 1e-12
 
 
 def varies(polytope, rows) -> np.ndarray:
-    """Where ``W`` is not the same at every point of the polytope (its row of ``C`` is not zero), shape (n_obs,)."""
+    """Where ``W`` is not the same at every point of the polytope, shape (n_obs,).
+
+    That is where its row of ``C`` has a coefficient above
+    :data:`CONSTANT_COEFFICIENT`: rounding in the model leaves residues of
+    order 1e-16 in rows that are exactly zero.
+    """
     C = polytope.C.tocsr()[np.asarray(rows)]
-    return np.asarray(abs(C).sum(axis=1)).ravel() > 0
+    return np.asarray(abs(C).max(axis=1).todense()).ravel() > CONSTANT_COEFFICIENT
+
+
+def constant_where_fixed(summary: EnsembleSummary, diagnostics, varying, exact) -> tuple:
+    """``(summary, diagnostics)`` with every ``W`` that does not vary made exact: its mean ``exact``
+    (``w0``), no error, and no R-hat, ESS or ``tau`` (as for a constant trace).
+
+    Without this, the rounding noise of a constant ``W`` (of order 1e-16)
+    gives it an R-hat of noise that a target run never brings to 1.01.
+    """
+    fixed = ~np.asarray(varying, bool)
+    if not fixed.any():
+        return summary, diagnostics
+    summary = EnsembleSummary(mean=np.where(fixed, exact, summary.mean), var=np.where(fixed, 0.0, summary.var),
+                              mcse=np.where(fixed, 0.0, summary.mcse), ess=np.where(fixed, np.inf, summary.ess),
+                              rhat=np.where(fixed, np.nan, summary.rhat), draws=summary.draws, exact=summary.exact)
+    nan = {name: np.where(fixed, np.nan, getattr(diagnostics, name))
+           for name in ("rhat_rank", "ess_bulk", "ess_tail", "tau", "rhat_tail")
+           if getattr(diagnostics, name) is not None}
+    status = ["constant" if f else s for f, s in zip(fixed, diagnostics.tau_status, strict=True)]
+    return summary, replace(diagnostics, **nan, tau_status=status)
 
 
 def unknown_where_stuck(summary: EnsembleSummary, varying) -> EnsembleSummary:
