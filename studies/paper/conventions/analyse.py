@@ -18,6 +18,10 @@ writes ``results.md`` and profile figures beside it (or in ``--out``):
 - E2 (flat floor against pegs): G on the lattice line at z = 10 for L = 10, 20, 30 on both floors, and
   the L = 10 minus L = 20 difference with its error (the issue's 0.08 on pegs), at z = 3, 5, 8, 10 too,
   and for the width controls ``e2-hex-L10-M41-*`` (L = 10 at L = 20's width);
+- E3 (rectangular mu = 0.5, F = 3): hump minus centre and line minus centre at z = 5 ... 30, and where the
+  hump is, for L = 20 at 45 degrees (``e3-rect-L20-F3-mu0.5-angle45``, the reference), L = 20 at 40 degrees
+  and L = 30 at 45 degrees, with the differences from the reference (is the contrast the floor's? does the
+  angle merge the humps?); figure ``profiles_e3``;
 - figures: ``profiles_e1`` and ``profiles_e2`` (mirror-averaged G at z = 10, 20, 30) and ``line_e2``
   (G on the lattice line and at the centre against z).
 
@@ -34,13 +38,16 @@ from pathlib import Path
 import numpy as np
 
 from mpiforce.analysis.profile import (centre, crossover_line_centre, crossover_single_peak, hump_centre_gap,
-                                       lattice_line, line_centre_gap, mirror, mirror_error)
+                                       hump_position, lattice_line, line_centre_gap, mirror, mirror_error)
 from mpiforce.harness import RunFile, pyplot, save_figure, write_table
 
 HERE = Path(__file__).resolve().parent
 DEPTHS = (10, 20, 30)
 LINE_DEPTHS = (3, 5, 8, 10)  # E2: where G on the lattice line is compared across L
 MIN_CHAINS = 8
+E3_DEPTHS = (5, 10, 15, 20, 25, 30)
+E3_REFERENCE = "e3-rect-L20-F3-mu0.5-angle45"
+E3_OTHERS = ("e3-rect-L20-F3-mu0.5-angle40", "e3-rect-L30-F3-mu0.5")
 
 
 def fmt(v, e, digits=3):
@@ -75,6 +82,52 @@ def measures(r, G):
 
 NAMES = (["z_line", "z_peak"] + [f"{q}{z}" for z in DEPTHS for q in ("hc", "lc")] + ["line10", "centre10"]
          + [f"line_at{z}" for z in LINE_DEPTHS])
+
+
+def e3_measures(r, G):
+    """Hump - centre, line - centre and the hump's |x| at :data:`E3_DEPTHS` (NaN below the floor); shape (18,)."""
+    hc, lc, pos = hump_centre_gap(G, r.x), line_centre_gap(G, r.x), hump_position(G, r.x)
+    return np.array([q[z - 1] if z <= r.L else np.nan for q in (hc, lc, pos) for z in E3_DEPTHS], dtype=float)
+
+
+def e3_section(runs, rng, n_bootstrap) -> list[str]:
+    """E3's tables: each run's contrasts by depth, and each run minus the 45-degree L = 20 reference."""
+    n = len(E3_DEPTHS)
+    lines = ["", "## E3: rectangular mu = 0.5, F = 3: the floor (L = 30) and the contact angle (40 degrees)", "",
+             "Hump - centre (the largest mirror-averaged G off the centre minus the centre's), line - centre (on the "
+             "lattice line |x| = (z - 1)/2) and the hump's |x|, by depth, with chain-bootstrap errors; a double "
+             "hump is a positive hump - centre.", "",
+             "| scene | quantity | " + " | ".join(f"z = {z}" for z in E3_DEPTHS) + " |",
+             "|---|---|" + "---|" * n]
+    got = {}
+    for name in (E3_REFERENCE, *E3_OTHERS):
+        r = runs.get(name)
+        if r is None:
+            lines.append(f"| {name} | not run |" + " |" * n)
+            continue
+        v, e = r.bootstrap(lambda G, r=r: e3_measures(r, G), n_bootstrap, rng)
+        got[name] = (v, e)
+        for k, label in enumerate(("hump - centre", "line - centre")):
+            lines.append(f"| {name} | {label} | " + " | ".join(fmt_gap(v[k * n + i], e[k * n + i]) for i in range(n))
+                         + " |")
+        lines.append(f"| {name} | hump at abs(x) | " + " | ".join("-" if not np.isfinite(v[2 * n + i]) else
+                                                               f"{v[2 * n + i]:g}" for i in range(n)) + " |")
+    if E3_REFERENCE in got:
+        lines += ["", f"Each run minus {E3_REFERENCE} (errors added in quadrature; the runs are independent):", "",
+                  "| scene | quantity | " + " | ".join(f"z = {z}" for z in E3_DEPTHS) + " |", "|---|---|" + "---|" * n]
+        (a, ea) = got[E3_REFERENCE]
+        for name in E3_OTHERS:
+            if name not in got:
+                continue
+            b, eb = got[name]
+            for k, label in enumerate(("hump - centre", "line - centre")):
+                cells = []
+                for i in range(n):
+                    j = k * n + i
+                    d, s = b[j] - a[j], np.hypot(ea[j], eb[j])
+                    cells.append("-" if not np.isfinite(d) else f"{d:+.4f} +- {s:.4f} ({d / s:+.1f} sigma)")
+                lines.append(f"| {name} | {label} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def find_run(name, dirs):
@@ -200,12 +253,16 @@ def main(argv=None):
                     (a, ea), (b, eb) = values[small][f"line_at{z}"], values[names[1]][f"line_at{z}"]
                     cells.append(f"{a - b:+.4f} +- {np.hypot(ea, eb):.4f}")
                 lines.append(f"| {floor} | {label} | " + " | ".join(cells) + " |")
-    lines += ["", "Figures: `profiles_e1.png` (E1), `profiles_e2.png` and `line_e2.png` (E2), beside this table."]
+    lines += e3_section(runs, rng, args.bootstrap)
+    lines += ["", "Figures: `profiles_e1.png` (E1), `profiles_e2.png` and `line_e2.png` (E2), `profiles_e3.png` (E3), "
+              "beside this table."]
     e1_names = [n for n in scenes if n.startswith("e1-")]
     profile_figure(runs, e1_names, out / "profiles_e1", "E1, hexagonal L = 30: F, k and walls")
     e2_names = [n for n in scenes if n.startswith("e2-")] + ["e1-hex-L30-F10-k1"]
     profile_figure(runs, e2_names, out / "profiles_e2", "E2, hexagonal F = 10, k = 1: flat floor against pegs")
     line_figure(runs, e2_names, out / "line_e2")
+    profile_figure(runs, [E3_REFERENCE, *E3_OTHERS], out / "profiles_e3",
+                   "E3, rectangular mu = 0.5, F = 3: L = 20 at 45 and 40 degrees, L = 30 at 45 degrees")
     write_table(out / "results", lines)
     print("\n".join(lines))
 
