@@ -1,11 +1,12 @@
 """Speed against error: mpiforce's samplers beside hopsy and a plain dense baseline, per grain.
 
 Usage: .venv/bin/python studies/speed_vs_error.py --packing rectangular --layers 10
-       [--replicas 8] [--seconds 20] [--methods plain overrelaxed hopsy] [--tag before]
+       [--replicas 8] [--seconds 20] [--burn-in SWEEPS] [--methods plain overrelaxed hopsy] [--tag before]
 
 Every method runs ``--replicas`` independent chains (replicas) from the
 interior point, one after another in this process, each for about
-``--seconds`` CPU seconds after a burn-in of a tenth of that.  The
+``--seconds`` CPU seconds after a burn-in of a tenth of that (or of
+``--burn-in`` sweeps, the same for every method).  The
 observables are every non-constant ``W`` at depth 2 and below.  At
 geometric checkpoints each replica's running means are kept with the CPU
 time spent.
@@ -57,6 +58,14 @@ def observables(P):
     return rows[np.diff(P.C.indptr)[rows] > 0]
 
 
+BURN_IN: list = [None]  # sweeps of burn-in, or None for a tenth of the run (--burn-in)
+
+
+def burn_in(total: int) -> int:
+    """The burn-in of a replica of ``total`` recorded sweeps."""
+    return max(1, total // 10) if BURN_IN[0] is None else BURN_IN[0]
+
+
 def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0, slow_directions=0):
     rows = observables(P)
 
@@ -65,7 +74,7 @@ def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0, slow_direc
             if method == "coordinate-hit-and-run" else {}
         per_sweep = chain_seconds_per_sweep(ChainRunner(P, ChainSettings(method, 10**9, 0, 0, **kw), 0, rows[:1]))
         total = sweeps_for(seconds, per_sweep)
-        settings = ChainSettings(method, total, total // 10, seed, n_batches=64, trace_draws=TRACE_DRAWS, **kw)
+        settings = ChainSettings(method, total, burn_in(total), seed, n_batches=64, trace_draws=TRACE_DRAWS, **kw)
         rep = run_replica(P, settings, rows, 0, geometric_checkpoints(total))
         summary, _, _ = estimate_ensemble([rep.chain], P, rows)
         trace = rep.chain.trace
@@ -90,7 +99,7 @@ def hopsy_runner(P):
         total = sweeps_for(seconds, per_sweep)
         thin = max(1, -(-total // TRACE_DRAWS))
         t0 = time.process_time()
-        hopsy.sample(mc, rng, n_samples=max(1, total // 10), thinning=P.dim)
+        hopsy.sample(mc, rng, n_samples=burn_in(total), thinning=P.dim)
         out, done, acc, trace = [], 0, np.zeros(len(rows)), []
         for k in geometric_checkpoints(total):
             _, states = hopsy.sample(mc, rng, n_samples=k - done, thinning=P.dim)
@@ -135,7 +144,7 @@ def dense_runner(P):
         per_sweep = seconds_per_sweep(lambda n: sweeps(t.copy(), rng, n))
         total = sweeps_for(seconds, per_sweep)
         t0 = time.process_time()
-        t = sweeps(t, rng, max(1, total // 10))
+        t = sweeps(t, rng, burn_in(total))
         out, done, acc, trace = [], 0, np.zeros(len(rows)), []
         for k in geometric_checkpoints(total):
             t = sweeps(t, rng, k - done, acc, trace)
@@ -194,7 +203,9 @@ def main():
     ap.add_argument("--packing", choices=["hexagonal", "rectangular"], default="hexagonal")
     ap.add_argument("--methods", nargs="+", default=["plain", "overrelaxed", "hopsy"])
     ap.add_argument("--tag", default="")
+    ap.add_argument("--burn-in", type=int, default=None, help="sweeps of burn-in (default: a tenth of the run)")
     args = ap.parse_args()
+    BURN_IN[0] = args.burn_in
     L = args.layers
     if args.packing == "hexagonal":
         P, label = hexagonal_packing(L, overload=10.0), f"hexagonal L={L} F=10"
@@ -256,7 +267,8 @@ def main():
               "ratios carry a factor of about 1.5). Trace efficiency: 1/(var_W x tau x CPU s per sweep) of the "
               "slowest W, from the pooled traces, only where tau is resolved (runs of 50 tau or more). "
               "ESS columns: median grain, per CPU second (own: the method's own estimator). "
-              "steps/s: recorded steps over CPU seconds that include the burn-in of a tenth."]
+              "steps/s: recorded steps over CPU seconds that include the burn-in ("
+              + ("a tenth of the run)." if BURN_IN[0] is None else f"{BURN_IN[0]} sweeps, every method).")]
     stem = Path(__file__).parent / "results" / (f"speed_vs_error_{args.packing}_L{L}" + (f"_{args.tag}" if args.tag else ""))
     write_table(stem, lines, results)
     plt = pyplot()
