@@ -233,7 +233,8 @@ def test_target_run_hits_the_cap_and_says_so(tmp_path, comm, target_scene):
 
 def test_the_one_verdict_reads_the_limits_and_the_warnings():
     """converged only within every limit and without warnings (notes aside); the worst offender first."""
-    from mpiforce.analysis.criteria import SINGLE_POINT_NOTE, sweeps_needed, target_verdict, verdict
+    from mpiforce.analysis.criteria import SINGLE_POINT_NOTE, target_verdict, verdict
+    from mpiforce.analysis.verdict import sweeps_needed
     assert verdict(1.005, 800.0).converged
     assert verdict(None, None, warnings=[f"{SINGLE_POINT_NOTE}; computed exactly"]).converged  # a note
     v = verdict(1.05, 120.0, 0.02, 0.01, warnings=["loaded: worst R-hat 1.050 > 1.01: not converged"])

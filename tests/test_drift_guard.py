@@ -1,4 +1,4 @@
-"""The guard against a run still moving away from its start (``criteria.drift_warnings``, issue 26).
+"""The guard against a run still moving away from its start (``analysis.drift.drift_warnings``, issue 26).
 
 A short run must warn, from the dispersed starts (the default) and from the
 common interior start ``t0``; a converged small run (its negative control)
@@ -15,7 +15,8 @@ from helpers import finished_run
 
 from mpiforce import read_result
 from mpiforce.analysis.convergence import rank_diagnostics
-from mpiforce.analysis.criteria import DRIFT_LIMIT, RHAT_LIMIT, drift_warnings, drift_z
+from mpiforce.analysis.criteria import DRIFT_LIMIT, RHAT_LIMIT
+from mpiforce.analysis.drift import drift_warnings, drift_z
 
 
 def _run(tmp_path, name, **sampler):

@@ -8,7 +8,9 @@ only through ``store``.  Never runs a sampler.
 - :mod:`~mpiforce.analysis.convergence`: rank R-hat and bulk/tail ESS (:mod:`~mpiforce.analysis.rankstats`,
   arviz's estimators without arviz), Sokal's tau;
 - :mod:`~mpiforce.analysis.criteria`: the thresholds and the one verdict of the stopping rule, the warnings, the
-  run's last line and the report (:mod:`~mpiforce.analysis.verdict` applies it to a run file);
+  run's last line and the report (:mod:`~mpiforce.analysis.verdict` applies it to a run file and estimates the
+  sweeps an unconverged run needs);
+- :mod:`~mpiforce.analysis.drift`: the drift guard (a run still moving away from its start);
 - :mod:`~mpiforce.analysis.response`: ``G``, its error, its width (docs/model.md's, and one robust to noise);
 - :mod:`~mpiforce.analysis.profile`: peaks, the crossover depths, the width's slope;
 - :mod:`~mpiforce.analysis.bootstrap`: chain bootstrap and batch jackknife errors of derived observables;

@@ -14,13 +14,10 @@ and the red cells of the report all use these thresholds and functions.
 - the tail R-hat (arviz's folded split R-hat, Vehtari et al. 2021: chains
   that agree in location but not in spread) above :data:`RHAT_LIMIT` is
   warned about on its own, since it names a different failure;
-- a run still moving away from its start (:func:`drift_warnings`): the
-  first and last thirds of the recorded traces disagree by more than
-  :data:`DRIFT_LIMIT` standard errors at some grain, whatever R-hat says.
-  Each chain's move is counted from its own start towards the ensemble, so
-  chains from a common start that drift together while agreeing with each
-  other are caught, and so are chains from dispersed starts that are still
-  coming in from different sides.
+- a run still moving away from its start: the first and last thirds of
+  the recorded traces disagree by more than :data:`DRIFT_LIMIT` standard
+  errors at some grain, whatever R-hat says (the test is
+  :mod:`~mpiforce.analysis.drift`'s, its limit and batches are here).
 
 One verdict (:func:`verdict`) ends every run, heads the report and decides
 ``--require-converged``: *converged* when every R-hat is at most
@@ -28,7 +25,8 @@ One verdict (:func:`verdict`) ends every run, heads the report and decides
 (every run, not only target runs), every ``G_err`` at most its target where
 one is set, and no warning of the run file says otherwise (a warning that
 is only a note, :data:`NOTES`, does not); else *NOT converged*, naming the
-worst offender and what to do, with :func:`sweeps_needed`'s estimate.
+worst offender and what to do, with
+:func:`~mpiforce.analysis.verdict.sweeps_needed`'s estimate.
 The stopping rule of a target run is the same test without the warnings.
 
 The per-grain statistics (:data:`~mpiforce.store.STATISTICS`) name their
@@ -267,39 +265,6 @@ def failures(worst_rhat, min_bulk_ess, worst_err=None, target=None, where=None) 
     return out
 
 
-def sweeps_needed(recorded: int, worst_rhat=None, min_bulk_ess=None, worst_err=None, target=None,
-                  max_tau=None, chains: int = 1) -> int | None:
-    """Recorded sweeps per chain a run of ``recorded`` seems to need to meet the limits (an estimate), or None.
-
-    - ``G_err`` falls as ``1 / sqrt(sweeps)``: ``recorded (worst_err / target)^2``;
-    - the bulk ESS grows as the sweeps: ``recorded TARGET_MIN_ESS / min_bulk_ess``;
-    - so does the ESS ``chains sweeps / tau`` of the slowest ``W``: ``TARGET_MIN_ESS tau / chains``;
-    - ``R-hat^2 - 1`` falls about as ``1 / sweeps`` once the chains mix
-      (the between-chain variance of their means):
-      ``recorded (R-hat^2 - 1) / (RHAT_LIMIT^2 - 1)``.
-
-    The largest of these, at least ``recorded + 1``, rounded up to two
-    significant digits.  Chains far from mixing (an R-hat well above 1.1)
-    may need more than any estimate from their own draws says.
-    """
-    if recorded <= 0:
-        return None
-    need = [float(recorded)]
-    if target and worst_err is not None and np.isfinite(worst_err) and worst_err > target:
-        need.append(recorded * (worst_err / target) ** 2)
-    if min_bulk_ess is not None and np.isfinite(min_bulk_ess) and 0 < min_bulk_ess < TARGET_MIN_ESS:
-        need.append(recorded * TARGET_MIN_ESS / min_bulk_ess)
-    if max_tau is not None and np.isfinite(max_tau) and max_tau > 0:
-        need.append(TARGET_MIN_ESS * max_tau / max(chains, 1))
-    if worst_rhat is not None and np.isfinite(worst_rhat) and worst_rhat > RHAT_LIMIT:
-        need.append(recorded * (worst_rhat ** 2 - 1) / (RHAT_LIMIT ** 2 - 1))
-    n = max(need)
-    if n <= recorded:
-        return None
-    digits = 10 ** max(0, int(np.floor(np.log10(n))) - 1)
-    return int(-(-n // digits) * digits)
-
-
 @dataclass(frozen=True)
 class Verdict:
     """A run's verdict: converged, or the worst offender and what to do.
@@ -363,107 +328,3 @@ def verdict(worst_rhat, min_bulk_ess, worst_err=None, target=None, warnings=(), 
     if not everything:
         return Verdict(True, limits=limits)
     return Verdict(False, everything[0], len(everything) - 1, limits)
-def drift_z(traces, n_batches: int = DRIFT_BATCHES, signs=None):
-    """How far the last third of the traces has moved from the first third, in standard errors.
-
-    For every observable, ``D`` is the mean over chains of (mean of the last
-    third of the chain's draws minus mean of its first third), each chain's
-    difference multiplied by its ``signs`` where they are given.  Each third
-    of each chain is cut into ``n_batches`` batches; the variance of a
-    batch mean, pooled over chains and both thirds (``C * 2 * (n_batches
-    - 1)`` degrees of freedom), gives ``var(D) = 2 s^2 / (n_batches C)``.
-    Batches shorter than the correlation time make the errors too small
-    and ``z`` too large: a run that short is not converged either.
-
-    Parameters
-    ----------
-    traces : ndarray, shape (chain, draw, n_obs)
-        Evenly thinned draws of the recorded sweeps, in order.
-    n_batches : int
-    signs : ndarray, shape (chain, n_obs), optional
-        +1 or -1 (0: leave the chain out of ``D``) for each chain and
-        observable: the direction in which a move counts as positive.
-        Chains from different starts move in different directions while they
-        forget them; signed by their own start, their moves add up instead of
-        cancelling (:func:`drift_warnings`).
-
-    Returns
-    -------
-    z : ndarray, shape (n_obs,) or None
-        ``D / sqrt(var(D))``; NaN for an observable that does not vary;
-        None with fewer than :data:`DRIFT_MIN_DRAWS` draws a chain.
-    D : ndarray, shape (n_obs,) or None
-    """
-    traces = np.asarray(traces, dtype=float)
-    C, N, n_obs = traces.shape
-    if N < max(DRIFT_MIN_DRAWS, 6 * n_batches):
-        return None, None
-    n = (N // 3) // n_batches * n_batches
-    first = traces[:, :n].reshape(C, n_batches, n // n_batches, n_obs).mean(axis=2)
-    last = traces[:, N - n:].reshape(C, n_batches, n // n_batches, n_obs).mean(axis=2)
-    diff = last.mean(axis=1) - first.mean(axis=1)
-    if signs is not None:
-        diff = diff * np.broadcast_to(np.asarray(signs, dtype=float), diff.shape)
-    D = diff.mean(axis=0)
-    s2 = (((first - first.mean(axis=1, keepdims=True)) ** 2).sum(axis=(0, 1))
-          + ((last - last.mean(axis=1, keepdims=True)) ** 2).sum(axis=(0, 1))) / (C * 2 * (n_batches - 1))
-    err = np.sqrt(2 * s2 / (n_batches * C))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(err > 0, D / err, np.where(D == 0, np.nan, np.inf))
-    return z, D
-
-
-def drift_warnings(name: str, traces, start=None, labels=None) -> list[str]:
-    """A warning when an ensemble's recorded ``W`` is still moving, whatever R-hat says.
-
-    Warns when some observable's :func:`drift_z` exceeds :data:`DRIFT_LIMIT`
-    in size: between the first and the last third the mean has moved by
-    more than its errors allow, so the chains have not yet forgotten their
-    starts (the burn-in or the run is too short).  With ``start`` given,
-    each chain's move is signed by the way from its own start to the
-    ensemble's mean (the mean of all the traces), positive away from its
-    start: chains that start apart and come in from different sides then
-    add up instead of cancelling, and a common start gives the unsigned
-    test (the same sign for every chain).  The limit is a
-    many-grain one: with ``C * 2 * (DRIFT_BATCHES - 1)`` = 56 degrees of
-    freedom (4 chains), a chance excursion beyond 5 has a probability of
-    about 1e-5 per grain.
-
-    Parameters
-    ----------
-    name : str
-        ``"loaded"`` or ``"reference"``.
-    traces : ndarray, shape (chain, draw, n_obs)
-    start : ndarray, shape (n_obs,) or (chain, n_obs), optional
-        The observables at the chains' starting points (one row a chain,
-        or one row for a common start): the moves are signed by them, and
-        the warning says how many of the moving grains move away from them.
-    labels : list of str, optional
-        A name for each observable, for the worst one.
-    """
-    traces = np.asarray(traces, dtype=float)
-    signs = None
-    if traces.ndim != 3 or traces.shape[1] < max(DRIFT_MIN_DRAWS, 6 * DRIFT_BATCHES):  # as drift_z: too short
-        return []
-    if start is not None:
-        start = np.broadcast_to(np.asarray(start, dtype=float), (traces.shape[0], traces.shape[2]))
-        signs = np.sign(traces.mean(axis=(0, 1)) - start)  # from each chain's start towards the ensemble
-    z, D = drift_z(traces, signs=signs)
-    if z is None:
-        return []
-    use = ~np.isnan(z)
-    if not use.any():
-        return []
-    size = np.where(use, np.abs(z), 0.0)
-    k = int(np.argmax(size))
-    if not size[k] > DRIFT_LIMIT:
-        return []
-    moving = size > 3.0
-    worst = f"{labels[k]}" if labels is not None else f"observable {k}"
-    line = (f"{name}: W still moving: the last third of the recorded trace differs from the first by "
-            f"{size[k]:.1f} standard errors at {worst} (> {DRIFT_LIMIT:g}; {int(moving.sum())} of "
-            f"{int(use.sum())} grains beyond 3)")
-    if start is not None:
-        away = moving & (z > 0)
-        line += f", {int(away.sum())} of those moving away from the chains' starts (each chain from its own)"
-    return [line + ": the chains have not forgotten their start; burn in and run longer, whatever R-hat says"]

@@ -13,12 +13,45 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..store import STATISTICS, statistic
-from .criteria import Verdict, finite_max, finite_min, sweeps_needed, verdict
+from .criteria import RHAT_LIMIT, TARGET_MIN_ESS, Verdict, finite_max, finite_min, verdict
 
 # The statistics the verdict's worst R-hat pools (those of the R-hat warning: split and rank) and its smallest
 # bulk ESS is taken over (those held to the converged run's ESS), from the table.
 VERDICT_RHATS = tuple(s for s in STATISTICS if s.warning == "rhat")
 VERDICT_ESS = tuple(s for s in STATISTICS if s.criterion == "bulk_ess")
+
+
+def sweeps_needed(recorded: int, worst_rhat=None, min_bulk_ess=None, worst_err=None, target=None,
+                  max_tau=None, chains: int = 1) -> int | None:
+    """Recorded sweeps per chain a run of ``recorded`` seems to need to meet the limits (an estimate), or None.
+
+    - ``G_err`` falls as ``1 / sqrt(sweeps)``: ``recorded (worst_err / target)^2``;
+    - the bulk ESS grows as the sweeps: ``recorded TARGET_MIN_ESS / min_bulk_ess``;
+    - so does the ESS ``chains sweeps / tau`` of the slowest ``W``: ``TARGET_MIN_ESS tau / chains``;
+    - ``R-hat^2 - 1`` falls about as ``1 / sweeps`` once the chains mix
+      (the between-chain variance of their means):
+      ``recorded (R-hat^2 - 1) / (RHAT_LIMIT^2 - 1)``.
+
+    The largest of these, at least ``recorded + 1``, rounded up to two
+    significant digits.  Chains far from mixing (an R-hat well above 1.1)
+    may need more than any estimate from their own draws says.
+    """
+    if recorded <= 0:
+        return None
+    need = [float(recorded)]
+    if target and worst_err is not None and np.isfinite(worst_err) and worst_err > target:
+        need.append(recorded * (worst_err / target) ** 2)
+    if min_bulk_ess is not None and np.isfinite(min_bulk_ess) and 0 < min_bulk_ess < TARGET_MIN_ESS:
+        need.append(recorded * TARGET_MIN_ESS / min_bulk_ess)
+    if max_tau is not None and np.isfinite(max_tau) and max_tau > 0:
+        need.append(TARGET_MIN_ESS * max_tau / max(chains, 1))
+    if worst_rhat is not None and np.isfinite(worst_rhat) and worst_rhat > RHAT_LIMIT:
+        need.append(recorded * (worst_rhat ** 2 - 1) / (RHAT_LIMIT ** 2 - 1))
+    n = max(need)
+    if n <= recorded:
+        return None
+    digits = 10 ** max(0, int(np.floor(np.log10(n))) - 1)
+    return int(-(-n // digits) * digits)
 
 
 @dataclass(frozen=True)
@@ -96,7 +129,7 @@ def extension(run) -> tuple[str, int] | None:
 
     A run of fixed length asks a larger ``sampler.sweeps``; a target run
     that hit its cap a larger ``sampler.max_sweeps``.  The estimate is
-    :func:`~mpiforce.analysis.criteria.sweeps_needed`'s; a run stopped by a
+    :func:`sweeps_needed`'s; a run stopped by a
     signal only needs ``--resume``, a converged one nothing.
     """
     if run.stop_reason == "signal":

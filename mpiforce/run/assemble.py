@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import network as network_analysis
-from ..analysis.criteria import (SINGLE_POINT_NOTE, VIOLATION_LIMIT, drift_warnings, ensemble_warnings,
-                                 learning_note, sampling_warnings, unknown_error_warning)
+from ..analysis.criteria import (SINGLE_POINT_NOTE, VIOLATION_LIMIT, ensemble_warnings, learning_note,
+                                 sampling_warnings, unknown_error_warning)
+from ..analysis.drift import drift_warnings
 from ..analysis.response import response
 from ..chains.directions import MIN_PILOT_DRAWS, MIN_PILOT_TIMESCALES
 from ..store import (ENSEMBLES, STATISTICS, ChainTables, EnsembleResult, NetworkGeometry, PerRank, RunResult,
@@ -59,7 +60,7 @@ def learning_notes(ensembles, pooled) -> list[str]:
 def drift_warnings_of(pooled, polytope, rows) -> list[str]:
     """Warnings for sampled ensembles whose recorded ``W`` still moves.
 
-    See :func:`~mpiforce.analysis.criteria.drift_warnings`.
+    See :func:`~mpiforce.analysis.drift.drift_warnings`.
 
     The traces are cut to the shortest chain's draws, as for the trace
     diagnostics.  Each chain's move is signed by the way from its own start
