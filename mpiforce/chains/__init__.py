@@ -6,7 +6,8 @@ never talks MPI (the run layer spreads chains over ranks and gathers them).
 
 from .accumulate import BatchWelford, ThinnedTrace, merge_many, merge_welford
 from .chain import Chain, ChainRunner, ChainSettings, chain_seed, chains_of_rank, run_chains
-from .samplers import (DEFAULT_METHOD, METHODS, SAMPLERS, SCANS, ChainState, Option, StepInfo, all_options,
+from .options import Option
+from .samplers import (DEFAULT_METHOD, METHODS, SAMPLERS, SCANS, ChainState, StepInfo, all_options,
                        describe_options, make_sampler, resolve_options, sampler_class)
 from .starts import STARTS, start_point
 

@@ -1,12 +1,14 @@
 """The three samplers as a state plus ``step(state, n_sweeps, record) -> StepInfo``, and their options.
 
 Each sampler declares its scene options once (:attr:`~_Sampler.options`, a
-tuple of :class:`Option`): name, scene types, default, range or choices,
-and what it means.  The scene's schema and validation
-(:mod:`mpiforce.scene`), the plan (:mod:`mpiforce.run.plan`), the chains'
-settings (:class:`~mpiforce.chains.ChainSettings`) and the report read them
-from there; the sampler's constructor takes them by keyword and hands its
-kernel arguments to the kernel by keyword (:class:`~mpiforce.kernels.Move`).
+tuple of :class:`~mpiforce.chains.options.Option`): name, scene types,
+default, range or choices, and what it means.  The scene's schema and
+validation (:mod:`mpiforce.scene`), the plan (:mod:`mpiforce.run.plan`),
+the chains' settings (:class:`~mpiforce.chains.ChainSettings`) and the
+report read them from there (:func:`all_options`, :func:`resolve_options`,
+:func:`describe_options`); the sampler's constructor takes them by keyword
+and hands its kernel arguments to the kernel by keyword
+(:class:`~mpiforce.kernels.Move`).
 
 Each sampler draws its random numbers from the chain's own
 ``numpy.random.Generator`` (held in the state) and hands them, with its
@@ -17,7 +19,6 @@ steps of any method.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from ..kernels import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Move, Recorder, idle_recorder, refresh_slack, \
     run_sweeps
+from .options import Option, check_options
 
 _NO_INTS = np.zeros(0, dtype=np.int64)
 _NO_FLOATS = np.zeros(0)
@@ -33,59 +35,6 @@ SCANS = ("random", "systematic")
 
 # Random numbers drawn at once, at most (bounds the memory of one block).
 RANDOM_BLOCK = 1 << 22
-
-
-@dataclass(frozen=True)
-class Option:
-    """One scene option of a sampler, ``sampler.<name>``: its types, default and allowed values.
-
-    Attributes
-    ----------
-    name : str
-        The key in the scene's ``[sampler]`` section, and the sampler's keyword argument.
-    types : tuple of type
-        What the scene may give (``(int, float)`` is read as a float).
-    default : object
-        The value when the scene gives none.  None means what ``doc`` says
-        (filled in by the plan from the packing, or computed by the chains).
-    doc : str
-        What it means, for the reference and the messages.
-    choices : tuple
-        The allowed values of a string option (empty: any).
-    low : float or None
-        Smallest allowed value.
-    below : float or None
-        The allowed values are ``< below``.
-    later : bool
-        Added after the first scene format: a run's identity and its scene's
-        text leave it out at its default, so older checkpoints and outputs still match.
-    """
-
-    name: str
-    types: tuple
-    default: object
-    doc: str
-    choices: tuple = ()
-    low: float | None = None
-    below: float | None = None
-    later: bool = False
-
-    def problem(self, value) -> str | None:
-        """Why ``value`` is not allowed (the end of a sentence that starts with the key), or None."""
-        if value is None:
-            return None if self.default is None else "must be given"
-        if self.choices and value not in self.choices:
-            return f"must be one of {', '.join(self.choices)}"
-        if isinstance(value, float) and not math.isfinite(value):
-            return self._range()
-        if (self.low is not None and value < self.low) or (self.below is not None and not value < self.below):
-            return self._range()
-        return None
-
-    def _range(self) -> str:
-        if self.below is not None:
-            return f"must lie in [{self.low:g}, {self.below:g}) ({self.doc})"
-        return f"must be >= {self.low:g}"
 
 
 @dataclass
@@ -136,7 +85,7 @@ class _Sampler:
 
     method = ""
     estimator = "point"
-    options: ClassVar[tuple] = ()
+    options: ClassVar[tuple[Option, ...]] = ()
     kernel: ClassVar[int]  # each sampler's kernel number (mpiforce.kernels)
 
     def __init__(self, polytope):
@@ -203,16 +152,19 @@ class CoordinateHitAndRun(_Sampler):
     method = "coordinate-hit-and-run"
     kernel = COORDINATE
     options = (
-        Option("scan", (str,), "systematic", "the order of the coordinates: drawn at random, or 0 .. d-1 in every "
-               "sweep", choices=SCANS),
+        Option[str]("scan", (str,), "systematic", "the order of the coordinates: drawn at random, or 0 .. d-1 in "
+                    "every sweep", choices=SCANS),
         # 0.95 by measurement (studies/results/overrelaxation.md).
-        Option("overrelaxation", (int, float), 0.95, "the probability of a reflected step", low=0.0, below=1.0),
-        Option("slow_directions", (int,), None, "tICA directions learned in burn-in, one chord along each after "
-               "every recorded sweep; by default by packing (mpiforce.run.plan.SLOW_DIRECTIONS)", low=0),
-        Option("slow_lag", (int,), None, "the slow directions' lag in sweeps; by default burn_in // 400", low=1),
+        Option[float]("overrelaxation", (int, float), 0.95, "the probability of a reflected step", low=0.0,
+                      below=1.0),
+        Option[int | None]("slow_directions", (int,), None, "tICA directions learned in burn-in, one chord along "
+                           "each after every recorded sweep; by default by packing "
+                           "(mpiforce.run.plan.SLOW_DIRECTIONS)", low=0),
+        Option[int | None]("slow_lag", (int,), None, "the slow directions' lag in sweeps; by default "
+                           "burn_in // 400", low=1),
     )
 
-    def __init__(self, polytope, *, scan: str = options[0].default, overrelaxation: float = options[1].default,  # type: ignore[assignment]  # declared str, float
+    def __init__(self, polytope, *, scan: str = options[0].default, overrelaxation: float = options[1].default,
                  slow_directions: int | None = None, slow_lag: int | None = None):
         """``slow_directions`` and ``slow_lag`` are the chains' to use (:class:`~mpiforce.chains.ChainRunner`)."""
         super().__init__(polytope)
@@ -357,16 +309,6 @@ def resolve_options(method: str, given: dict) -> dict:
                                                                      if declared else ""))
     check_options(sampler_class(method).options, **given)
     return {name: given.get(name, o.default) for name, o in declared.items()}
-
-
-def check_options(options: tuple, **values) -> None:
-    """Each value against its declaration among ``options`` (:meth:`Option.problem`); ValueError naming the
-    option for a bad one."""
-    for option in options:
-        if option.name in values:
-            problem = option.problem(values[option.name])
-            if problem is not None:
-                raise ValueError(f"{option.name} {problem}, got {values[option.name]!r}")
 
 
 def describe_options(method: str, values: dict) -> str:
