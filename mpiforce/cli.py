@@ -47,10 +47,10 @@ def run_command(args, changes=(), resume=True) -> str:
     """
     import shlex
 
-    from .scene import _toml_value, parse_override
+    from .scene import parse_override, toml_value
     changes = dict(changes)
     sets = [text for text in args.set if parse_override(text)[0] not in changes]
-    sets += [f"{k}={_toml_value(v)}" for k, v in changes.items() if v is not None]
+    sets += [f"{k}={toml_value(v)}" for k, v in changes.items() if v is not None]
     words = ["mpiforce", "run", args.scene] + (["-o", args.output] if args.output else []) + \
         (["--resume"] if resume else []) + [w for text in sets for w in ("--set", text)]
     unset = [k for k, v in changes.items() if v is None]

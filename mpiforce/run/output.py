@@ -41,7 +41,7 @@ def extension_refused(differ: dict) -> str | None:
 
 
 def _value(v) -> str:
-    from ..scene import _toml_value as toml_value
+    from ..scene import toml_value
     return "unset" if v is None else toml_value(v)
 
 

@@ -1,218 +1,27 @@
-"""Scene files (TOML): the schema, its defaults, and the canonical text (docs/reference.md).
+"""Reading and checking a scene: its file, its ``--set`` overrides, and the schema's types, choices and ranges.
 
-A scene is one packing under one load with one sampler set-up.  This module
-checks the schema: unknown keys, keys of the other packing, wrong types,
-the sampler's and the output's choices and ranges are
-:class:`~mpiforce.errors.SceneError` naming the key.  The physics (``mu <
-tan(angle)``, ``F > -p``, an odd width...) is the model's own to check,
-with its own parameter names; :data:`PARAMETER_KEYS` says which key each of
-those names is, so that its messages can name the key
-(``mpiforce.run.plan``).  The physical defaults are the model's too
-(:class:`~mpiforce.model.HexagonalPacking`, ...); the schema reads them from
-there.
+Unknown keys, keys of another packing, wrong types, the sampler's and the
+output's choices and ranges are :class:`~mpiforce.errors.SceneError`
+naming the key, with the closest known key or choice
+(:func:`did_you_mean`).  The physics (``mu < tan(angle)``, ``F > -p``, an
+odd width...) is the model's own to check, with its own parameter names
+(:data:`~mpiforce.scene.schema.PARAMETER_KEYS` says which key each is).
 
-The sampler's options (their types, defaults, ranges and the methods they
-apply to) are the samplers' own declarations (``mpiforce.chains.samplers``);
-which kinds have each packing and load key is read from the packings' and
-their loads' dataclass fields.
-
-Dependency rule: the model's packing and load classes, the chains' method
-names and option declarations, ``mpiforce.errors``; nothing that runs.
+Dependency rule: the schema (:mod:`~mpiforce.scene.schema`), the chains'
+method and start names, ``mpiforce.errors``; nothing that runs.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
-import dataclasses
-from dataclasses import dataclass
 from pathlib import Path
 
-from .chains import DEFAULT_METHOD, METHODS, STARTS, ChainSettings, all_options
-from .errors import SceneError
-from .model import PACKINGS, HexagonalPacking, Load, RectangularPacking
-
-
-def _model_default(cls, name):
-    """The default of a dataclass field: the model owns the physical defaults, the chains the sampler's."""
-    return next(f.default for f in dataclasses.fields(cls) if f.name == name)
-
-
-# section -> key -> (types, default); a default of REQUIRED must be given.
-REQUIRED = object()
-_NUM = (int, float)
-SCHEMA: dict[str, dict[str, tuple]] = {
-    "": {"name": ((str,), None)},
-    "packing": {
-        "kind": ((str,), REQUIRED),
-        "layers": ((int,), REQUIRED),
-        "width": ((int,), None),  # the packing's default, 2L + 1, filled in by the plan
-        "lateral": (_NUM, _model_default(HexagonalPacking, "lateral")),
-        "sides": ((str,), _model_default(HexagonalPacking, "sides")),
-        # the packing's default for its sides ("layer" if periodic), filled in by the plan
-        "lateral_sum": ((str,), None),
-        "mu": (_NUM, _model_default(RectangularPacking, "mu")),
-        "angle": (_NUM, _model_default(RectangularPacking, "angle")),
-        "floor": ((str,), _model_default(HexagonalPacking, "floor")),
-        "free_variable": ((str,), _model_default(RectangularPacking, "free_variable")),
-        "file": ((str,), REQUIRED),  # network: the network file (docs/networks.md)
-    },
-    "load": {
-        "pressure": (_NUM, _model_default(Load, "pressure")),
-        "overload": (_NUM, REQUIRED),
-        "gravity": (_NUM, _model_default(Load, "gravity")),
-        "grain": ((int,), REQUIRED),  # network: the loaded grain
-    },
-    "sampler": {
-        "method": ((str,), DEFAULT_METHOD),
-        "chains": ((int,), 4),
-        "sweeps": ((int,), 2000),
-        "burn_in": ((int,), 200),
-        "seed": ((int,), 1),
-        "baseline": ((str,), "auto"),
-        "layers": ((list,), None),
-        "batches": ((int,), _model_default(ChainSettings, "n_batches")),
-        "refresh_every": ((int,), _model_default(ChainSettings, "refresh_every")),
-        "trace_draws": ((int,), _model_default(ChainSettings, "trace_draws")),
-        "checkpoint_every": ((int,), 1000),
-        "start": ((str,), _model_default(ChainSettings, "start")),
-        # Then every sampler's own options, as it declares them (mpiforce.chains.samplers), and:
-        "target_G_err": (_NUM, None),
-        "max_sweeps": ((int,), None),
-    },
-    "output": {"path": ((str,), None), "writer": ((str,), "auto")},
-}
-# The samplers' options (a None default is filled in by the plan: slow_directions by packing), by dotted key.
-SAMPLER_OPTIONS = {f"sampler.{name}": (option, methods) for name, (option, methods) in all_options().items()}
-_generic = list(SCHEMA["sampler"].items())
-SCHEMA["sampler"] = dict(_generic[:-2] + [(k[8:], (o.types, o.default)) for k, (o, _) in SAMPLER_OPTIONS.items()]
-                         + _generic[-2:])
-KINDS = tuple(PACKINGS)
-# Integers of a scene fit in 63 bits (numpy, numba and HDF5 hold them as int64); sweep counts, summed, in 2**53.
-INT_LIMIT = 2 ** 63 - 1
-SWEEP_LIMIT = 2 ** 53
-MAX_ROUNDS = 10000  # rounds of a target run (sampler.max_sweeps / sampler.sweeps)
-
-
-def _fields(cls) -> dict:
-    """``{name: dataclasses.Field}`` of a model dataclass."""
-    return {f.name: f for f in dataclasses.fields(cls)}
-
-
-# Which kinds have each packing and load key, read from the packings' and their loads' dataclass fields: the
-# other kinds refuse the key, and a REQUIRED one is required of these kinds only.  (A network's grid is one row:
-# it has no layers, width or floor; its load is its file's external forces plus F on load.grain.)  The recorded
-# depths (sampler.layers) are for packings with layers.
-_OWNERS = {"packing": lambda cls: cls, "load": lambda cls: cls.load_class}
-KIND_KEYS = {f"{section}.{key}": kinds for section, owner in _OWNERS.items() for key in SCHEMA[section] if key != "kind"
-             for kinds in [tuple(kind for kind, cls in PACKINGS.items() if key in _fields(owner(cls)))]
-             if kinds != tuple(PACKINGS)}
-KIND_KEYS["sampler.layers"] = KIND_KEYS["packing.layers"]
-# Keys with a default in the schema that a kind's dataclass has no default for: that kind must give them
-# (a network's mu).
-REQUIRED_FOR = {kind: tuple(f"packing.{key}" for key, f in _fields(cls).items()
-                            if key in SCHEMA["packing"] and SCHEMA["packing"][key][1] is not REQUIRED
-                            and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
-                for kind, cls in PACKINGS.items()}
-BASELINES = ("auto", "sampled")
-WRITERS = ("auto", "gather", "mpio")
-# Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
-# identity leaves them out at these values, so checkpoints and outputs written before them still match.
-LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
-              "packing.free_variable": "Ta", "sampler.start": "interior",
-              **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
-# Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
-# in tests/golden) stays what it was before them; reading the text back gives the same value.
-QUIET_KEYS = {"packing.floor": "pegs", **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
-# The model's parameter names, and the scene keys that set them.
-PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
-
-
-@dataclass(frozen=True)
-class Scene:
-    """A validated scene with every default filled in.
-
-    ``values`` maps dotted keys (``"packing.layers"``) to values; top-level
-    keys have no section (``"name"``).
-    """
-
-    values: dict
-
-    def __getitem__(self, key):
-        return self.values[key]
-
-    @property
-    def kind(self) -> str:
-        return self.values["packing.kind"]
-
-    def section(self, name: str) -> dict:
-        """``{key: value}`` of one section (``"packing"``, ``"load"``, ``"sampler"``, ``"output"``)."""
-        prefix = name + "."
-        return {k[len(prefix):]: v for k, v in self.values.items() if k.startswith(prefix)}
-
-    def with_values(self, **changes) -> Scene:
-        """A copy with some dotted keys set (``**{"packing.width": 9}``)."""
-        return Scene({**self.values, **changes})
-
-    def to_toml(self) -> str:
-        """The scene as TOML text, with every default filled in (but :data:`QUIET_KEYS` at their values)."""
-        def value(key):
-            v = self.values.get(key)
-            return None if key in QUIET_KEYS and v == QUIET_KEYS[key] else v
-        return toml_text({section: {k: value(f"{section}.{k}" if section else k) for k in keys}
-                          for section, keys in SCHEMA.items()})
-
-
-def toml_text(sections: dict) -> str:
-    """TOML text of ``{section: {key: value}}`` (section ``""`` for top-level keys; None values left out)."""
-    lines = []
-    for section, items in sections.items():
-        items = [(k, v) for k, v in items.items() if v is not None]
-        if not items:
-            continue
-        if section:
-            lines.append(f"\n[{section}]")
-        lines.extend(f"{k} = {_toml_value(v)}" for k, v in items)
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return str(v)
-
-
-def parse_override(text: str) -> tuple[str, object]:
-    """``"sampler.sweeps=500"`` -> ``("sampler.sweeps", 500)``; the value is TOML."""
-    key, sep, raw = text.partition("=")
-    key = key.strip()
-    if not sep or not key:
-        raise SceneError(f"--set {short_repr(text)}: expected KEY=VALUE, for example sampler.sweeps=500")
-    raw = raw.strip()
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw  # a bare word is a string: --set sampler.method=ball-walk
-    except RecursionError:
-        raise SceneError(f"--set {key}: the value is nested too deeply to be read") from None
-    return key, value
-
-
-def short_repr(value) -> str:
-    """``repr(value)`` cut to a readable length and nesting depth (for messages about any input)."""
-    import reprlib
-    r = reprlib.Repr()
-    r.maxlevel, r.maxstring, r.maxother, r.maxlist, r.maxdict = 3, 60, 60, 6, 6
-    try:
-        return r.repr(value)
-    except (RecursionError, ValueError):
-        return f"a {type(value).__name__}"
+from ..chains import METHODS, STARTS
+from ..errors import SceneError
+from .schema import (_NUM, BASELINES, INT_LIMIT, KIND_KEYS, KINDS, MAX_ROUNDS, REQUIRED, REQUIRED_FOR,
+                     SAMPLER_OPTIONS, SCHEMA, SWEEP_LIMIT, WRITERS, Scene)
+from .text import parse_override, short_repr
 
 
 def read_scene(path, overrides=(), allow_reference=False) -> Scene:
