@@ -262,7 +262,7 @@ def _file_command(args) -> int:
     if args.command == "export":
         return cmd_export(args)
     if args.command == "export-arviz":
-        from .analysis.interop import export_arviz
+        from .analysis.arviz_export import export_arviz
         out = args.output or default_output(args.run, ".nc")
         print(f"mpiforce: wrote {export_arviz(args.run, out, force=args.force)}", file=sys.stderr)
         return 0

@@ -96,7 +96,7 @@ def test_trace_draws_say_where_the_padding_starts(runs):
 def test_arviz_export_has_spatial_dims_no_constant_layer_and_the_reference(runs, tmp_path):
     import arviz as az
 
-    from mpiforce.analysis.interop import export_arviz
+    from mpiforce.analysis.arviz_export import export_arviz
     r = read_result(runs["sampled"])
     idata = az.from_netcdf(export_arviz(runs["sampled"], tmp_path / "t.nc"))
     post = idata.posterior
@@ -116,7 +116,7 @@ def test_arviz_export_has_spatial_dims_no_constant_layer_and_the_reference(runs,
 
 
 def test_arviz_export_of_recorded_depths_and_an_exact_reference(runs):
-    from mpiforce.analysis.interop import to_inference_data
+    from mpiforce.analysis.arviz_export import to_inference_data
     r = read_result(runs["subset"])
     idata = to_inference_data(r)
     assert "W_reference" not in idata.posterior  # exact baseline: no traces, its exact means are in constant_data

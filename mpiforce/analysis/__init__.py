@@ -19,7 +19,7 @@ only through ``store``.  Never runs a sampler.
 - :mod:`~mpiforce.analysis.stress`: the hexagonal stress response (mean forces from the mean ``W``, grain stress);
 - :mod:`~mpiforce.analysis.qmodel`: the q-model's mean response;
 - :mod:`~mpiforce.analysis.report` (with :mod:`~mpiforce.analysis.report_text`, :mod:`~mpiforce.analysis.report_plots`,
-  :mod:`~mpiforce.analysis.report_network`), :mod:`~mpiforce.analysis.interop`: the report, the arviz export.
+  :mod:`~mpiforce.analysis.report_network`), :mod:`~mpiforce.analysis.arviz_export`: the report, the arviz export.
 
 The per-grain statistics they name are the table :data:`mpiforce.store.STATISTICS`.
 """
