@@ -214,8 +214,11 @@ def _extended_to(plan) -> str:
 
 def _starts_stage(progress, sampler, n_ensembles: int, resuming: bool):
     """The stage of the dispersed starts' linear programmes (minutes on a large packing), or nothing."""
-    if resuming or sampler.start != "dispersed":
+    if sampler.start != "dispersed":
         return contextlib.nullcontext()
+    if resuming:  # a chain that had not reached its first checkpoint starts again from its seed
+        return progress.stage("restoring the chains from their checkpoints (a dispersed start, one linear "
+                              "programme, for each chain that has none)", now=True)
     n = sampler.chains * n_ensembles
     return progress.stage(f"choosing {n} dispersed starting points (a linear programme each)", now=True)
 
