@@ -2,7 +2,7 @@
 
 Usage: .venv/bin/python studies/network_lp.py [--scene scenes/networks/bidisperse300.toml] [--mu 0.5] [--reps 3]
 
-The network model (``mpiforce/model/network.py``, ``_deepest_point``) starts its chains at the maximiser
+The network model (``mpiforce/model/network_balance.py``, ``deepest_point``) starts its chains at the maximiser
 of the smallest slack, ``max s`` subject to ``A t + b >= s``, solved with ``scipy.optimize.linprog``.
 This times that LP, in the same formulation, with ``method="highs-ds"`` (what the model uses) and
 ``"highs-ipm"``, ``--reps`` times each, interleaved, in CPU seconds of this process (so that other jobs on

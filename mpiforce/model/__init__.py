@@ -18,7 +18,8 @@ MODEL_VERSION = 1
 from .hexagonal import HexagonalPacking, hexagonal_packing  # noqa: E402
 from .lattice import grain_positions  # noqa: E402
 from .load import Load  # noqa: E402
-from .network import Network, NetworkLoad, NetworkPacking, NetworkPolytope, network_packing  # noqa: E402
+from .network import Network  # noqa: E402
+from .network_ensemble import NetworkLoad, NetworkPacking, NetworkPolytope, network_packing  # noqa: E402
 from .observables import horizontal_fluctuation  # noqa: E402
 from .packing import Packing, missing_members  # noqa: E402
 from .polytope import ForcePolytope, PolytopeSize  # noqa: E402

@@ -1,4 +1,4 @@
-"""The loads on a packing (docs/model.md, "Loads and units" and "Gravity")."""
+"""The loads on a packing (docs/model.md, "Loads and units" and "Gravity"; a network's: docs/networks.md)."""
 
 from __future__ import annotations
 
@@ -60,3 +60,34 @@ class Load:
     def background(self, layers: int) -> np.ndarray:
         """Mean load from above on a grain of each layer without the overload, ``p + i w``; shape (layers,)."""
         return self.pressure + np.arange(layers) * self.gravity
+
+
+@dataclass(frozen=True)
+class NetworkLoad:
+    """The network's external forces, plus a downward overload ``F`` on grain ``grain``.
+
+    ``F = 0`` is the reference ensemble (:meth:`reference`).
+
+    Attributes
+    ----------
+    overload : float
+        ``F``, downward (a negative ``F`` pulls the grain up).
+    grain : int
+        The loaded grain's index (checked against the network by the packing).
+    """
+
+    overload: float
+    grain: int = 0
+
+    def __post_init__(self):
+        F = self.overload
+        if isinstance(F, bool) or not isinstance(F, (int, float)) or not math.isfinite(F):
+            raise ParameterError("overload", f"{{overload}} must be a finite number, got {F!r}")
+        object.__setattr__(self, "overload", float(F))
+        g = self.grain
+        if isinstance(g, bool) or not isinstance(g, (int, np.integer)) or g < 0:
+            raise ParameterError("grain", f"{{grain}} must be a grain index >= 0, got {g!r}")
+        object.__setattr__(self, "grain", int(g))
+
+    def reference(self) -> NetworkLoad:
+        return replace(self, overload=0.0)
