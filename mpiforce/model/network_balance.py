@@ -34,6 +34,14 @@ def n_forces(net: Network, mu: float) -> int:
     return (len(net.contacts) + len(net.supports)) * (2 if mu > 0 else 1)
 
 
+def active_equations(net: Network, mu: float) -> int:
+    """Balance equations of the grains that touch something (a grain without contacts adds none to the rank)."""
+    touched = np.zeros(net.n_grains, bool)
+    touched[net.contacts.ravel()] = True
+    touched[net.supports] = True
+    return int(touched.sum()) * per_grain(mu)
+
+
 def equilibrium_matrix(net: Network, mu: float) -> sp.csr_array:
     """``E``, shape (k n, n_f): ``E f`` is the net contact force (and torque / radius) on every grain.
 
@@ -71,6 +79,21 @@ def equilibrium_matrix(net: Network, mu: float) -> sp.csr_array:
     E = sp.coo_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                      shape=(k * net.n_grains, n_forces(net, mu)))
     return sp.csr_array(E)
+
+
+def height_order(net: Network, mu: float) -> np.ndarray:
+    """The forces by the height of their contact point, lowest first (stable: ``N`` before ``T``), shape (n_f,).
+
+    A contact's point is taken midway between its centres, a support's one radius from its grain's centre
+    against its normal.  The ordered null space (:func:`~mpiforce.model.network_basis.ordered_null_space`)
+    makes the lowest independent forces basic: a grain is held by the contacts below it, as the lattices'
+    layer-by-layer elimination does.
+    """
+    i, j = net.contacts.T
+    g = net.supports
+    y = np.concatenate([(net.position[i, 1] + net.position[j, 1]) / 2,
+                        net.position[g, 1] - net.radius[g] * net.support_normal[:, 1]])
+    return np.argsort(np.tile(y, 2 if mu > 0 else 1), kind="stable")
 
 
 def external_vector(net: Network, mu: float, load) -> np.ndarray:

@@ -27,6 +27,9 @@ import scipy.sparse as sp
 
 # Coefficients of the null-space basis below this fraction of their column's largest are rounding residue.
 DROP = 1e-12
+# Ordered elimination: a column is basic in the first pass where its pivot is at least this share of its largest
+# entry (threshold pivoting: a nearly dependent force is left free rather than amplified).
+THRESHOLD = 1e-3
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,75 @@ def null_space(E: sp.csr_array) -> Basis:
         f = np.zeros(n_f)
         if rho:
             f[basic] = la.solve_triangular(R11, -(Q1.T @ e))
+        return f
+
+    return Basis(Z, solve, lambda f, e: E @ f + e, n_eq)
+
+
+def ordered_null_space(E: sp.csr_array, order: np.ndarray) -> Basis:
+    """The basic/non-basic split of ``E`` that takes the earliest independent forces of ``order`` as basic.
+
+    A Gauss-Jordan elimination of dense ``E`` visits its columns in ``order``
+    (partial pivoting over the rows still free) and
+    makes a column basic where its pivot is at least :data:`THRESHOLD` of the
+    column's largest entry; a second pass over the columns it passed by takes
+    any rank left (a pivot above ``n_eq eps``).  The basic block ``B`` (the
+    pivot rows of the basic columns, square and nonsingular) is then factorised
+    by a sparse LU (SuperLU, COLAMD ordering), which gives ``Z_B = -B^-1 N``
+    and every particular solution.
+
+    Parameters
+    ----------
+    E : scipy.sparse.csr_array, shape (n_eq, n_f)
+        The equilibrium matrix.
+    order : ndarray of int, shape (n_f,)
+        A permutation of the forces, the preferred basic ones first.
+
+    Returns
+    -------
+    Basis
+    """
+    from scipy.sparse.linalg import splu
+    n_eq, n_f = E.shape
+    if n_f == 0:
+        return Basis(sp.csr_array((0, 0)), lambda e: np.zeros(0), lambda f, e: e, n_eq)
+    M = E.toarray()[:, order]
+    col_max = np.abs(M).max(axis=0)
+    tol = max(E.shape) * np.finfo(float).eps * max(float(col_max.max()), 1e-300)
+    used = np.zeros(n_eq, bool)
+    basic_at = np.full(n_f, -1)   # the pivot row of each basic column (in order's numbering)
+    for threshold in (THRESHOLD, 0.0):
+        for j in np.flatnonzero(basic_at < 0):
+            col = np.where(used, 0.0, np.abs(M[:, j]))
+            p = int(np.argmax(col))
+            if not col[p] > max(tol, threshold * col_max[j]):
+                continue
+            M[p] /= M[p, j]
+            used[p] = True
+            rows = np.flatnonzero((M[:, j] != 0) & ~used)  # Gaussian elimination of the rows still free
+            M[rows] -= np.outer(M[rows, j], M[p])
+            basic_at[j] = p
+    basic = order[basic_at >= 0]
+    prow = basic_at[basic_at >= 0]
+    free = order[basic_at < 0]
+    rho, d = len(basic), n_f - len(basic)
+    Ecsc = sp.csc_array(E)
+    Z = sp.coo_array((np.ones(d), (free, np.arange(d))), shape=(n_f, d))
+    lu = None
+    if rho:
+        B = sp.csc_array(Ecsc[:, basic][prow])
+        lu = splu(B, permc_spec="COLAMD")
+        X = -lu.solve(np.asarray(sp.csc_array(Ecsc[:, free])[prow].toarray()))
+        X[np.abs(X) < DROP * np.maximum(np.abs(X).max(axis=0, initial=0.0), 1.0)] = 0.0
+        r, c = np.nonzero(X)
+        Z = sp.coo_array((np.concatenate([Z.data, X[r, c]]), (np.concatenate([Z.row, basic[r]]),
+                                                               np.concatenate([Z.col, c]))), shape=(n_f, d))
+    Z = sp.csr_array(Z)
+
+    def solve(e):
+        f = np.zeros(n_f)
+        if lu is not None:
+            f[basic] = lu.solve(-e[prow])
         return f
 
     return Basis(Z, solve, lambda f, e: E @ f + e, n_eq)

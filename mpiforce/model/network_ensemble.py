@@ -46,11 +46,13 @@ from ..errors import ParameterError
 from . import network_balance as balance
 from .network import Network, bad
 from .load import NetworkLoad
-from .network_basis import DROP, Basis, null_space
+from .network_basis import DROP, Basis, null_space, ordered_null_space
 from .polytope import ForcePolytope, PolytopeSize, split_affine
 
 # Largest share of the available memory the dense factorisation may take.
 MEMORY_SHARE = 0.5
+# The null-space bases (docs/networks.md, "Parametrisation"): ordered by height, or by a pivoted QR.
+BASES = ("height", "qr")
 
 
 @dataclass(frozen=True)
@@ -68,11 +70,16 @@ class NetworkPacking:
         no torque balance).
     network : Network
         The arrays.
+    basis : str
+        How the null space of the balance equations is chosen (:data:`BASES`):
+        ``"height"`` (the default: the lowest independent forces are basic,
+        a sparse basis) or ``"qr"`` (a dense QR with column pivoting picks
+        them); docs/networks.md, "Parametrisation".  Not a scene key.
 
     Raises
     ------
     ParameterError
-        ``mu`` not a finite number ``>= 0``; a network whose external forces
+        ``mu`` not a finite number ``>= 0``; an unknown ``basis``; a network whose external forces
         no contact forces balance, whose ensemble is unbounded, or whose
         factorisation would not fit in memory.
     """
@@ -80,6 +87,7 @@ class NetworkPacking:
     file: str
     mu: float
     network: Network = field(repr=False, compare=False, default=None)  # type: ignore[assignment]  # None: refused
+    basis: str = "height"
     _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)  # the basis, once solved
 
     kind: ClassVar[str] = "network"
@@ -90,6 +98,8 @@ class NetworkPacking:
         if isinstance(mu, bool) or not isinstance(mu, (int, float, np.floating)) or not math.isfinite(mu) or mu < 0:
             raise ParameterError("mu", f"{{mu}} must be a finite number >= 0, got {mu!r}")
         object.__setattr__(self, "mu", float(mu))
+        if self.basis not in BASES:
+            raise ParameterError("basis", f"{{basis}} must be one of {', '.join(BASES)}, got {self.basis!r}")
         if not isinstance(self.network, Network):
             raise ParameterError("file", "{file}: no network was read")
         self._check_memory()
@@ -152,7 +162,7 @@ class NetworkPacking:
 
     def identity(self) -> dict:
         """The file's contents, not only its name: a checkpoint of another network is refused."""
-        return {"network_sha256": self.network.digest()}
+        return {"network_sha256": self.network.digest(), "network_basis": self.basis}
 
     def horizontal_fluctuation(self, polytope) -> None:
         """None: the paper's variable is defined on its lattices only."""
@@ -186,7 +196,8 @@ class NetworkPacking:
         """Sizes before the polytope is built: ``d <= n_f - r_active + 3`` (dependent equations add to ``d``
         only at rattlers and periodic boxes), ``m`` = 1 or 2 rows per contact; ``A``, ``C`` and ``D`` counted dense.
         """
-        d = self._basis().Z.shape[1] if "basis" in self._cache else max(self.n_forces - self._active_equations() + 3, 0)
+        d = self._basis().Z.shape[1] if "basis" in self._cache else \
+            max(self.n_forces - balance.active_equations(self.network, self.mu) + 3, 0)
         m = self.n_contacts * (2 if self.frictional else 1)
         n_obs = self.width + self.n_forces
         return PolytopeSize(dim=d, n_constraints=m, n_grains=self.width, n_forces=self.n_forces,
@@ -195,13 +206,6 @@ class NetworkPacking:
     # -- building ----------------------------------------------------------------------------------------
     def _per_grain(self) -> int:
         return balance.per_grain(self.mu)
-
-    def _active_equations(self) -> int:
-        net = self.network
-        touched = np.zeros(net.n_grains, bool)
-        touched[net.contacts.ravel()] = True
-        touched[net.supports] = True
-        return int(touched.sum()) * self._per_grain()
 
     def _check_memory(self) -> None:
         need = 3 * 8 * self.network.n_grains * self._per_grain() * self.n_forces
@@ -224,7 +228,9 @@ class NetworkPacking:
 
     def _basis(self) -> Basis:
         if "basis" not in self._cache:
-            self._cache["basis"] = null_space(self.equilibrium())
+            E = self.equilibrium()
+            self._cache["basis"] = (null_space(E) if self.basis == "qr" else
+                                    ordered_null_space(E, balance.height_order(self.network, self.mu)))
         return self._cache["basis"]
 
     def _check_bounded(self) -> None:
@@ -322,8 +328,8 @@ class NetworkPolytope(ForcePolytope):
         return self.dim == 0
 
 
-def network_packing(network, *, mu: float = 0.0, file: str = "<arrays>") -> NetworkPacking:
+def network_packing(network, *, mu: float = 0.0, file: str = "<arrays>", basis: str = "height") -> NetworkPacking:
     """A :class:`NetworkPacking` from a :class:`Network` or a mapping of its arrays."""
     if not isinstance(network, Network):
         network = Network.from_arrays(network)
-    return NetworkPacking(file=file, mu=mu, network=network)
+    return NetworkPacking(file=file, mu=mu, network=network, basis=basis)

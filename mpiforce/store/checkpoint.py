@@ -186,7 +186,7 @@ class Checkpoint:
             For a checkpoint of another format or model version (no scene value makes it resumable).
         """
         stored = self._meta()
-        for key in ("format", "model_version", "network_sha256"):  # the last: a network file's contents
+        for key in ("format", "model_version", "network_sha256", "network_basis"):  # a network: its file, its basis
             if stored.get(key) != self.identity.get(key):
                 raise CheckpointError(f"{self.directory}: checkpoint was written with {key} {stored.get(key)!r}, "
                                       f"this is {self.identity.get(key)!r}; it cannot be resumed")
