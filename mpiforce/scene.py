@@ -56,6 +56,10 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "floor": ((str,), _model_default(HexagonalPacking, "floor")),
         "free_variable": ((str,), _model_default(RectangularPacking, "free_variable")),
         "file": ((str,), REQUIRED),  # network: the network file (docs/networks.md)
+        # network read from a LAMMPS dump: the pairs' dump, the floor's height, gravity per unit area
+        "contacts_file": ((str,), None),
+        "floor_y": (_NUM, None),
+        "weight_per_area": (_NUM, None),
     },
     "load": {
         "pressure": (_NUM, _model_default(Load, "pressure")),
@@ -119,7 +123,8 @@ WRITERS = ("auto", "gather", "mpio")
 # Keys added after the first scene format, at the values that leave a scene as it was before them: a run's
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
 LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
-              "packing.free_variable": "Ta", "sampler.start": "interior",
+              "packing.free_variable": "Ta", "sampler.start": "interior", "packing.contacts_file": None,
+              "packing.floor_y": None, "packing.weight_per_area": None,
               **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.
@@ -245,11 +250,13 @@ def read_scene(path, overrides=(), allow_reference=False) -> Scene:
     except RecursionError:
         raise SceneError(f"{path}: not a scene file: arrays or tables nested too deeply to be read") from None
     flat = _flatten(data)
-    if isinstance(flat.get("packing.file"), str):  # a network file is found beside its scene
-        flat["packing.file"] = str((path.parent / flat["packing.file"]).absolute())
+    for key in ("packing.file", "packing.contacts_file"):  # a network file is found beside its scene
+        if isinstance(flat.get(key), str):
+            flat[key] = str((path.parent / flat[key]).absolute())
     for text in overrides:
         key, value = parse_override(text)
-        flat[key] = str(Path(value).absolute()) if key == "packing.file" and isinstance(value, str) else value
+        flat[key] = str(Path(value).absolute()) if key in ("packing.file", "packing.contacts_file") \
+            and isinstance(value, str) else value
     return validate(flat, default_name=path.stem, allow_reference=allow_reference)
 
 
@@ -362,6 +369,11 @@ def validate(flat: dict, default_name: str = "scene", allow_reference: bool = Fa
     if M is not None and (M > 100001 or L * M > 2000 * 4001):
         raise SceneError(f"packing.width = {M} is beyond what this version can hold in memory (at most 100001, "
                          "and layers x width at most 2000 x 4001)")
+    for key, low in (("packing.floor_y", -math.inf), ("packing.weight_per_area", 0.0)):  # a LAMMPS dump's
+        v = values.get(key)
+        if v is not None and not (math.isfinite(v) and v >= low):
+            raise SceneError(f"{key} must be a finite number" + (f" >= {low:g}" if low > -math.inf else "")
+                             + f", got {v!r}")
     if values["load.overload"] == 0 and not allow_reference:
         raise SceneError("load.overload must not be 0: the response G needs F != 0")
     for key, low in (("sampler.chains", 1), ("sampler.sweeps", 1), ("sampler.burn_in", 0),

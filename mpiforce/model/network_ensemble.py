@@ -51,6 +51,8 @@ from .polytope import ForcePolytope, PolytopeSize, split_affine
 
 # Largest share of the available memory the dense factorisation may take.
 MEMORY_SHARE = 0.5
+# Parameters a LAMMPS dump needs from its scene (the reader checks them: mpiforce.store.lammps_dump).
+DUMP_KEYS = ("contacts_file", "floor_y", "weight_per_area")
 # The null-space bases (docs/networks.md, "Parametrisation"): ordered by height, or by a pivoted QR.
 BASES = ("height", "qr")
 
@@ -75,6 +77,11 @@ class NetworkPacking:
         ``"height"`` (the default: the lowest independent forces are basic,
         a sparse basis) or ``"qr"`` (a dense QR with column pivoting picks
         them); docs/networks.md, "Parametrisation".  Not a scene key.
+    contacts_file, floor_y, weight_per_area : str, float, float or None
+        What a LAMMPS dump in ``file`` does not hold, handed to the reader
+        (``mpiforce.store.lammps_dump``, which checks them): the dump of
+        contact pairs, the floor's height, gravity per unit area.  None for
+        another file.
 
     Raises
     ------
@@ -88,6 +95,9 @@ class NetworkPacking:
     mu: float
     network: Network = field(repr=False, compare=False, default=None)  # type: ignore[assignment]  # None: refused
     basis: str = "height"
+    contacts_file: str | None = None
+    floor_y: float | None = None
+    weight_per_area: float | None = None
     _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)  # the basis, once solved
 
     kind: ClassVar[str] = "network"
@@ -141,9 +151,13 @@ class NetworkPacking:
 
     @classmethod
     def from_parameters(cls, parameters: dict, read_file) -> NetworkPacking:
-        """The network of ``parameters["file"]``, read by ``read_file`` (the store's reader), with its ``mu``."""
+        """The network of ``parameters["file"]``, read by ``read_file`` (the store's reader), with its ``mu``.
+
+        The parameters of :data:`DUMP_KEYS` that are given go to the reader by keyword.
+        """
         path = str(parameters["file"])
-        return cls(file=path, mu=parameters["mu"], network=Network.from_arrays(read_file(path)))
+        dump = {key: parameters[key] for key in DUMP_KEYS if parameters.get(key) is not None}
+        return cls(file=path, mu=parameters["mu"], network=Network.from_arrays(read_file(path, **dump)), **dump)
 
     def describe(self) -> str:
         return f"network of {self.width} grains, {self.n_contacts} contacts and supports, mu = {self.mu:g}"

@@ -13,7 +13,9 @@ checks (:class:`~mpiforce.model.network.Network`):
   ``support`` (grain ``i``, inward normal ``nx, ny``), ``periodic_x`` (box
   width in ``nx``).  Lines starting with ``#`` and a header line starting with
   ``kind`` are skipped.  Every grain needs a grain and a radius row (at most one
-  of each, and of external); a malformed row is refused with its line number.
+  of each, and of external); a malformed row is refused with its line number;
+- ``.dump`` / ``.lammpstrj``: a LAMMPS dump of grains with a dump of contact pairs, and the floor and weight
+  the scene gives (:mod:`~mpiforce.store.lammps_dump`).
 
 Dependency rule: numpy, h5py and ``mpiforce.errors``.
 """
@@ -26,26 +28,36 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
+from . import lammps_dump
 from .files import check_regular_input
 
 NAMES = ("position", "radius", "contacts", "supports", "support_normal", "external", "periodic_x")
-SUFFIXES = (".npz", ".h5", ".hdf5", ".csv")
+SUFFIXES = (".npz", ".h5", ".hdf5", ".csv") + lammps_dump.SUFFIXES
 
 
-def read_network_file(path) -> dict:
+def read_network_file(path, **dump) -> dict:
     """The arrays of a network file, by name (unchecked beyond being arrays: the model checks them).
+
+    ``dump`` holds the scene's keys that only a LAMMPS dump takes (:data:`~mpiforce.store.lammps_dump.KEYS`:
+    its contacts file, floor and weight); another file holds its own and refuses them.
 
     Raises
     ------
     SceneError
-        One line: no such file, an unknown suffix, not readable as its suffix says.
+        One line: no such file, an unknown suffix, not readable as its suffix says, a dump's key for
+        another file.
     """
     path = Path(path)
     if path.suffix.lower() not in SUFFIXES:
         raise SceneError(f"{path}: a network file ends in {', '.join(SUFFIXES)}")
-    path = check_regular_input(path, "a network file")
     suffix = path.suffix.lower()
+    if suffix not in lammps_dump.SUFFIXES and dump:
+        raise SceneError(f"packing.{sorted(dump)[0]} applies to a LAMMPS dump ({', '.join(lammps_dump.SUFFIXES)}) "
+                         f"only: {path} holds its own contacts, supports and external forces")
+    path = check_regular_input(path, "a network file")
     try:
+        if suffix in lammps_dump.SUFFIXES:
+            return lammps_dump.read_lammps_dump(path, **dump)
         if suffix == ".npz":
             if not zipfile.is_zipfile(path):
                 raise SceneError(f"{path}: not a .npz file (numpy's zip of arrays)")
