@@ -1,7 +1,7 @@
 """The null-space basis of a network's balance equations: height-ordered elimination against pivoted QR.
 
 Usage: nice -n 10 .venv/bin/python studies/network_null_space.py [--names bidisperse50 bidisperse100 bidisperse300]
-       [--mus 0 0.5] [--sweeps 2000] [--chains 4] [--max-seconds 300]
+       [--mus 0 0.5] [--sweeps 2000] [--chains 4] [--max-seconds 300] [--basis-only]
 
 For each example network under ``scenes/networks/`` and each ``mu``, both bases of
 :class:`~mpiforce.model.NetworkPacking` (``basis="height"``, ``"qr"``; docs/networks.md,
@@ -13,6 +13,9 @@ sweeps after ``--sweeps // 4`` of burn-in (the scene's sampler settings otherwis
 ``W`` and force, ``tau = draws / ESS`` of that slowest observable, and its ESS per CPU second of the
 recorded sweeps.  A pair whose estimated sampling time exceeds ``--max-seconds`` is sampled at fewer
 sweeps (both bases alike) and says so.  Writes ``studies/results/network_null_space.md`` and ``.json``.
+
+``--basis-only``: no sampling; for each basis the largest coefficient of ``Z`` and the largest balance
+residual ``|E f0 + e|`` of the loaded polytope's particular solution; writes ``network_null_space_basis.md``.
 """
 
 import argparse
@@ -41,6 +44,24 @@ def build(plan, mu, basis):
     return packing, P, t_basis, time.process_time() - t0
 
 
+def basis_only(args):
+    """The conditioning of both bases: largest coefficient, largest balance residual (no sampling)."""
+    rows = []
+    for name in args.names:
+        for mu in args.mus:
+            plan = load_scene(ROOT / "scenes" / "networks" / f"{name}.toml", [f"packing.mu={mu}"])
+            for basis in ("height", "qr"):
+                packing, P, _, _ = build(plan, mu, basis)
+                b = packing._basis()
+                e = packing.external_vector(plan.load)
+                rows.append([name, f"{mu:g}", basis, P.dim, b.Z.nnz, f"{abs(b.Z).max():.3g}",
+                             f"{abs(b.residual(b.solve(e), e)).max():.2g}"])
+                print(" | ".join(map(str, rows[-1])), flush=True)
+    lines = ["# Null-space bases of the example networks: largest coefficient and balance residual", "",
+             *markdown_table(["network", "mu", "basis", "d", "nnz Z", "max |Z|", "max |E f0 + e|"], rows)]
+    print(write_table(args.out + "_basis", lines))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--names", nargs="+", default=["bidisperse50", "bidisperse100", "bidisperse300"])
@@ -49,7 +70,10 @@ def main():
     ap.add_argument("--chains", type=int, default=4)
     ap.add_argument("--max-seconds", type=float, default=300.0)
     ap.add_argument("--out", default=str(ROOT / "studies" / "results" / "network_null_space"))
+    ap.add_argument("--basis-only", action="store_true")
     args = ap.parse_args()
+    if args.basis_only:
+        return basis_only(args)
     header = ["network", "mu", "basis", "d", "nnz Z", "nnz A", "basis CPU s", "build CPU s", "sweeps x chains",
               "CPU ms / sweep", "min ESS", "tau slowest (sweeps)", "ESS / CPU s", "worst R-hat"]
     rows, data = [], []

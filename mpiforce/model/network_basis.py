@@ -1,20 +1,26 @@
 """The null space of a network's balance equations: ``f = Z t + f_p(e)`` (docs/networks.md, "Parametrisation").
 
 The equilibrium equations ``E f + e = 0`` (``E`` sparse, 2 or 3 rows per
-grain, one column per force) are split into basic and non-basic forces by a
-rank-revealing QR with column pivoting of ``E`` (LAPACK ``geqp3``, dense):
-``E P = Q R``, rank ``rho``.  The ``d = n_forces - rho`` non-basic forces are
-the free parameters ``t`` (as in the lattices, ``t`` is a set of contact
-forces), and the basic forces follow from ``R11 f_B = -(Q1^T e + R12 t)``.
-So ``f = Z t + f_p`` with ``Z`` holding an identity block for the non-basic
-forces.  A linear map with constant Jacobian, the uniform measure on ``t``
-is the uniform measure on the polytope of forces.  Cost: ``8 r n_f`` bytes
-and ``O(r n_f rho)`` time for ``r`` equations and ``n_f`` forces, once per
-network (measured: studies/results/network_null_space.md); the packing refuses
-a network whose factorisation would not fit in the memory available.  ``Z``
-is sparse where the network is (a force that is not in a grain's light cone
-has a zero coefficient); coefficients below ``1e-12`` of their column's
-largest are rounding and are dropped.
+grain, one column per force) are split into ``rho`` basic and
+``d = n_forces - rho`` non-basic forces: the non-basic ones are the free
+parameters ``t`` (as in the lattices, ``t`` is a set of contact forces), and
+the basic ones follow, ``f_B = -B^-1 (e + N t)`` for the basic block ``B``.
+So ``f = Z t + f_p`` with ``Z`` holding an identity row for every non-basic
+force; a linear map with constant Jacobian, the uniform measure on ``t`` is
+the uniform measure on the polytope of forces.  Which forces are basic sets
+how sparse ``Z`` is:
+
+- :func:`ordered_null_space` (the default, with the forces by height): the
+  earliest independent forces of a given order, by a dense Gauss-Jordan
+  elimination with threshold pivoting, then a sparse LU of ``B``;
+- :func:`null_space`: a rank-revealing QR with column pivoting of dense
+  ``E`` (LAPACK ``geqp3``), ``E P = Q R``, ``f_B = -R11^-1 (Q1^T e + R12 t)``.
+
+Both cost ``8 r n_f`` bytes and ``O(r n_f rho)`` time for ``r`` equations
+and ``n_f`` forces, once per network (measured:
+studies/results/network_null_space.md); the packing refuses a network whose
+elimination would not fit in the memory available.  Coefficients of ``Z``
+below ``1e-12`` of their column's largest are rounding and are dropped.
 """
 
 from __future__ import annotations
