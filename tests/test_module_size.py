@@ -6,8 +6,8 @@ import mpiforce
 
 ROOT = Path(mpiforce.__file__).parent
 MAX_LINES = 350
-# model/network.py's split is in progress on another branch; this exclusion goes when it lands.
-EXCLUDED = {"model/network.py"}
+# Modules allowed over the limit for now, each with its reason (none today).
+EXCLUDED: set = set()
 
 
 def too_long(root: Path, limit: int, excluded=frozenset()) -> dict:

@@ -1,7 +1,7 @@
 """Model layer: a packing under a load, as a sparse H-polytope.
 
 Dependency rule: numpy, scipy.sparse (and scipy.optimize for the walled box's
-and a network's interior point, scipy.linalg for a network's null space) and
+and a network's interior point, scipy.linalg and scipy.sparse.linalg for a network's null space) and
 ``mpiforce.errors`` only.  A network's arrays are read by ``mpiforce.store``
 and checked here (:class:`~mpiforce.model.Network`).  Nothing
 here knows about sampling, MPI, files, scene keys or the command line.  Each
@@ -18,7 +18,8 @@ MODEL_VERSION = 1
 from .hexagonal import HexagonalPacking, hexagonal_packing  # noqa: E402
 from .lattice import grain_positions  # noqa: E402
 from .load import Load  # noqa: E402
-from .network import Network, NetworkLoad, NetworkPacking, NetworkPolytope, network_packing  # noqa: E402
+from .network import Network  # noqa: E402
+from .network_ensemble import NetworkLoad, NetworkPacking, NetworkPolytope, network_packing  # noqa: E402
 from .observables import horizontal_fluctuation  # noqa: E402
 from .packing import Packing, missing_members  # noqa: E402
 from .polytope import ForcePolytope, PolytopeSize  # noqa: E402
