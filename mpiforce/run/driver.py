@@ -216,9 +216,10 @@ def _starts_stage(progress, sampler, n_ensembles: int, resuming: bool):
     """The stage of the dispersed starts' linear programmes (minutes on a large packing), or nothing."""
     if sampler.start != "dispersed":
         return contextlib.nullcontext()
-    if resuming:  # a chain that had not reached its first checkpoint starts again from its seed
+    if resuming:  # a chain that had not reached its first checkpoint starts again from its seed.  Written to a
+        # log only once sampling starts: a tampered checkpoint found here stays the one line the command prints.
         return progress.stage("restoring the chains from their checkpoints (a dispersed start, one linear "
-                              "programme, for each chain that has none)", now=True)
+                              "programme, for each chain that has none)")
     n = sampler.chains * n_ensembles
     return progress.stage(f"choosing {n} dispersed starting points (a linear programme each)", now=True)
 
