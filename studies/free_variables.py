@@ -54,7 +54,7 @@ def reparametrised(P, choice):
     A.eliminate_zeros()
     shift = Tinv @ c
     C = sp.csr_array(P.C @ Tinv)
-    return dataclasses.replace(P, A=A, b=P.b - P.A @ shift, C=C, w0=P.w0 - P.C @ shift, t0=T @ P.t0 + c)
+    return dataclasses.replace(P, A=A, b=P.b - P.A @ shift, C=C, w0=P.w0 - P.C @ shift, t0=T @ P.t0 + c, lifted=None)
 
 
 def main():

@@ -104,7 +104,7 @@ def rebased(P, name):
     C = sp.csr_array(P.C @ B)
     C.data[np.abs(C.data) < 1e-13 * max(np.abs(C.data).max(), 1e-300)] = 0.0
     C.eliminate_zeros()
-    return dataclasses.replace(P, A=A, C=C, D=sp.csr_array(P.D @ B), t0=u0), B
+    return dataclasses.replace(P, A=A, C=C, D=sp.csr_array(P.D @ B), t0=u0, lifted=None), B
 
 
 def packages_basis(P):

@@ -5,6 +5,8 @@ dispersed starts must be flagged (R-hat above the package's limit), chains of
 hundreds of tau from the same starts must not be.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -84,3 +86,45 @@ def test_rhat_flags_chains_too_short_for_their_dispersed_starts():
     assert long < 1.02
     # Between the two, R-hat falls as the chains grow.
     assert short > max_rhat(P, 400, 0) > long
+
+
+LIFTED = {"rectangular": lambda: rectangular_packing(5, overload=3.0, mu=0.5),
+          "rectangular Ta, gravity": lambda: rectangular_packing(4, overload=1.0, mu=0.3, gravity=0.2,
+                                                                free_variable="Ta"),
+          "hexagonal": lambda: hexagonal_packing(5, overload=4.0),
+          "hexagonal global sum, flat floor": lambda: hexagonal_packing(4, overload=0.5, lateral_sum="global",
+                                                                        floor="flat")}
+
+
+@pytest.mark.parametrize("kind", list(LIFTED))
+def test_the_lifted_form_is_the_polytope(kind):
+    """With the forces as variables (a few nonzeros a row), the balance rows hold at f = D t + d0 and the
+    constraint rows equal A t + b, at any t; and they fix f: no other f balances."""
+    P = LIFTED[kind]()
+    lf = P.lifted
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        t = rng.standard_normal(P.dim)
+        z = np.concatenate([t, np.nan_to_num(P.D @ t + P.d0)])
+        assert np.abs(lf.E @ z - lf.e).max() < 1e-12
+        np.testing.assert_allclose(lf.S @ z + lf.s, P.slack(t), rtol=0, atol=1e-12)
+        # Negative control: another f (one force moved) breaks a balance row.
+        z[P.dim + 7] += 0.1
+        assert np.abs(lf.E @ z - lf.e).max() > 0.05
+    # As sparse as the layers: a bounded number of nonzeros a row, where A holds a cone.
+    assert lf.E.nnz / lf.E.shape[0] < 12 and lf.S.nnz / lf.S.shape[0] <= 2
+
+
+@pytest.mark.parametrize("kind", ["rectangular", "hexagonal"])
+def test_the_vertex_from_the_lifted_form_is_the_vertex_in_t(kind):
+    """The start solves its programme in the lifted form; the vertex is the one solved in t. A lifted form
+    that does not match the polytope (here: another load's) is caught, and the programme solved in t."""
+    from mpiforce.chains.starts import _vertex
+    P = polytopes()[kind]
+    g = np.random.default_rng(2).standard_normal(P.dim)
+    in_t = _vertex(dataclasses.replace(P, lifted=None), g)
+    assert np.abs(_vertex(P, g) - in_t).max() < 1e-8
+    other = (rectangular_packing(5, overload=-0.9, mu=0.2) if kind == "rectangular"
+             else hexagonal_packing(5, overload=-0.9)).lifted
+    mismatched = dataclasses.replace(P, lifted=other)
+    assert np.abs(_vertex(mismatched, g) - in_t).max() < 1e-8

@@ -50,6 +50,11 @@ STARTS = ("dispersed", "interior")
 # How far from t0 towards the random vertex a dispersed start lies.
 SHRINK = 0.75
 
+# Largest violation of A t + b >= 0, in units of t0's smallest slack, accepted from a vertex solved in the
+# lifted form (a lifted form that does not match A misses by far more): HiGHS' feasibility tolerance
+# propagated down the packing, far below the (1 - SHRINK) of t0's slack that the start keeps.
+LIFTED_TOLERANCE = 1e-6
+
 
 def start_point(polytope, start: str, seed_sequence: np.random.SeedSequence) -> np.ndarray:
     """The starting point of one chain, shape (d,).
@@ -68,7 +73,7 @@ def start_point(polytope, start: str, seed_sequence: np.random.SeedSequence) -> 
     if start == "interior" or polytope.is_single_point or polytope.dim == 0:
         return t0.copy()
     g = np.random.Generator(np.random.PCG64(seed_sequence)).standard_normal(polytope.dim)
-    v = _vertex(polytope.A, polytope.b, g)
+    v = _vertex(polytope, g)
     if v is None:
         v = _chord_end(polytope, t0, g)
     t = t0 + SHRINK * (v - t0)
@@ -78,11 +83,39 @@ def start_point(polytope, start: str, seed_sequence: np.random.SeedSequence) -> 
     return t
 
 
-def _vertex(A, b, g):
-    """A maximiser of ``g . t`` on ``{A t + b >= 0}`` (HiGHS, through :func:`scipy.optimize.linprog`), or None."""
+def _vertex(polytope, g):
+    """A maximiser of ``g . t`` on ``{A t + b >= 0}`` (HiGHS, through :func:`scipy.optimize.linprog`), or None.
+
+    Solved in the polytope's lifted form (every force a variable too, a few nonzeros a row) where it has one
+    that matches ``A`` (:func:`_matching_lift`), else in ``t``.
+    """
     from scipy.optimize import linprog
-    res = linprog(-g, A_ub=-A, b_ub=b, bounds=[(None, None)] * A.shape[1], method="highs-ipm")
+    lifted, d = _matching_lift(polytope), polytope.dim
+    if lifted is not None:
+        n = lifted.E.shape[1]
+        res = linprog(np.concatenate([-g, np.zeros(n - d)]), A_ub=-lifted.S, b_ub=lifted.s, A_eq=lifted.E,
+                      b_eq=lifted.e, bounds=[(None, None)] * n, method="highs-ipm")
+        if res.status == 0 and polytope.slack(res.x[:d]).min() >= -LIFTED_TOLERANCE * polytope.slack(polytope.t0).min():
+            return res.x[:d]
+    res = linprog(-g, A_ub=-polytope.A, b_ub=polytope.b, bounds=[(None, None)] * d, method="highs-ipm")
     return res.x if res.status == 0 else None
+
+
+def _matching_lift(polytope):
+    """The polytope's :class:`~mpiforce.model.polytope.LiftedForm` if it describes this ``A``, ``b`` and ``D``
+    (checked at one point off ``t0``: a polytope changed after it was built, by ``dataclasses.replace``,
+    keeps a stale one), else None."""
+    lifted = getattr(polytope, "lifted", None)
+    if lifted is None or lifted.E.shape[1] != polytope.dim + polytope.D.shape[0]:
+        return None
+    t = polytope.t0 + np.sin(np.arange(polytope.dim) + 1.0)
+    slack = polytope.slack(t)
+    z = np.concatenate([t, np.nan_to_num(polytope.D @ t + polytope.d0)])
+    scale = 1.0 + np.abs(z).max()
+    if np.abs(lifted.E @ z - lifted.e).max() > 1e-9 * scale or \
+            np.abs(lifted.S @ z + lifted.s - slack).max() > 1e-9 * scale:
+        return None
+    return lifted
 
 
 def _chord_end(polytope, t0, g):

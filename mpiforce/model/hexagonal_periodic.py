@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .load import Load
-from .polytope import AffineLayer, ForcePolytope, assemble, deepest_interior_point, slack_map, split_affine
+from .polytope import AffineLayer, ForcePolytope, LiftedForm, assemble, deepest_interior_point, slack_map, split_affine
 
 SQRT3 = math.sqrt(3.0)
 
@@ -29,73 +29,22 @@ def periodic_polytope(self, load: Load) -> ForcePolytope:
     sparse affine maps of ``t``.
     """
     L, M = self.layers, self.width
-    w = load.gravity
-    one_sum = self.lateral_sum == "global"
     flat = self.flat
-    nfree = M if one_sum else M - 1
+    nfree = M if self.lateral_sum == "global" else M - 1
     d = self.dim
-    sums = self.lateral_force(load, grains=M)
-    total = sum(sums.tolist())
-    per_grain, w_rows = [], []
-    a_up: AffineLayer | None = None  # the layer above's a and b (from layer 1 on)
-    b_up: AffineLayer | None = None
-    zero = AffineLayer.constant(np.zeros(M), d)
-    cut = zero  # flat floor: sum over the layers above of h[i, j] + a[i, j+1] / 2, the forces crossing cut j
-    for i in range(L):
-        bottom = flat and i == L - 1
-        if i == 0:
-            W = AffineLayer.constant(load.top(M), d)
-            aUR = bUL = zero
-        else:
-            assert a_up is not None and b_up is not None
-            aUR = a_up.shift(1)
-            bUL = b_up
-            W = (SQRT3 / 2) * (bUL + aUR)
-        w_rows.append(W.mat)
-        passed = W + AffineLayer.constant(np.full(M, w), d) if w else W
-        if bottom:
-            # No force reaches the floor sideways, so each bottom grain's x-balance fixes
-            # h[j] - h[j-1] = -(aUR - bUL) / 2; summed over the grains left of a cut (and by the balance
-            # of everything above), h[L-1, j] = c - cut[j], with c from the lateral sum (a constant:
-            # every layer passes sum_j a = (sum_j W + M w) / sqrt(3) down, whatever t is).
-            a_sums = sum((float(np.sum(load.top(M))) + i2 * M * w + M * w) / SQRT3 for i2 in range(L - 1))
-            c = (total + 0.5 * a_sums) / M  # the same with layer sums: their total
-            h = AffineLayer.constant(np.full(M, c), d) - cut
-            per_grain.append([h, zero, zero, passed])
-            break
-        if one_sum and (flat or i < L - 1):
-            # Every h of the layer is a parameter.
-            h = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
-        elif one_sum:
-            # The very last h closes the global sum: total minus every other parameter.
-            rows = np.concatenate([np.arange(M - 1), np.full(d, M - 1), [M - 1]])
-            cols = np.concatenate([i * M + np.arange(M - 1), np.arange(d), [d]])
-            vals = np.concatenate([np.ones(M - 1), -np.ones(d), [total]])
-            h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, d + 1)))
-        else:
-            lateral_sum = sums[i]
-            # h[i, j] for j < M-1 is parameter i*(M-1)+j; h[i, M-1] = sum - others.
-            rows = np.concatenate([np.arange(nfree), np.full(nfree, M - 1), [M - 1]])
-            cols = np.concatenate([i * nfree + np.arange(nfree), i * nfree + np.arange(nfree), [d]])
-            vals = np.concatenate([np.ones(nfree), -np.ones(nfree), [lateral_sum]])
-            h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, d + 1)))
-        dh = h - h.shift(-1)
-        skew = 0.5 * (aUR - bUL) + dh
-        a = passed * (1 / SQRT3) + skew
-        b = passed * (1 / SQRT3) - skew
-        per_grain.append([h, a, b, zero] if flat else [h, a, b])
-        if flat:
-            cut = cut + h + 0.5 * a.shift(1)
-        a_up, b_up = a, b
-
+    per_grain, w_rows = _propagate(self, load, d)
     D, d0 = assemble(per_grain, d)
     C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
+    exists = self.contacts().ravel()
+    # The slacks are the forces that exist (all of them with periodic sides on pegs).
+    lifted = LiftedForm.from_layers(_propagate(self, load, d, lifted=True)[0], d,
+                                    lambda F, f0: (F[exists], f0[exists]))
     if not flat:
         t0 = np.repeat(self.lateral_force(load), nfree)[:d]
         return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
                              x=self.positions(), packing=self, load=load,
-                             W_from_slack=slack_map(*_W_from_forces(self, load), C, w0))  # type: ignore[call-arg]  # a pair
-    exists = self.contacts().ravel()
+                             W_from_slack=slack_map(*_W_from_forces(self, load), C, w0),  # type: ignore[call-arg]
+                             lifted=lifted)
     d0 = np.where(exists, d0, np.nan)
     A, b = sp.csc_array(D[exists]), d0[exists]
     t0 = _flat_interior_point(self, A, b, load)
@@ -104,7 +53,81 @@ def periodic_polytope(self, load: Load) -> ForcePolytope:
     E = sp.csr_array(E)
     E = sp.csr_array((E.data, row_of[E.indices], E.indptr), shape=(L * M, int(exists.sum())))
     return ForcePolytope(A=A, b=b, C=C, w0=w0, D=D, d0=d0, t0=t0, x=self.positions(), packing=self,
-                         load=load, W_from_slack=slack_map(E, e0, C, w0))
+                         load=load, W_from_slack=slack_map(E, e0, C, w0), lifted=lifted)
+
+
+def _propagate(self, load: Load, d: int, lifted: bool = False) -> tuple:
+    """Every grain's forces and ``W``, layer by layer: ``(per_grain, w_rows)``.
+
+    As affine functions of ``t`` (``AffineLayer`` objects of ``d + 1`` columns), or with ``lifted`` of
+    :class:`~mpiforce.model.polytope.LiftedForm`'s ``z = (t, f)``: each layer's forces in its own
+    parameters and the force variables of the layer above (``w_rows`` then unused).
+    """
+    L, M = self.layers, self.width
+    w = load.gravity
+    per = len(self.force_names)
+    n = d + per * L * M if lifted else d  # lifted: t, then every grain's forces
+    one_sum = self.lateral_sum == "global"
+    flat = self.flat
+    nfree = M if one_sum else M - 1
+    sums = self.lateral_force(load, grains=M)
+    total = sum(sums.tolist())
+    per_grain, w_rows = [], []
+    a_up: AffineLayer | None = None  # the layer above's a and b (from layer 1 on)
+    b_up: AffineLayer | None = None
+    zero = AffineLayer.constant(np.zeros(M), n)
+    cut = zero  # flat floor: sum over the layers above of h[i, j] + a[i, j+1] / 2, the forces crossing cut j
+    for i in range(L):
+        bottom = flat and i == L - 1
+        if i == 0:
+            W = AffineLayer.constant(load.top(M), n)
+            aUR = bUL = zero
+        else:
+            assert a_up is not None and b_up is not None
+            aUR = a_up.shift(1)
+            bUL = b_up
+            W = (SQRT3 / 2) * (bUL + aUR)
+        w_rows.append(W.mat)
+        passed = W + AffineLayer.constant(np.full(M, w), n) if w else W
+        if bottom:
+            # No force reaches the floor sideways, so each bottom grain's x-balance fixes
+            # h[j] - h[j-1] = -(aUR - bUL) / 2; summed over the grains left of a cut (and by the balance
+            # of everything above), h[L-1, j] = c - cut[j], with c from the lateral sum (a constant:
+            # every layer passes sum_j a = (sum_j W + M w) / sqrt(3) down, whatever t is).
+            a_sums = sum((float(np.sum(load.top(M))) + i2 * M * w + M * w) / SQRT3 for i2 in range(L - 1))
+            c = (total + 0.5 * a_sums) / M  # the same with layer sums: their total
+            h = AffineLayer.constant(np.full(M, c), n) - cut
+            per_grain.append([h, zero, zero, passed])
+            break
+        if one_sum and (flat or i < L - 1):
+            # Every h of the layer is a parameter.
+            h = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, n + 1)))
+        elif one_sum:
+            # The very last h closes the global sum: total minus every other parameter.
+            rows = np.concatenate([np.arange(M - 1), np.full(d, M - 1), [M - 1]])
+            cols = np.concatenate([i * M + np.arange(M - 1), np.arange(d), [n]])
+            vals = np.concatenate([np.ones(M - 1), -np.ones(d), [total]])
+            h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, n + 1)))
+        else:
+            lateral_sum = sums[i]
+            # h[i, j] for j < M-1 is parameter i*(M-1)+j; h[i, M-1] = sum - others.
+            rows = np.concatenate([np.arange(nfree), np.full(nfree, M - 1), [M - 1]])
+            cols = np.concatenate([i * nfree + np.arange(nfree), i * nfree + np.arange(nfree), [n]])
+            vals = np.concatenate([np.ones(nfree), -np.ones(nfree), [lateral_sum]])
+            h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, n + 1)))
+        dh = h - h.shift(-1)
+        skew = 0.5 * (aUR - bUL) + dh
+        a = passed * (1 / SQRT3) + skew
+        b = passed * (1 / SQRT3) - skew
+        per_grain.append([h, a, b, zero] if flat else [h, a, b])
+        if flat:
+            cut = cut + h + 0.5 * a.shift(1)
+        if lifted:  # the layer's a and b as variables: the next layer's forces are local in them
+            a_up, b_up = (LiftedForm.force_variables(d + per * i * M + q, M, per, n) for q in (1, 2))
+        else:
+            a_up, b_up = a, b
+    return per_grain, w_rows
+
 
 def _flat_interior_point(self, A, b, load: Load) -> np.ndarray:
     """The deepest point of a flat-floor ensemble (one LP), or a one-line error where there is none.

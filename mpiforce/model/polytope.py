@@ -57,6 +57,11 @@ class ForcePolytope:
         grain), where the packing can say it without amplifying rounding;
         else None (between walls, for one).  Recording ``W`` from the slacks costs a few operations per
         grain instead of a light cone of ``t``.
+    lifted : LiftedForm or None
+        The same polytope with every contact force a variable too
+        (:class:`LiftedForm`: a few nonzeros a row where ``A`` holds a light
+        cone), for linear programmes over it; None where the packing does not
+        give one (then they are solved in ``t``).
     """
 
     A: sp.csc_array
@@ -70,6 +75,7 @@ class ForcePolytope:
     packing: Packing
     load: object
     W_from_slack: tuple | None = None
+    lifted: LiftedForm | None = None
 
     @property
     def layers(self) -> int:
@@ -136,6 +142,58 @@ class ForcePolytope:
     def max_violation(self, t: np.ndarray) -> float:
         """Worst ``-(A t + b) / scale`` over all rows (negative when inside)."""
         return float(np.max(-self.slack(t) / np.maximum(self.row_scale(t), 1e-300)))
+
+
+@dataclass(frozen=True)
+class LiftedForm:
+    """A polytope ``{t : A t + b >= 0}`` as the projection of a sparse one with the forces as variables.
+
+    Variables ``z = (t, f)``: the ``d`` free parameters first, then every
+    force of ``D``'s rows.  The polytope is ``{t : E z = e and S z + s >= 0
+    for some f}``.  Each row of ``E`` is one force's balance with the forces
+    of the layer just above it and its own grain's parameter, so ``E`` and
+    ``S`` have a few nonzeros a row, where ``A`` holds every parameter of the
+    light cone above a contact (``O(L^3 M)`` nonzeros in all for the
+    rectangular packing).  A linear programme in this form costs far less
+    to solve than in ``t`` (studies/results/start_cost.md).
+
+    Attributes
+    ----------
+    E : scipy.sparse.csr_array, shape (n_forces, d + n_forces)
+    e : ndarray, shape (n_forces,)
+    S : scipy.sparse.csr_array, shape (m, d + n_forces)
+        Row ``r`` is ``A``'s row ``r`` written in the forces.
+    s : ndarray, shape (m,)
+    """
+
+    E: sp.csr_array
+    e: np.ndarray
+    S: sp.csr_array
+    s: np.ndarray
+
+    @classmethod
+    def from_layers(cls, per_grain: list[list[AffineLayer]], d: int, slack_rows) -> LiftedForm:
+        """From a packing's forces written in the lifted variables.
+
+        ``per_grain[i][q]``: force ``q`` of layer ``i`` as an affine function
+        of ``z`` (``AffineLayer`` objects of ``d + n_forces + 1`` columns) in the
+        layer's parameters and the force variables of the layer above; the
+        force variables are numbered as ``D``'s rows (:func:`assemble`).
+        ``slack_rows(F, f0)`` maps forces ``F z + f0`` to the polytope's
+        rows, as the packing maps ``(D, d0)`` to ``(A, b)``.
+        """
+        n = d + sum(q.mat.shape[0] for layer in per_grain for q in layer)
+        Dz, dz0 = assemble(per_grain, n)
+        n_forces = Dz.shape[0]
+        F = sp.hstack([sp.csr_array((n_forces, d)), sp.eye_array(n_forces, format="csr")], format="csr")
+        S, s = slack_rows(F, np.zeros(n_forces))
+        return cls(E=sp.csr_array(F - Dz), e=dz0, S=sp.csr_array(S), s=np.asarray(s, dtype=float))
+
+    @staticmethod
+    def force_variables(first: int, count: int, stride: int, n: int) -> AffineLayer:
+        """The force variables ``z[first], z[first + stride], ...`` (``count`` of them) as an :class:`AffineLayer`."""
+        return AffineLayer(sp.csr_array((np.ones(count), (np.arange(count), first + stride * np.arange(count))),
+                                        shape=(count, n + 1)))
 
 
 @dataclass(frozen=True)

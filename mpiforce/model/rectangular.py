@@ -23,7 +23,7 @@ from .lattice import check_magnitude, grain_positions, lattice_width, translatio
 from .load import Load
 from .observables import force_rows
 from .packing import LatticeMembers
-from .polytope import AffineLayer, ForcePolytope, PolytopeSize, assemble, slack_map, split_affine
+from .polytope import AffineLayer, ForcePolytope, LiftedForm, PolytopeSize, assemble, slack_map, split_affine
 
 
 @dataclass(frozen=True)
@@ -138,17 +138,35 @@ class RectangularPacking(LatticeMembers):
             ``(Na, Ta, Nb, Tb)``; constraint rows per grain are
             ``mu Na - Ta, mu Na + Ta, mu Nb - Tb, mu Nb + Tb``.
         """
+        L, M = self.layers, self.width
+        d = L * M
+        per_grain, w_rows = self._propagate(load, d)
+        D, d0 = assemble(per_grain, d)
+        A, b = self._coulomb_rows(D, d0)
+        C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
+        lifted = LiftedForm.from_layers(self._propagate(load, d, lifted=True)[0], d, self._coulomb_rows)
+        return ForcePolytope(A=sp.csc_array(A), b=b, C=C, w0=w0, D=D, d0=d0, t0=np.zeros(d),
+                             x=grain_positions(L, M), packing=self, load=load,
+                             W_from_slack=self._W_from_coulomb_rows(load, C, w0), lifted=lifted)
+
+    def _propagate(self, load: Load, d: int, lifted: bool = False) -> tuple:
+        """Every grain's ``(Na, Ta, Nb, Tb)`` and ``W``, layer by layer: ``(per_grain, w_rows)``.
+
+        As affine functions of ``t`` (``AffineLayer`` objects of ``d + 1`` columns), or with ``lifted`` of
+        :class:`~mpiforce.model.polytope.LiftedForm`'s ``z = (t, f)``: each layer's forces in its own
+        parameters and the force variables of the layer above (``w_rows`` then unused).
+        """
         theta = math.radians(self.angle)
         c, s = math.cos(theta), math.sin(theta)
-        L, M, mu, w = self.layers, self.width, self.mu, load.gravity
-        d = L * M
+        L, M, w = self.layers, self.width, load.gravity
+        n = 5 * d if lifted else d  # lifted: t, then (Na, Ta, Nb, Tb) of every grain
         per_grain, w_rows = [], []
         up: tuple = ()  # the layer above's (Na, Ta, Nb, Tb), from layer 1 on
         for i in range(L):
-            free = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, d + 1)))
+            free = AffineLayer(sp.csr_array((np.ones(M), (np.arange(M), i * M + np.arange(M))), shape=(M, n + 1)))
             if i == 0:
-                W = AffineLayer.constant(load.top(M), d)
-                Ux = tau = AffineLayer.constant(np.zeros(M), d)
+                W = AffineLayer.constant(load.top(M), n)
+                Ux = tau = AffineLayer.constant(np.zeros(M), n)
             else:
                 Na_u, Ta_u, Nb_u, Tb_u = up
                 NbUL, TbUL = Nb_u, Tb_u
@@ -157,7 +175,7 @@ class RectangularPacking(LatticeMembers):
                 W = s * NbUL - c * TbUL + s * NaUR + c * TaUR
                 tau = TbUL + TaUR
             w_rows.append(W.mat)
-            passed = W + AffineLayer.constant(np.full(M, w), d) if w else W
+            passed = W + AffineLayer.constant(np.full(M, w), n) if w else W
             # Torque balance fixes Ta + Tb = -tau; the free variable sets the rest.
             if self.free_variable == "Ta":
                 Ta = free
@@ -168,11 +186,16 @@ class RectangularPacking(LatticeMembers):
             total = (passed - c * (Ta - Tb)) * (1 / s)
             Na = 0.5 * (total + diff)
             Nb = 0.5 * (total - diff)
-            up = (Na, Ta, Nb, Tb)
             per_grain.append([Na, Ta, Nb, Tb])
+            if lifted:
+                up = tuple(LiftedForm.force_variables(d + 4 * i * M + q, M, 4, n) for q in range(4))
+            else:
+                up = (Na, Ta, Nb, Tb)
+        return per_grain, w_rows
 
-        D, d0 = assemble(per_grain, d)
-        # Coulomb rows: mu N -/+ T for each contact, grain by grain.
+    def _coulomb_rows(self, D, d0) -> tuple:
+        """``(A, b)``: the Coulomb rows ``mu N -/+ T`` of each contact, grain by grain, from forces ``D t + d0``."""
+        mu = self.mu
         n = D.shape[0] // 4
         Dr = [D[np.arange(n) * 4 + q] for q in range(4)]
         dr = [d0[np.arange(n) * 4 + q] for q in range(4)]
@@ -181,11 +204,7 @@ class RectangularPacking(LatticeMembers):
         order = (np.arange(4)[None, :] * n + np.arange(n)[:, None]).ravel()
         A = sp.vstack(blocks, format="csr")[order]
         A.eliminate_zeros()
-        b = np.concatenate(consts)[order]
-        C, w0 = split_affine(sp.vstack(w_rows, format="csr"), d)
-        return ForcePolytope(A=sp.csc_array(A), b=b, C=C, w0=w0, D=D, d0=d0, t0=np.zeros(d),
-                             x=grain_positions(L, M), packing=self, load=load,
-                             W_from_slack=self._W_from_coulomb_rows(load, C, w0))
+        return A, np.concatenate(consts)[order]
 
     # Below this mu, N = (s0 + s1) / (2 mu) would amplify the slacks' rounding too much to read W from them.
     SLACK_W_MIN_MU = 0.01
