@@ -22,8 +22,11 @@ inside.  Measured at L = 10, the starts' ``W`` spread 1.1-1.4 times as
 widely as the ensemble's at the five slowest grains of the rectangular
 packing (F = 3, mu = 0.5) and 1.1-1.7 times on the hexagonal one (F = 10)
 (studies/results/speed_starts.md): over-dispersed, as R-hat wants.  A start
-costs one linear programme: 0.05 CPU s at L = 10, 0.7-1.7 s at L = 20,
-3-17 s at L = 30 (studies/results/speed_starts.md).
+costs one linear programme, solved in the polytope's lifted form (every
+force a variable too, a few nonzeros a row;
+:class:`~mpiforce.model.polytope.LiftedForm`) where the packing gives one,
+else in ``t``, whose rows hold light cones and whose cost grows much faster
+(studies/results/start_cost.md).
 
 The point depends only on the seed, the ensemble and the chain's global
 index, never on the rank that runs it, so results stay bit-identical on any
