@@ -1,7 +1,7 @@
 """The hexagonal packing in bases without one shared closing variable per layer, side by side.
 
 Usage: .venv/bin/python studies/hexagonal_basis.py [--layers 10] [--sweeps 40000] [--chains 4]
-       [--bases closing pairs ring] [--overload 10]
+       [--bases closing pairs ring mixed] [--overload 10] [--seed 1] [--tag _x]
 
 Periodic sides, one lateral sum per layer (the package's default).  A basis
 is a set of directions in the contacts ``h`` of each layer that keep the
@@ -56,7 +56,7 @@ from mpiforce.chains import ChainSettings
 from mpiforce.harness import run_chains_timed
 
 
-BASES = ("closing", "pairs", "ring")
+BASES = ("closing", "pairs", "ring", "mixed")
 
 
 def h_free(P):
@@ -67,7 +67,16 @@ def h_free(P):
 
 
 def directions(P, name):
-    """The basis' directions in the free ``h`` of every layer, shape (d, d'); the seam columns (``ring``) flagged."""
+    """The basis' directions in the free ``h`` of every layer, shape (d, d'); the seam columns (``ring``) flagged.
+
+    ``mixed``: the ``closing`` directions, then the ``pairs`` ones (flagged like the seam: ``u0`` puts ``t0``
+    on the ``closing`` ones), a frame of ``2 d`` directions: one systematic sweep makes a step of each.
+    """
+    if name == "mixed":
+        closing, _ = directions(P, "closing")
+        pairs, _ = directions(P, "pairs")
+        return sp.csc_array(sp.hstack([closing, pairs])), np.r_[np.zeros(closing.shape[1], bool),
+                                                                 np.ones(pairs.shape[1], bool)]
     L, M = P.layers, P.width
     n = M - 1
     rows, cols, vals, seam = [], [], [], []
@@ -117,9 +126,10 @@ def packages_basis(P):
     return "other"
 
 
-def run(P, rows, sweeps, chains):
+def run(P, rows, sweeps, chains, seed=1, trace_draws=4096, overrelaxation=0.95):
     """Traces (chain, draw, grain), their thinning and CPU ms per recorded sweep of ``chains`` chains from ``t0``."""
-    settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, 1, trace_draws=4096, start="interior")
+    settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, seed, trace_draws=trace_draws,
+                             start="interior", overrelaxation=overrelaxation)
     out, cpu = run_chains_timed(P, settings, rows, chains, recorded_only=True)
     assert max(c.max_violation for c in out) < 1e-9
     return np.array([c.trace.used().copy() for c in out]), out[-1].trace.thin, 1e3 * cpu / (chains * sweeps)
@@ -132,16 +142,21 @@ def main():
     ap.add_argument("--sweeps", type=int, default=40000)
     ap.add_argument("--chains", type=int, default=4)
     ap.add_argument("--bases", nargs="+", default=list(BASES), choices=BASES)
+    ap.add_argument("--tag", default="", help="appended to the output's name (speed_hexagonal_basis_L{L}{tag}.md)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--trace-draws", type=int, default=4096)
     args = ap.parse_args()
     L = args.layers
     P0 = hexagonal_packing(L, overload=args.overload)
     rows = np.arange(P0.width, P0.layers * P0.width)
     rows = rows[np.diff(P0.C.indptr)[rows] > 0]
     lines = [f"Command: `nice -n 10 .venv/bin/python studies/hexagonal_basis.py --layers {L} --overload "
-             f"{args.overload:g} --sweeps {args.sweeps} --chains {args.chains} --bases {' '.join(args.bases)}`", "",
+             f"{args.overload:g} --sweeps {args.sweeps} --chains {args.chains} --bases {' '.join(args.bases)}"
+             + (f" --seed {args.seed}" if args.seed != 1 else "")
+             + (f" --trace-draws {args.trace_draws}" if args.trace_draws != 4096 else "") + (f" --tag {args.tag}" if args.tag else "") + "`", "",
              f"Hexagonal L = {L} (M = {P0.width}), F = {args.overload:g}, periodic sides, one lateral sum per layer "
              f"(d = {P0.dim}); {args.chains} chains x {args.sweeps} sweeps after {args.sweeps // 10} of burn-in per "
-             "basis (seed 1, interior start, q = 0.95, no slow directions, systematic scan), all in one process; "
+             f"basis (seed {args.seed}, interior start, q = 0.95, no slow directions, systematic scan), all in one process; "
              "CPU = process time of the recorded sweeps. tau: Sokal's window on the pooled traces (about 10-20% "
              "error at these lengths). Cost columns: lower is better (efficiency is the inverse). z: every grain's "
              f"mean W against the first basis's, in combined standard errors. The package's own basis: "
@@ -156,7 +171,7 @@ def main():
         P, B = rebased(P0, name)
         assert np.all(P.slack(P.t0) > 0)
         np.testing.assert_allclose(P.slack(P.t0), P0.slack(P0.t0), atol=1e-9)
-        traces, thin, per_sweep = run(P, rows, args.sweeps, args.chains)
+        traces, thin, per_sweep = run(P, rows, args.sweeps, args.chains, args.seed, args.trace_draws)
         taus, _ = autocorrelation_times(traces, thin)
         flat = traces.reshape(-1, traces.shape[2])
         var = flat.var(axis=0)
@@ -179,7 +194,7 @@ def main():
                      f"| {np.nanmax(vt):.3g} | {cost[w]:.3g} | {where(w)} | {np.nanmax(vt) * P.A.nnz / 1e6:.3g} "
                      f"| {check} |")
         print(lines[-1], flush=True)
-    out = Path(__file__).parent / "results" / f"speed_hexagonal_basis_L{L}.md"
+    out = Path(__file__).parent / "results" / f"speed_hexagonal_basis_L{L}{args.tag}.md"
     out.write_text(f"# Bases of the hexagonal packing, L = {L}\n\n" + "\n".join(lines) + "\n")
     print("\n".join(lines))
 
