@@ -126,10 +126,10 @@ def packages_basis(P):
     return "other"
 
 
-def run(P, rows, sweeps, chains, seed=1, trace_draws=4096, overrelaxation=0.95):
+def run(P, rows, sweeps, chains, seed=1, trace_draws=4096, overrelaxation=0.95, scan="systematic"):
     """Traces (chain, draw, grain), their thinning and CPU ms per recorded sweep of ``chains`` chains from ``t0``."""
     settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, seed, trace_draws=trace_draws,
-                             start="interior", overrelaxation=overrelaxation)
+                             start="interior", overrelaxation=overrelaxation, scan=scan)
     out, cpu = run_chains_timed(P, settings, rows, chains, recorded_only=True)
     assert max(c.max_violation for c in out) < 1e-9
     return np.array([c.trace.used().copy() for c in out]), out[-1].trace.thin, 1e3 * cpu / (chains * sweeps)

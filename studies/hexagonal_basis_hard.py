@@ -1,10 +1,10 @@
 """Do a basis' chains agree with each other on a hard case?  Mirror symmetry and the spread between chains.
 
 Usage: .venv/bin/python studies/hexagonal_basis_hard.py [--layers 4] [--overload -0.999] [--sweeps 200000]
-       [--bases closing pairs mixed] [--seed 3] [--overrelaxation 0.95]
+       [--bases closing pairs mixed] [--seed 3] [--overrelaxation 0.95] [--scan systematic]
 
 For each basis of :mod:`hexagonal_basis` (the same polytope in other
-coordinates), 4 chains from ``t0`` (interior start, q = ``--overrelaxation``, no slow
+coordinates), 4 chains from ``t0`` (interior start, q = ``--overrelaxation``, ``--scan``, no slow
 directions, burn-in a tenth of ``--sweeps``), every grain's ``W`` recorded.
 Printed per basis: the rms and worst mirror-symmetry z of the mean ``W``
 (``W(x) - W(-x)`` over its batch-means error; the ensemble is mirror
@@ -31,6 +31,7 @@ def main():
     ap.add_argument("--bases", nargs="+", default=["closing", "pairs", "mixed"], choices=hb.BASES)
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--overrelaxation", type=float, default=0.95)
+    ap.add_argument("--scan", default="systematic", choices=["systematic", "random"])
     args = ap.parse_args()
     P0 = hexagonal_packing(args.layers, overload=args.overload)
     M = P0.width
@@ -43,7 +44,7 @@ def main():
           "| mean W below the loaded grain (x = -0.5, +0.5) |\n|---|---|---|---|---|")
     for name in args.bases:
         P, _ = hb.rebased(P0, name)
-        traces, _, per = hb.run(P, rows, args.sweeps, 4, args.seed, 32768, args.overrelaxation)
+        traces, _, per = hb.run(P, rows, args.sweeps, 4, args.seed, 32768, args.overrelaxation, args.scan)
         nch, n, g = traces.shape
         batches = traces[:, : n - n % 32].reshape(nch, 32, -1, g).mean(axis=2)
         chain_means = traces.mean(axis=1)
