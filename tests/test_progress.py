@@ -49,7 +49,8 @@ def test_a_log_shows_the_stages_then_lines_up_to_the_whole_run(run, tmp_path):
     text = run(io.StringIO())
     lines = text.splitlines()
     assert re.match(r"mpiforce: building the model \(hexagonal L = 3, M = 7\) \.\.\. \d+\.\d s$", lines[0])
-    assert re.match(r"mpiforce: compiling the kernels .* \.\.\. \d+\.\d s$", lines[1])
+    assert re.match(r"mpiforce: placing the chains at their dispersed starts .* \.\.\. \d+\.\d s$", lines[1])
+    assert re.match(r"mpiforce: compiling the kernels .* \.\.\. \d+\.\d s$", lines[2])
     progress = sampling_lines(text)
     total = tqdm.format_sizeof(2 * 2 * (300 + 50))  # both ensembles, burn-in included
     assert progress[0].startswith("mpiforce: sampling:   0%") and "past burn-in: 0/4 chains" in progress[0]

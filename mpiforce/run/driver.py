@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,8 +122,12 @@ def _sample(plan, polytopes, progress, comm, status, should_stop) -> RunOutcome:
     s = plan.sampler
     rows = plan.recorded_rows
     exact_reference = None if s.baseline == "sampled" else polytopes[0].exact_baseline().ravel()[rows]
-    ensembles = on_every_rank(comm, lambda: [RankChains(P, s, e, rows, comm, ckpt, resuming)
-                                             for e, P in enumerate(polytopes)])
+    # A fresh chain's dispersed start solves one linear programme (seconds to a minute a chain at L = 60).
+    starting = progress.stage("placing the chains at their dispersed starts (one linear programme a chain)") \
+        if s.start == "dispersed" and not resuming and not polytopes[0].is_single_point else nullcontext()
+    with starting:
+        ensembles = on_every_rank(comm, lambda: [RankChains(P, s, e, rows, comm, ckpt, resuming)
+                                                 for e, P in enumerate(polytopes)])
     with progress.stage("compiling the kernels (numba, cached after the first run)"):
         ensembles[0].runner.warm_up()  # compile before the clock starts
     sampled = [ens for ens in ensembles if ens.sampled]
