@@ -106,7 +106,7 @@ def test_L60_stays_sparse_and_samples(build, F):
     nnz = np.diff(P.A.indptr)
     assert nnz.mean() < 0.1 * P.n_constraints  # a column is a light cone, not all m rows (rectangular: 8.7%)
     assert P.A.nnz * 12 < 0.2 * 8 * P.A.shape[0] * P.A.shape[1]  # CSC is under a fifth of dense (rectangular: 13%)
-    out, s, G, G_err = sample(P, sweeps=20, chains=2, start="interior")  # dispersed: one LP a chain, slow at L = 60
+    out, s, G, G_err = sample(P, sweeps=20, chains=2, start="interior")  # dispersed: ~40 s a chain at L = 60
     assert max(c.max_violation for c in out) <= VIOLATION_TOL
     assert max(c.max_drift for c in out) <= DRIFT_TOL
     np.testing.assert_allclose(G.sum(axis=1), 1.0, atol=1e-9)
