@@ -122,7 +122,7 @@ def _sample(plan, polytopes, progress, comm, status, should_stop) -> RunOutcome:
     s = plan.sampler
     rows = plan.recorded_rows
     exact_reference = None if s.baseline == "sampled" else polytopes[0].exact_baseline().ravel()[rows]
-    with _starts_stage(progress, s, len(polytopes), resuming):
+    with _starts_stage(progress, s, len(polytopes), resuming, polytopes[0].is_single_point):
         ensembles = on_every_rank(comm, lambda: [RankChains(P, s, e, rows, comm, ckpt, resuming)
                                                  for e, P in enumerate(polytopes)])
     with progress.stage("compiling the kernels (numba, cached after the first run)"):
@@ -212,9 +212,9 @@ def _extended_to(plan) -> str:
     return f"sampler.sweeps = {s.sweeps}"
 
 
-def _starts_stage(progress, sampler, n_ensembles: int, resuming: bool):
+def _starts_stage(progress, sampler, n_ensembles: int, resuming: bool, single_point: bool = False):
     """The stage of the dispersed starts' linear programmes (minutes on a large packing), or nothing."""
-    if sampler.start != "dispersed":
+    if sampler.start != "dispersed" or single_point:
         return contextlib.nullcontext()
     if resuming:  # a chain that had not reached its first checkpoint starts again from its seed.  Written to a
         # log only once sampling starts: a tampered checkpoint found here stays the one line the command prints.
