@@ -313,3 +313,23 @@ def test_hump_centre_bootstrap_over_eight_chains_covers_the_truth():
     assert np.isfinite(z).all() and np.mean(np.abs(z) < 3.0) >= 0.9
     # Negative control: an error ten times too small (the error of one grain over sqrt(80)) does not cover it.
     assert np.mean(np.abs((value - exact)[2:]) < 3.0 * sigma[2:] / 10) < 0.6
+
+
+def test_the_chain_bootstrap_of_a_run_stopped_in_burn_in_leaves_out_the_chains_with_no_batch():
+    """A partial result whose chain 1 recorded nothing: its mean is not a zero (or a crash); one chain left
+    gives no bootstrap error at all."""
+    from types import SimpleNamespace
+
+    from mpiforce.analysis.bootstrap import chain_means
+    rng = np.random.default_rng(3)
+    count = np.array([[5, 5, 0], [0, 0, 0], [4, 0, 0]])
+    mean = rng.normal(size=(3, 3, 2))
+    tables = SimpleNamespace(batch_count=count, batch_mean=mean, batch_m2=np.ones((3, 3, 2)),
+                             recorded_grains=np.array([0, 1]))
+    means = chain_means(tables, (1, 2))
+    assert means.shape == (2, 1, 2)
+    np.testing.assert_allclose(means[0, 0], mean[0, :2].mean(axis=0))
+    np.testing.assert_allclose(means[1, 0], mean[2, 0])
+    one = ChainBootstrap(means[0], means[:1], np.zeros((1, 2)), 1.0)
+    value, err = one.estimate(lambda G: G.sum(), 20, rng)
+    assert np.isfinite(value) and np.isnan(err)

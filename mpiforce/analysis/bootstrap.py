@@ -31,6 +31,9 @@ from ..chains import merge_many
 def chain_means(tables, shape) -> np.ndarray:
     """Each chain's mean ``W`` on the ``(L, M)`` grid (NaN where not recorded); shape (C, L, M).
 
+    ``C`` counts the chains that have recorded a batch: in a run stopped
+    during burn-in (a partial result) a chain may have none, and no mean.
+
     Parameters
     ----------
     tables : ChainTables
@@ -40,9 +43,11 @@ def chain_means(tables, shape) -> np.ndarray:
     out = []
     for c in range(len(tables.batch_count)):
         n = int(np.count_nonzero(tables.batch_count[c]))
+        if n == 0:
+            continue
         _, mu, _ = merge_many(tables.batch_count[c][:n], tables.batch_mean[c][:n], tables.batch_m2[c][:n])
         out.append(_on_grid(mu, tables.recorded_grains, shape))
-    return np.array(out)
+    return np.array(out).reshape(len(out), *shape)
 
 
 def _on_grid(values, grains, shape):
@@ -99,9 +104,11 @@ class ChainBootstrap:
                    chain_means(ref.chains, run.G.shape) if ref.chains is not None else None)
 
     def estimate(self, fn, n: int, rng):
-        """``fn(G)`` and its bootstrap standard deviation over ``n`` resamples of the chains."""
+        """``fn(G)`` and its bootstrap standard deviation over ``n`` resamples of the chains (NaN below 2)."""
         value = fn(self.G)
         C = len(self.means)
+        if C < 2:
+            return value, np.full(np.shape(value), np.nan)
         samples = []
         for _ in range(n):
             pick = rng.integers(0, C, C)
