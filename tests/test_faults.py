@@ -405,7 +405,8 @@ def test_one_recorded_sweep_gives_nan_errors_that_never_pass(tmp_path, comm, wri
     from mpiforce.analysis.criteria import target_verdict
     p = tiny(write_scene)
     r = run_scene(load_scene(p, ["sampler.sweeps=1"]), comm, out_path=tmp_path / "o.h5").result
-    assert np.isnan(r.G_err).all() and np.isnan(r.loaded.mcse_W[1:]).all()
+    assert np.isnan(r.G_err[1:]).all() and np.isnan(r.loaded.mcse_W[1:]).all()
+    assert (r.G_err[0] == 0).all()  # the top layer's W is a constant: exact, however short the run
     assert any("not a finite number" in w for w in r.warnings), r.warnings
     assert target_verdict(float("nan"), 100.0, [np.ones(3)], [np.full(3, 1e4)])[0] is False  # NaN < 100 fails
     # Negative control: a finite small error passes the same verdict, and two sweeps give finite errors.
