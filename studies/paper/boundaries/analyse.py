@@ -1,6 +1,6 @@
 """Issue 15's boundary experiments: which convention gives the paper's hexagonal crossover?
 
-Usage: .venv/bin/python studies/paper/boundaries/analyse.py [--runs runs/boundaries] [--bootstrap 200]
+Usage: .venv/bin/python studies/paper/boundaries/analyse.py [--runs runs/boundaries] [--bootstrap 200] [--out DIR]
        [--delta-sweeps 20000] [--no-delta]
 
 Reads the runs of the scenes beside this script (``run_boundaries`` runs them
@@ -63,7 +63,7 @@ def compare(a, b, z):
     return float(np.max(np.abs(d))), float(np.max(np.abs(d) / s))
 
 
-def fig_h_delta(runs, fluctuations):
+def fig_h_delta(runs, fluctuations, out=HERE):
     """``<h>(x)`` at three depths and ``delta(z)`` on the lattice line, for every run with fluctuations measured."""
     plt = pyplot()
     fig, axes = plt.subplots(1, 4, figsize=(18, 4))
@@ -82,7 +82,7 @@ def fig_h_delta(runs, fluctuations):
     for ax in axes:
         ax.legend(fontsize=6)
     fig.suptitle("Mean horizontal contact force and the horizontal-force fluctuation delta", fontsize=10)
-    save_figure(fig, HERE / "h_delta")
+    save_figure(fig, out / "h_delta")
 
 
 def main():
@@ -92,7 +92,9 @@ def main():
     ap.add_argument("--delta-sweeps", type=int, default=20000)
     ap.add_argument("--no-delta", action="store_true")
     ap.add_argument("--delta-only", nargs="*", default=None, help="measure delta only for these scenes")
+    ap.add_argument("--out", default=str(HERE), help="where results.md and the figures go (default: beside this script)")
     args = ap.parse_args()
+    out = Path(args.out)
     rng = np.random.default_rng(2006)
     runs = {p.stem: RunFile(p) for p in sorted(Path(args.runs).glob("*.h5"))}
     lines = [f"# Boundary experiments (runs in {args.runs}; errors: chain bootstrap, {args.bootstrap} resamples)", "",
@@ -145,9 +147,9 @@ def main():
         ax.set_ylabel("G, mirror average")
         ax.legend(fontsize=6)
     fig.suptitle("Hexagonal F = 10, k = 1: profiles under each convention", fontsize=10)
-    save_figure(fig, HERE / "profiles")
+    save_figure(fig, out / "profiles")
     if "delta" in table:
-        fig_h_delta(runs, table["delta"])
+        fig_h_delta(runs, table["delta"], out)
         lines += ["", "## delta(z) and <h>", "",
                   "delta: the standard deviation of the horizontal-force fluctuation variable (`delta.py`'s), "
                   "on the lattice line and at the centre; <h>: the mean horizontal contact force, "
@@ -161,7 +163,7 @@ def main():
                   f"{np.nanmin(f.mean_h[i]):.3f}-{np.nanmax(f.mean_h[i]):.3f}" for i in (0, L // 2 - 1, L - 1)]
             lines.append(f"| {name} | {' / '.join(f'{f.value[1][i]:.3f}' for i in at)} | "
                          f"{' / '.join(f'{f.value[3][i]:.3f}' for i in at)} | {' | '.join(hr)} |")
-    write_table(HERE / "results", lines)
+    write_table(out / "results", lines)
     print("\n".join(lines))
 
 
