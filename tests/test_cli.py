@@ -1,5 +1,7 @@
 """The command line, in process (docs/reference.md, "Commands" and "The run file")."""
 
+import re
+
 import h5py
 import numpy as np
 import pytest
@@ -137,7 +139,10 @@ def test_report_renders_html_pdf_and_figures_from_a_real_run(tmp_path, comm, cap
     assert run(["report", str(out), "-o", str(tmp_path / "repq"), "--qmodel"], comm) == 0
     assert (tmp_path / "repq" / "G_profiles.png").read_bytes() != (rep / "G_profiles.png").read_bytes()
     page = (rep / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 7 and "http" not in page.replace("http-equiv", "")
+    assert page.count("data:image/png;base64,") == 7
+    # Nothing is fetched from outside: no link outside the embedded images, whose base64 may spell "http".
+    markup = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]*", "", page).replace("http-equiv", "")
+    assert "http" not in markup and "src='" not in markup.replace("src=''", "")
     r = read_result(out)
     worst = np.nanmax(r.loaded.rhat_W)
     assert f"{worst:.4f}" in page and r.stop_reason in page
