@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.analysis.diagnostics import varies
 from mpiforce.analysis.convergence import autocorrelation_times
 from mpiforce.chains import ChainRunner, ChainSettings
 from mpiforce.harness import running_mean
@@ -41,7 +42,7 @@ from mpiforce.harness import running_mean
 
 def observables(P):
     rows = np.arange(P.width, P.layers * P.width)
-    return rows[np.diff(P.C.indptr)[rows] > 0]
+    return rows[varies(P, rows)]
 
 
 def parse(spec):

@@ -30,6 +30,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mpiforce import rectangular_packing
+from mpiforce.analysis.diagnostics import varies
 from mpiforce.analysis.convergence import autocorrelation_times
 from mpiforce.chains import ChainSettings
 from mpiforce.harness import run_chains_timed
@@ -67,7 +68,7 @@ def main():
     L = args.layers
     P0 = rectangular_packing(L, overload=3.0, mu=0.5, free_variable="Ta")  # the choices are built from Ta's system
     rows = np.arange(P0.width, P0.layers * P0.width)
-    rows = rows[np.diff(P0.C.indptr)[rows] > 0]
+    rows = rows[varies(P0, rows)]
     lines = [f"Command: `nice -n 10 .venv/bin/python studies/free_variables.py --layers {L} --sweeps {args.sweeps} "
              f"--chains {args.chains} --choices {' '.join(args.choices)}`", "",
              f"Rectangular L = {L}, F = 3, mu = 0.5; {args.chains} chains x {args.sweeps} sweeps after "

@@ -6,10 +6,11 @@ import sys; sys.path.insert(0, "studies")
 import numpy as np
 from free_variables import reparametrised
 from mpiforce import rectangular_packing
+from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainSettings, run_chains
 from mpiforce.analysis.convergence import autocorrelation_times
 P0 = rectangular_packing(10, overload=3.0, mu=0.5)
-rows = np.arange(P0.width, P0.layers * P0.width); rows = rows[np.diff(P0.C.indptr)[rows] > 0]
+rows = np.arange(P0.width, P0.layers * P0.width); rows = rows[varies(P0, rows)]
 out = {}
 for name, P in (("Ta", P0), ("Ta-Tb", reparametrised(P0, "Ta-Tb"))):
     ch = run_chains(P, ChainSettings("coordinate-hit-and-run", 100000, 10000, 2, trace_draws=4096), range(4), 0, rows)

@@ -51,6 +51,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mpiforce import hexagonal_packing
+from mpiforce.analysis.diagnostics import varies
 from mpiforce.analysis.convergence import autocorrelation_times
 from mpiforce.chains import ChainSettings
 from mpiforce.harness import run_chains_timed
@@ -149,7 +150,7 @@ def main():
     L = args.layers
     P0 = hexagonal_packing(L, overload=args.overload)
     rows = np.arange(P0.width, P0.layers * P0.width)
-    rows = rows[np.diff(P0.C.indptr)[rows] > 0]
+    rows = rows[varies(P0, rows)]
     lines = [f"Command: `nice -n 10 .venv/bin/python studies/hexagonal_basis.py --layers {L} --overload "
              f"{args.overload:g} --sweeps {args.sweeps} --chains {args.chains} --bases {' '.join(args.bases)}"
              + (f" --seed {args.seed}" if args.seed != 1 else "")

@@ -21,6 +21,7 @@ import numpy as np
 
 import hexagonal_basis as hb
 from mpiforce import hexagonal_packing
+from mpiforce.analysis.diagnostics import varies
 
 
 def main():
@@ -36,7 +37,7 @@ def main():
     P0 = hexagonal_packing(args.layers, overload=args.overload)
     M = P0.width
     rows = np.arange(P0.layers * M)
-    rows = rows[np.diff(P0.C.indptr)[rows] > 0]
+    rows = rows[varies(P0, rows)]
     x = P0.x.ravel()
     j0 = (M - 1) // 2
     below = [list(rows).index(M + j0 - 1), list(rows).index(M + j0)]

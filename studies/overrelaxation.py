@@ -23,7 +23,7 @@ import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
 from mpiforce.analysis.convergence import autocorrelation_times
-from mpiforce.analysis.diagnostics import summarize_chains
+from mpiforce.analysis.diagnostics import summarize_chains, varies
 from mpiforce.chains import ChainSettings
 from mpiforce.harness import run_chains_timed, write_table
 
@@ -64,7 +64,7 @@ def main():
     P, label = ((hexagonal_packing(L, overload=10.0), f"hexagonal L={L} F=10") if args.packing == "hexagonal"
                 else (rectangular_packing(L, overload=3.0, mu=0.5), f"rectangular L={L} F=3 mu=0.5"))
     rows = np.arange(P.width, P.layers * P.width)
-    rows = rows[np.diff(P.C.indptr)[rows] > 0]
+    rows = rows[varies(P, rows)]
     results = []
     for q, scan, slow in itertools.product(args.q, args.scan, args.slow):
         results.append(measure(P, rows, q, scan, slow, args.sweeps, args.burn))

@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from mpiforce import rectangular_packing
+from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainRunner, ChainSettings
 
 
@@ -25,7 +26,7 @@ def main():
     args = ap.parse_args()
     P = rectangular_packing(10, overload=3.0, mu=0.5)
     rows = np.arange(P.width, P.layers * P.width)
-    rows = rows[np.diff(P.C.indptr)[rows] > 0]
+    rows = rows[varies(P, rows)]
     for burn in args.burn_in:
         runner = ChainRunner(P, ChainSettings("coordinate-hit-and-run", 1, burn, 1000, slow_directions=8), 0, rows)
         chain = runner.new_chain(0)

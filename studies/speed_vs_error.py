@@ -44,7 +44,7 @@ import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
 from mpiforce.analysis.convergence import autocorrelation_times, rank_diagnostics
-from mpiforce.analysis.diagnostics import estimate_ensemble
+from mpiforce.analysis.diagnostics import estimate_ensemble, varies
 from mpiforce.chains import ChainRunner, ChainSettings
 from mpiforce.harness import (chain_seconds_per_sweep, geometric_checkpoints, pyplot, run_replica, save_figure,
                               seconds_per_sweep, sweeps_for, write_table)
@@ -55,7 +55,7 @@ TRACE_DRAWS = 8192
 def observables(P):
     """Flat indices of every W at depth >= 2 that is not constant."""
     rows = np.arange(P.width, P.layers * P.width)
-    return rows[np.diff(P.C.indptr)[rows] > 0]
+    return rows[varies(P, rows)]
 
 
 BURN_IN: list = [None]  # sweeps of burn-in, or None for a tenth of the run (--burn-in)

@@ -25,6 +25,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainRunner, ChainSettings, chain_seed, start_point
 
 
@@ -41,7 +42,7 @@ def lp_seconds(P, method, time_limit):
 
 def sweep_seconds(P, sweeps):
     rows = np.arange(P.width, P.layers * P.width)
-    rows = rows[np.diff(P.C.indptr)[rows] > 0]
+    rows = rows[varies(P, rows)]
     settings = ChainSettings("coordinate-hit-and-run", sweeps, 0, 1, start="interior", trace_draws=8)
     runner = ChainRunner(P, settings, 0, rows)
     runner.warm_up()

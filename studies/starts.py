@@ -23,13 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from mpiforce import hexagonal_packing, rectangular_packing
+from mpiforce.analysis.diagnostics import varies
 from mpiforce.analysis.convergence import autocorrelation_times
 from mpiforce.chains import ChainRunner, ChainSettings, chain_seed, start_point
 
 
 def observables(P):
     rows = np.arange(P.width, P.layers * P.width)
-    return rows[np.diff(P.C.indptr)[rows] > 0]
+    return rows[varies(P, rows)]
 
 
 def measure(P, n_starts, sweeps):
