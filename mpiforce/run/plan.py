@@ -94,9 +94,9 @@ class SamplerPlan:
 
 # Bytes per estimated nonzero of A held while one polytope is built and sampled (A, C, D in CSR/CSC, the
 # sampler's column copies and the build's temporaries). The peak RSS per nonzero and the runtime's own peak
-# are measured in studies/results/model_size.md; there the hexagonal packing holds more per nonzero than
-# this constant (open: the check may underestimate a large hexagonal model).
-MODEL_BYTES_PER_NONZERO = 120
+# are measured in studies/results/model_size.md; the constant is the largest packing's (the hexagonal one),
+# rounded up, so that the check overestimates the rectangular model rather than underestimate any.
+MODEL_BYTES_PER_NONZERO = 165
 # The interpreter with numpy, scipy, numba's kernels and h5py loaded, per rank.
 RUNTIME_BYTES = 250 * 2 ** 20
 
