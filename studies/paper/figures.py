@@ -1,7 +1,12 @@
 """Draw the paper's panels from the runs of studies/paper/reproduce, with error bands.
 
-Usage: .venv/bin/python studies/paper/figures.py --runs runs/paper --out studies/paper/figures
+Usage: .venv/bin/python studies/paper/figures.py --runs runs/paper [DIR ...] --out studies/paper/figures
        [--precision TEXT] [--bootstrap 200] [--converged]
+
+``--runs`` takes one directory or more (the ``*.h5`` of each; a scene found twice is an error).  The
+results table gives each run's stop (``target``: it met its own stopping rule, i.e. converged;
+``max_sweeps``: it did not), its stopping statistic (the worst of split and rank-normalised R-hat, the
+smallest bulk ESS) and its largest ``G_err`` below the top layer.
 
 Partial runs (stopped by a signal) are left out; with ``--converged`` also
 the runs that miss ``analysis.criteria``'s R-hat and ESS limits.
@@ -98,7 +103,7 @@ def fig1(runs, out, precision):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", default="runs/paper")
+    ap.add_argument("--runs", nargs="+", default=["runs/paper"])
     ap.add_argument("--out", default="studies/paper/figures")
     ap.add_argument("--precision", default="")
     ap.add_argument("--bootstrap", type=int, default=200)
@@ -110,7 +115,11 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs = []
-    for p in sorted(Path(args.runs).glob("*.h5")):
+    paths = sorted((p for d in args.runs for p in Path(d).glob("*.h5")), key=lambda p: p.name)
+    twice = sorted({p.name for p in paths if sum(q.name == p.name for q in paths) > 1})
+    if twice:
+        sys.exit(f"figures.py: {', '.join(twice)} found in more than one of --runs: keep one")
+    for p in paths:
         r = Run(p)
         if r.result.stop_reason == "signal":
             print(f"figures.py: leaving out {p.name}: a partial run (stopped by a signal; resume it)", file=sys.stderr)
@@ -202,6 +211,7 @@ def main():
                          z_star=zstar, z_star_err=zstar_err, z_star_line=zline, z_star_line_err=zline_err,
                          z_star_curv=zcurv, z_star_curv_err=zcurv_err, dx_slope=slope, dx_slope_err=slope_err,
                          half_line=half, worst_rhat=r.rhat, min_ess=r.min_ess,
+                         stop=r.result.stop_reason, stopping=r.convergence, max_G_err=float(np.nanmax(r.G_err[1:])),
                          peak_x=";".join(f"{v:g}" for v in pos),
                          peak_height=";".join(f"{v:.4f}+-{e:.4f}" for v, e in zip(height, pk_err[r.L:]))))
     ax.set_xlabel("z")
@@ -216,8 +226,12 @@ def main():
         w.writerows(rows)
     lines = [f"Results. Errors: chain-level bootstrap ({args.bootstrap} resamples).", "",
              "z*: 3 sigma (depends on precision); z*_line, z*_curv: mpiforce.analysis.profile (do not).", "",
-             "| scene | chains x sweeps | z* | z*_line | z*_curv | width slope (clipped, z > L/2) | worst R-hat | min ESS |",
-             "|---|---|---|---|---|---|---|---|"]
+             "Stop: `target` = the run met its own stopping rule (converged); stopping statistic: worst of split and",
+             "rank-normalised R-hat / smallest bulk ESS (the rule's); split R-hat of W and batch-means ESS: `RunFile.rhat`,",
+             "`.min_ess`.", "",
+             "| scene | chains x sweeps | z* | z*_line | z*_curv | width slope (clipped, z > L/2) | stop | "
+             "R-hat / bulk ESS (stopping) | max G_err (z >= 2) | split R-hat of W | batch-means ESS |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def depth(key, digits):
         v, e = row[key], row[key + "_err"]
@@ -227,7 +241,8 @@ def main():
         slope = (f"{row['dx_slope']:.3f} +- {row['dx_slope_err']:.3f}" if np.isfinite(row["dx_slope"])
                  else "n/a (no width at z > L/2)")
         lines.append(f"| {row['scene']} | {row['precision']} | {zs} | {slope}"
-                     f"{' (x>0)' if row['half_line'] else ''} | {row['worst_rhat']:.3f} | {row['min_ess']:.0f} |")
+                     f"{' (x>0)' if row['half_line'] else ''} | {row['stop']} | {row['stopping']} | "
+                     f"{row['max_G_err']:.4f} | {row['worst_rhat']:.3f} | {row['min_ess']:.0f} |")
     (out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
