@@ -1,6 +1,8 @@
 """The numbers behind the paper's claims, from the runs of studies/paper/reproduce.
 
-Usage: .venv/bin/python studies/paper/claims.py [--runs runs/paper] [--out studies/paper/figures/claims.md]
+Usage: .venv/bin/python studies/paper/claims.py [--runs runs/paper [DIR ...]] [--out studies/paper/figures/claims.md]
+
+``--runs`` takes one directory or more; a scene found in two is an error.
 
 Every number printed here is quoted in studies/paper/README.md.  Differences
 between two runs are compared point by point at the same ``x`` and depth,
@@ -35,22 +37,27 @@ def compare(a, b, z):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", default="runs/paper")
+    ap.add_argument("--runs", nargs="+", default=["runs/paper"])
     ap.add_argument("--out", default=str(Path(__file__).parent / "figures" / "claims.md"))
     args = ap.parse_args()
-    runs = {p.stem: Run(p) for p in sorted(Path(args.runs).glob("*.h5"))}
+    paths = sorted((p for d in args.runs for p in Path(d).glob("*.h5")), key=lambda p: p.name)
+    twice = sorted({p.name for p in paths if sum(q.name == p.name for q in paths) > 1})
+    if twice:
+        raise SystemExit(f"claims.py: {', '.join(twice)} found in more than one of --runs: keep one")
+    runs = {p.stem: Run(p) for p in paths}
     out = []
 
     def say(text):
         out.append(text)
         print(text)
 
-    say(f"# Numbers behind the claims (runs in {args.runs}; a second peak must stand "
+    say(f"# Numbers behind the claims (runs in {', '.join(args.runs)}; a second peak must stand "
         f"{SIGNIFICANCE:g} standard errors above the centre)")
     say("")
     say("## Precision and convergence")
     for name, r in runs.items():
-        say(f"- {name}: {r.precision} sweeps, worst R-hat {r.rhat:.3f}, min ESS {r.min_ess:.0f}")
+        say(f"- {name}: {r.precision} sweeps, stop {r.result.stop_reason}, R-hat / bulk ESS (stopping) "
+            f"{r.convergence}; split R-hat of W {r.rhat:.3f}, batch-means ESS {r.min_ess:.0f}")
     say("")
     say("## 1. Two peaks on the lattice lines near the top; one central peak deeper")
     for name in ("fig2a-hex-L20-F10", "fig2a-hex-L30-F10", "fig3-rect-L20-F3-mu0.1", "fig3-rect-L20-F3-mu0.7"):
