@@ -97,11 +97,14 @@ def directions(P, name):
     return sp.csc_array((vals, (rows, cols)), shape=(L * n, len(seam))), np.array(seam)
 
 
-def rebased(P, name):
-    """The same polytope in the coordinates ``u`` of ``t = B u``, and ``B``."""
+def rebased(P, name, frame=None):
+    """The same polytope in the coordinates ``u`` of ``t = B u``, and ``B``.
+
+    ``frame``: ``(dirs, seam)`` in the free ``h`` (as :func:`directions` returns them) instead of ``name``'s.
+    """
     assert P.packing.lateral_sum == "layer" and not P.packing.walls and not P.packing.flat
     H = h_free(P)
-    dirs, seam = directions(P, name)
+    dirs, seam = frame if frame is not None else directions(P, name)
     B = sp.csc_array(spla.spsolve(H, dirs.toarray()))  # t-directions: H B = the h-directions
     B.data[np.abs(B.data) < 1e-12] = 0.0
     B.eliminate_zeros()

@@ -62,14 +62,18 @@ def test_friction_extremes(mu):
         assert np.all(dev <= K * G_err + 20 * mu)
 
 
-NEARLY_EMPTY = pytest.mark.xfail(strict=True, reason="F -> -p from dispersed starts: a slow mode, R-hat 1.21 after "
-                                  "20000 sweeps (docs/starting-point.md, 'Not resolved'); strict, so a fix shows")
+NEARLY_EMPTY = pytest.mark.xfail(strict=True, reason="F -> -p from dispersed starts: a slow mode, R-hat 1.10 "
+                                  "(closing) and 4.8 (pairs) after 20000 sweeps (docs/starting-point.md, 'Not "
+                                  "resolved'); strict, so a fix shows")
 
 
-@pytest.mark.parametrize("F,start", [(100.0, "dispersed"), (1000.0, "dispersed"), (-0.9, "dispersed"),
-                                     (-0.999, "interior"), pytest.param(-0.999, "dispersed", marks=NEARLY_EMPTY)])
-def test_overload_extremes(F, start):
-    P = hexagonal_packing(4, overload=F)
+@pytest.mark.parametrize("F,start,basis", [(100.0, "dispersed", None), (1000.0, "dispersed", None),
+                                           (-0.9, "dispersed", None), (-0.9, "dispersed", "closing"),
+                                           (-0.999, "interior", "closing"),
+                                           pytest.param(-0.999, "dispersed", "closing", marks=NEARLY_EMPTY),
+                                           pytest.param(-0.999, "dispersed", None, marks=NEARLY_EMPTY)])
+def test_overload_extremes(F, start, basis):
+    P = hexagonal_packing(4, overload=F, basis=basis)
     out, s, G, G_err = sample(P, start=start)
     check_common(P, out, s, G, G_err)
     if F < 0:
@@ -79,6 +83,21 @@ def test_overload_extremes(F, start):
             f = P.forces(c.state.t)[0, j0]
             assert -1e-15 <= f[1] <= 2 * (1 + F) / math.sqrt(3) + 1e-15
             assert -1e-15 <= f[2] <= 2 * (1 + F) / math.sqrt(3) + 1e-15
+
+
+@pytest.mark.parametrize("basis", ["pairs", "closing"])
+def test_nearly_empty_grain_is_flagged_from_dispersed_starts(basis):
+    """The slow mode of F -> -p shows in R-hat from dispersed starts, in either basis; from the common start
+    ``t0`` the pairs' chains agree with each other and hide it (the negative control: R-hat near 1 while the
+    mirror-symmetric G is 4 sigma asymmetric), which is why the dispersed start is the default."""
+    P = hexagonal_packing(4, overload=-0.999, basis=basis)
+    out, s, G, G_err = sample(P, start="dispersed")
+    assert np.nanmax(s.rhat) > 1.05  # seed 3: 1.10 (closing), 4.8 (pairs); check_common's limit is 1.05
+    if basis == "pairs":
+        out, s, G, G_err = sample(P, start="interior")
+        assert np.nanmax(s.rhat) < 1.01
+        with pytest.raises(AssertionError):
+            check_common(P, out, s, G, G_err)
 
 
 @pytest.mark.parametrize("k", [0.01, 100.0])

@@ -194,7 +194,8 @@ def test_matrices_stay_sparse_at_L20_with_the_known_column_counts():
     R = rectangular_packing(20, overload=3.0)
     for Q in (P, R):
         assert sp.issparse(Q.A) and Q.A.format == "csc" and sp.issparse(Q.C) and sp.issparse(Q.D)
-    assert np.diff(P.A.indptr).mean() == pytest.approx(84.95)
+    assert np.diff(P.A.indptr).mean() == pytest.approx(65.0)  # the cut sums: two neighbours' cones overlap
+    assert np.diff(hexagonal_packing(20, overload=10.0, basis="closing").A.indptr).mean() == pytest.approx(84.95)
     assert np.diff(R.A.indptr).mean() == pytest.approx(308.0)  # the half-difference's cone: wider than Ta's
     assert np.diff(rectangular_packing(20, overload=3.0, free_variable="Ta").A.indptr).mean() == pytest.approx(194.0)
     for Q in (R, rectangular_packing(20, overload=3.0, free_variable="Ta")):  # size() estimates the count within 5%

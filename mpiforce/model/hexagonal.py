@@ -6,9 +6,12 @@ is built by :mod:`~mpiforce.model.hexagonal_periodic` (periodic sides) and
 
 Three boundaries (``sides``, ``lateral_sum``):
 
-- periodic sides, one lateral sum per layer (the default): free parameters
-  ``h[i, 0..M-2]`` of every layer, ``h[i, M-1]`` from the layer's sum;
-  ``d = L (M - 1)``, ``3 L M`` rows;
+- periodic sides, one lateral sum per layer (the default): ``M - 1`` free
+  parameters a layer, ``d = L (M - 1)``, ``3 L M`` rows; by default
+  (``basis = "pairs"``) the layer's cut sums ``u[i, j] = h[i, 0] + ... +
+  h[i, j]``, ``j = 0 .. M-2``, so that one coordinate moves two neighbouring
+  contacts; with ``basis = "closing"`` the contacts ``h[i, 0..M-2]``
+  themselves, ``h[i, M-1]`` from the layer's sum;
 - periodic sides, one global lateral sum: every ``h`` but the last,
   ``d = L M - 1``, ``3 L M`` rows;
 - walls: the box of ``docs/boundaries.md``.  Even layers (``i = 0, 2, ...``)
@@ -45,6 +48,7 @@ from .polytope import ForcePolytope, PolytopeSize
 SQRT3 = math.sqrt(3.0)
 SIDES = ("periodic", "walls")
 LATERAL_SUMS = ("layer", "global")
+BASES = ("pairs", "closing")
 FLOORS = ("pegs", "flat")
 
 
@@ -74,6 +78,17 @@ class HexagonalPacking(LatticeMembers):
         ``"pegs"`` (supports at lattice sites, which take any force ``>= 0``)
         or ``"flat"`` (a flat frictionless floor: one vertical reaction per
         bottom grain, no horizontal force; ``L >= 2``; docs/boundaries.md).
+    basis : str or None
+        The free parameters of a layer (docs/model.md, "The free parameters
+        of a layer"): ``"pairs"``, the cut sums ``u[i, j] = h[i, 0] + ... +
+        h[i, j]`` (``j < M - 1``; a step in ``u[i, j]`` moves ``h[i, j]`` and
+        ``h[i, j+1]`` in opposite directions), or ``"closing"``, the contacts
+        ``h[i, j < M-1]`` (a step moves ``h[i, j]`` and the closing contact
+        ``h[i, M-1]``).  The same polytope and uniform measure (a triangular
+        linear map, constant Jacobian); different mixing.  ``"pairs"`` applies
+        to periodic sides with one lateral sum per layer; ``None`` gives
+        ``"pairs"`` there and ``"closing"`` otherwise (the only choice with walls
+        or one global sum).
     """
 
     layers: int
@@ -82,6 +97,7 @@ class HexagonalPacking(LatticeMembers):
     sides: str = "periodic"
     lateral_sum: str | None = None
     floor: str = "pegs"
+    basis: str | None = None
 
     kind: ClassVar[str] = "hexagonal"
 
@@ -104,6 +120,13 @@ class HexagonalPacking(LatticeMembers):
         else:
             object.__setattr__(self, "lateral_sum", check_choice("lateral_sum", self.lateral_sum or "layer",
                                                                  LATERAL_SUMS))
+        layer_sums = not self.walls and self.lateral_sum == "layer"
+        basis = check_choice("basis", self.basis or ("pairs" if layer_sums else "closing"), BASES)
+        if basis == "pairs" and not layer_sums:
+            raise ParameterError("basis", "{basis} = 'pairs' applies to periodic sides with one lateral sum per "
+                                 "layer only (%s): there the contacts themselves are the parameters, 'closing'"
+                                 % ("between walls" if self.walls else "with one global sum"))
+        object.__setattr__(self, "basis", basis)
 
     @property
     def layer_spacing(self) -> float:
@@ -174,8 +197,10 @@ class HexagonalPacking(LatticeMembers):
         three (four fewer); ``L mod 2`` is the extra even layer of an odd ``L``.  ``D`` has a row
         per force of every slot (``3 L M``, or ``4 L M`` with ``wall``).  A change of ``h`` runs
         down a few lattice lines, so ``A`` has about ``4 L^2 M + 6 L M`` nonzeros with layer
-        sums; with a global sum or walls that is an upper bound, and ``C``, ``D`` no more (the
-        estimate against the built counts: studies/results/model_size.md).
+        sums in the ``"closing"`` basis, and about ``3 L^2 M + 6 L M`` (a bound, within 1.3x from
+        L = 3) in the default ``"pairs"``, whose two neighbouring contacts' cones overlap; with a global sum or
+        walls that is an upper bound, and ``C``, ``D`` no more (the estimate against the built counts:
+        studies/results/model_size.md, measured in the ``"closing"`` basis).
 
         On a flat floor (docs/boundaries.md, "Flat floor") the bottom layer has no free
         force: periodic, ``d = (L - 1) (M - 1)`` with layer sums and ``(L - 1) M`` with a
@@ -188,7 +213,7 @@ class HexagonalPacking(LatticeMembers):
         ``4 L^2 M + 6 L M`` stays a bound.
         """
         L, M = self.layers, self.width
-        nnz = 4 * L * L * M + 6 * L * M
+        nnz = (3 if self.basis == "pairs" else 4) * L * L * M + 6 * L * M
         if self.walls:
             upper = L - 1 if self.flat else L
             dim = (upper + 1) // 2 * (M - 1) + upper // 2 * (M - 2) - (2 if not self.flat or L % 2 == 0 else 0)
@@ -284,12 +309,12 @@ class HexagonalPacking(LatticeMembers):
 
 def hexagonal_packing(layers: int, width: int | None = None, *, overload: float, lateral: float = 1.0,
                       pressure: float = 1.0, gravity: float = 0.0, sides: str = "periodic",
-                      lateral_sum: str | None = None, floor: str = "pegs") -> ForcePolytope:
+                      lateral_sum: str | None = None, floor: str = "pegs", basis: str | None = None) -> ForcePolytope:
     """Force network ensemble of a hexagonal frictionless packing.
 
-    Shorthand for ``HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(Load(overload,
-    pressure, gravity))``; ``overload = 0`` gives the reference ensemble.  ``overload`` has no default, as in a
-    scene (``load.overload``); the other defaults are the dataclasses'.
+    Shorthand for ``HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor, basis).polytope(
+    Load(overload, pressure, gravity))``; ``overload = 0`` gives the reference ensemble.  ``overload`` has no
+    default, as in a scene (``load.overload``); the other defaults are the dataclasses'.
     """
-    return HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor).polytope(  # type: ignore[arg-type]
+    return HexagonalPacking(layers, width, lateral, sides, lateral_sum, floor, basis).polytope(  # type: ignore[arg-type]
         Load(overload, pressure, gravity))

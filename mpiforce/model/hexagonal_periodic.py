@@ -1,8 +1,11 @@
 """The hexagonal packing with periodic sides (docs/model.md): its polytope, layer by layer.
 
-One lateral sum per layer (the default: free parameters ``h[i, 0..M-2]`` of
-every layer, ``h[i, M-1]`` from the layer's sum, ``d = L (M - 1)``) or one
-global sum (every ``h`` but the last, ``d = L M - 1``); ``3 L M`` rows.  The
+One lateral sum per layer (the default: ``M - 1`` free parameters a layer,
+``d = L (M - 1)``: with ``basis = "pairs"`` the layer's cut sums ``u[i, j] =
+h[i, 0] + ... + h[i, j]``, so ``h[i, j] = u[i, j] - u[i, j-1]`` and ``h[i,
+M-1] = S_i - u[i, M-2]``; with ``"closing"`` the contacts ``h[i, 0..M-2]``,
+``h[i, M-1]`` from the layer's sum ``S_i``) or one global sum (every ``h`` but
+the last, ``d = L M - 1``); ``3 L M`` rows.  The
 sums are :meth:`~mpiforce.model.HexagonalPacking.lateral_force` over a
 layer's grains.  On a flat floor the bottom layer's side contacts follow
 from the forces crossing a vertical cut (docs/boundaries.md, "Flat floor").
@@ -41,6 +44,8 @@ def periodic_polytope(self, load: Load) -> ForcePolytope:
                                     lambda F, f0: (F[exists], f0[exists]))
     if not flat:
         t0 = np.repeat(self.lateral_force(load), nfree)[:d]
+        if self.basis == "pairs":  # the cut sums of the uniform h: (j + 1) h_i
+            t0 = t0 * np.tile(np.arange(1.0, nfree + 1), self.layers)
         return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
                              x=self.positions(), packing=self, load=load,
                              W_from_slack=slack_map(*_W_from_forces(self, load), C, w0),  # type: ignore[call-arg]
@@ -107,6 +112,13 @@ def _propagate(self, load: Load, d: int, lifted: bool = False) -> tuple:
             rows = np.concatenate([np.arange(M - 1), np.full(d, M - 1), [M - 1]])
             cols = np.concatenate([i * M + np.arange(M - 1), np.arange(d), [n]])
             vals = np.concatenate([np.ones(M - 1), -np.ones(d), [total]])
+            h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, n + 1)))
+        elif self.basis == "pairs":
+            # Parameter i*(M-1)+j is the cut sum u[j] = h[0] + ... + h[j]: h[j] = u[j] - u[j-1], h[M-1] = sum - u[M-2].
+            k = i * nfree + np.arange(nfree)
+            rows = np.concatenate([np.arange(nfree), np.arange(1, M), [M - 1]])
+            cols = np.concatenate([k, k, [n]])
+            vals = np.concatenate([np.ones(nfree), -np.ones(nfree), [sums[i]]])
             h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, n + 1)))
         else:
             lateral_sum = sums[i]

@@ -46,6 +46,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "angle": (_NUM, _model_default(RectangularPacking, "angle")),
         "floor": ((str,), _model_default(HexagonalPacking, "floor")),
         "free_variable": ((str,), _model_default(RectangularPacking, "free_variable")),
+        # hexagonal: the packing's default for its sides and sums ("pairs" with layer sums), filled in by the plan
+        "basis": ((str,), None),
         "file": ((str,), REQUIRED),  # network: the network file (docs/networks.md)
         # network read from a LAMMPS dump: the pairs' dump, the floor's height, gravity per unit area
         "contacts_file": ((str,), None),
@@ -115,7 +117,7 @@ WRITERS = ("auto", "gather", "mpio")
 # identity leaves them out at these values, so checkpoints and outputs written before them still match.
 LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
               "packing.free_variable": "Ta", "sampler.start": "interior", "packing.contacts_file": None,
-              "packing.floor_y": None, "packing.weight_per_area": None,
+              "packing.basis": "closing", "packing.floor_y": None, "packing.weight_per_area": None,
               **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.

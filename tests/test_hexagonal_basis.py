@@ -1,0 +1,111 @@
+"""The hexagonal packing's basis (``packing.basis``): one ensemble in two coordinates.
+
+docs/model.md, "The free parameters of a layer".  Here: the map between the
+two (the same forces at matching points, the same slacks, a triangular
+change), the same means from both, the scene key's identity and refusals,
+and a checkpoint that belongs to one choice.  Both bases at the hard case of
+a nearly empty loaded grain: ``tests/test_hard_cases.py``.
+"""
+
+import numpy as np
+import pytest
+
+from mpiforce import SceneError, hexagonal_packing, load_scene, run_scene
+from mpiforce.analysis.diagnostics import varies
+from mpiforce.chains import ChainRunner, ChainSettings
+
+HEX = {"kind": "hexagonal", "layers": 3}
+
+
+def cut_sums(h_free, L, M):
+    """The cut sums ``u[i, j] = h[i, 0] + ... + h[i, j]`` of the free contacts ``h[i, j < M-1]``, shape (L (M-1),)."""
+    return np.cumsum(h_free.reshape(L, M - 1), axis=1).ravel()
+
+
+def test_the_two_bases_are_one_polytope():
+    """At ``u = cut_sums(t)`` the pairs' forces are the contacts' at ``t``; a step in ``u[i, j]`` moves two
+    neighbouring contacts only; a wrong map (the contacts' ``t`` read as cut sums) gives other forces."""
+    L = 4
+    for kw in ({}, {"gravity": 0.3, "lateral": 2.0}, {"floor": "flat"}):
+        closing = hexagonal_packing(L, overload=3.0, basis="closing", **kw)
+        pairs = hexagonal_packing(L, overload=3.0, **kw)
+        assert pairs.packing.basis == "pairs" and pairs.dim == closing.dim
+        M = closing.width
+        rng = np.random.default_rng(5)
+        for _ in range(3):
+            t = closing.t0 + 0.05 * rng.standard_normal(closing.dim)
+            u = cut_sums(t, closing.dim // (M - 1), M)
+            np.testing.assert_allclose(pairs.D @ u + np.nan_to_num(pairs.d0), closing.D @ t + np.nan_to_num(closing.d0),
+                                       atol=1e-12)
+            assert np.abs(pairs.D @ t - closing.D @ t).max() > 1e-3  # the negative control
+        if "floor" not in kw:  # on a flat floor t0 is an LP's deepest point, one of many, not the same forces
+            np.testing.assert_allclose(pairs.slack(pairs.t0), closing.slack(closing.t0), atol=1e-12)
+    P = hexagonal_packing(L, overload=3.0)
+    h_rows = np.arange(L * P.width) * 3  # the rows of D that are h
+    col = P.D[h_rows][:, [(P.width - 1) + 2]].toarray().ravel()  # layer 1, u[1, 2]
+    assert sorted(np.flatnonzero(col)) == [P.width + 2, P.width + 3] and col[P.width + 2] == -col[P.width + 3] == 1
+
+
+def mean_W(P, seed, sweeps=6000, chains=4):
+    """Pooled mean and batch-means standard error of every non-constant W, from ``chains`` chains."""
+    rows = np.arange(P.width, P.layers * P.width)
+    rows = rows[varies(P, rows)]
+    settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, seed, trace_draws=2048)
+    runner = ChainRunner(P, settings, 0, rows)
+    runner.warm_up()
+    traces = []
+    for k in range(chains):
+        chain = runner.new_chain(k)
+        runner.advance(chain)
+        traces.append(chain.trace.used().copy())
+    x = np.concatenate(traces)
+    batches = np.array([b.mean(axis=0) for t in traces for b in np.array_split(t, 16)])
+    return x.mean(axis=0), batches.std(axis=0, ddof=1) / np.sqrt(len(batches))
+
+
+def test_both_bases_sample_the_same_means():
+    """Mean W from the cut sums and from the contacts agree within 4 sigma; another ensemble (k = 1.3) does not."""
+    m1, e1 = mean_W(hexagonal_packing(4, overload=3.0), 11)
+    m2, e2 = mean_W(hexagonal_packing(4, overload=3.0, basis="closing"), 12)
+    z = (m1 - m2) / np.hypot(e1, e2)
+    assert z.size >= 18 and np.all(np.abs(z) < 4), z
+    m3, e3 = mean_W(hexagonal_packing(4, overload=3.0, basis="closing", lateral=1.3), 13)
+    assert np.max(np.abs((m1 - m3) / np.hypot(e1, e3))) > 4
+
+
+def test_basis_scene_key(write_scene):
+    """``"closing"`` leaves the identity as before the key; the default is recorded; refusals are one line."""
+    old = load_scene(write_scene("closing.toml", packing={**HEX, "basis": "closing"}))
+    new = load_scene(write_scene("new.toml", packing=HEX))
+    assert "packing.basis" not in old.identity()["scene"]
+    assert new.identity()["scene"]["packing.basis"] == "pairs"
+    assert 'basis = "pairs"' in new.scene.to_toml()
+    walls = load_scene(write_scene("walls.toml", packing={**HEX, "sides": "walls", "lateral": 2.0}))
+    assert walls.packing.basis == "closing" and "packing.basis" not in walls.identity()["scene"]
+    with pytest.raises(SceneError, match=r"^packing.basis must be one of 'pairs', 'closing', got 'ring'$"):
+        load_scene(write_scene("bad.toml", packing={**HEX, "basis": "ring"}))
+    with pytest.raises(SceneError, match=r"^packing.basis = 'pairs' applies to periodic sides with one lateral "
+                                         r"sum per layer only \(with one global sum\)"):
+        load_scene(write_scene("global.toml", packing={**HEX, "lateral_sum": "global", "basis": "pairs"}))
+    with pytest.raises(SceneError, match="packing.basis"):
+        load_scene(write_scene("rect.toml", packing={"kind": "rectangular", "layers": 3, "basis": "pairs"}))
+
+
+def test_checkpoint_in_closing_resumes_only_in_closing(write_scene, tmp_path, comm):
+    """A checkpoint's chain state is in one basis' coordinates: the other refuses it, naming the key."""
+    sampler = {"chains": 2, "sweeps": 400, "burn_in": 20, "checkpoint_every": 50}
+    old = load_scene(write_scene("old.toml", name="hb", packing={**HEX, "basis": "closing"}, sampler=sampler))
+    new = load_scene(write_scene("new.toml", name="hb", packing=HEX, sampler=sampler))
+
+    class StopAfter:
+        n = 2
+
+        def __call__(self):
+            self.n -= 1
+            return self.n < 0
+
+    out = tmp_path / "o.h5"
+    assert run_scene(old, comm, out_path=out, should_stop=StopAfter()).status == "stopped"
+    with pytest.raises(SceneError, match="packing.basis"):
+        run_scene(new, comm, out_path=out, resume=True)
+    assert run_scene(old, comm, out_path=out, resume=True).status == "complete"
