@@ -4,7 +4,7 @@ Usage: .venv/bin/python studies/hexagonal_basis_hard.py [--layers 4] [--overload
        [--bases closing pairs mixed] [--seed 3] [--overrelaxation 0.95] [--scan systematic]
 
 For each basis of :mod:`hexagonal_basis` (the same polytope in other
-coordinates), 4 chains from ``t0`` (interior start, q = ``--overrelaxation``, ``--scan``, no slow
+coordinates) or variant of :mod:`hexagonal_top` (a basis with extra moves), 4 chains from ``t0`` (interior start, q = ``--overrelaxation``, ``--scan``, no slow
 directions, burn-in a tenth of ``--sweeps``), every grain's ``W`` recorded.
 Printed per basis: the rms and worst mirror-symmetry z of the mean ``W``
 (``W(x) - W(-x)`` over its batch-means error; the ensemble is mirror
@@ -20,6 +20,7 @@ import argparse
 import numpy as np
 
 import hexagonal_basis as hb
+import hexagonal_top as ht
 from mpiforce import hexagonal_packing
 from mpiforce.analysis.diagnostics import varies
 
@@ -29,7 +30,8 @@ def main():
     ap.add_argument("--layers", type=int, default=4)
     ap.add_argument("--overload", type=float, default=-0.999)
     ap.add_argument("--sweeps", type=int, default=200000)
-    ap.add_argument("--bases", nargs="+", default=["closing", "pairs", "mixed"], choices=hb.BASES)
+    ap.add_argument("--bases", nargs="+", default=["closing", "pairs", "mixed"],
+                    help="bases of hexagonal_basis, or variants of hexagonal_top (pairs+wheels, closing+top3x1, ...)")
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--overrelaxation", type=float, default=0.95)
     ap.add_argument("--scan", default="systematic", choices=["systematic", "random"])
@@ -44,7 +46,7 @@ def main():
     print("| basis | CPU ms per sweep | mirror z: rms, worst (at z, x) | largest between-chain / batch error "
           "| mean W below the loaded grain (x = -0.5, +0.5) |\n|---|---|---|---|---|")
     for name in args.bases:
-        P, _ = hb.rebased(P0, name)
+        P, _ = hb.rebased(P0, name) if name in hb.BASES else ht.variant(P0, name)[:2]
         traces, _, per = hb.run(P, rows, args.sweeps, 4, args.seed, 32768, args.overrelaxation, args.scan)
         nch, n, g = traces.shape
         batches = traces[:, : n - n % 32].reshape(nch, 32, -1, g).mean(axis=2)
