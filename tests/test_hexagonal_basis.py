@@ -10,7 +10,7 @@ a nearly empty loaded grain: ``tests/test_hard_cases.py``.
 import numpy as np
 import pytest
 
-from mpiforce import SceneError, hexagonal_packing, load_scene, run_scene
+from mpiforce import SceneError, hexagonal_packing, load_scene, read_result, run_scene
 from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainRunner, ChainSettings
 
@@ -46,11 +46,11 @@ def test_the_two_bases_are_one_polytope():
     assert sorted(np.flatnonzero(col)) == [P.width + 2, P.width + 3] and col[P.width + 2] == -col[P.width + 3] == 1
 
 
-def mean_W(P, seed, sweeps=6000, chains=4):
+def mean_W(P, seed, sweeps=6000, chains=4, **options):
     """Pooled mean and batch-means standard error of every non-constant W, from ``chains`` chains."""
     rows = np.arange(P.width, P.layers * P.width)
     rows = rows[varies(P, rows)]
-    settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, seed, trace_draws=2048)
+    settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, seed, trace_draws=2048, **options)
     runner = ChainRunner(P, settings, 0, rows)
     runner.warm_up()
     traces = []
@@ -109,3 +109,63 @@ def test_checkpoint_in_closing_resumes_only_in_closing(write_scene, tmp_path, co
     with pytest.raises(SceneError, match="packing.basis"):
         run_scene(new, comm, out_path=out, resume=True)
     assert run_scene(old, comm, out_path=out, resume=True).status == "complete"
+
+
+@pytest.mark.parametrize("basis", ["pairs", "closing"])
+def test_wheel_moves_change_three_layers_only(basis):
+    """Each wheel keeps every grain's balance and changes the 18 forces of its three layers, no other."""
+    P = hexagonal_packing(6, overload=10.0, basis=basis)
+    V = P.packing.wheel_moves(3)
+    assert V.shape == (P.dim, 3 * P.width)
+    layer = np.arange(P.D.shape[0]) // (3 * P.width)
+    for k in range(V.shape[1]):
+        changed = np.flatnonzero(np.abs(P.D @ V[:, [k]].toarray().ravel()) > 1e-12)
+        assert len(changed) == 18 and set(layer[changed]) == {k // P.width + q for q in range(3)}
+    with pytest.raises(ValueError, match="periodic sides"):
+        hexagonal_packing(4, overload=1.0, sides="walls").packing.wheel_moves(2)
+
+
+@pytest.mark.parametrize("packing", [{"kind": "rectangular", "layers": 3}, {**HEX, "sides": "walls", "lateral": 2.0},
+                                     {**HEX, "lateral_sum": "global"}, {**HEX, "floor": "flat"}])
+def test_wheels_elsewhere_are_one_line(write_scene, packing):
+    with pytest.raises(SceneError, match=r"^sampler.wheels = 2 applies to the hexagonal packing with periodic sides"):
+        load_scene(write_scene("w.toml", packing=packing, sampler={"wheels": 2}))
+    load_scene(write_scene("z.toml", packing=packing, sampler={"wheels": 0}))  # the control: 0 is accepted
+
+
+def test_wheels_sample_the_same_means():
+    """With wheel moves the mean W agree with the plain contacts basis within 4 sigma; another ensemble does not."""
+    m1, e1 = mean_W(hexagonal_packing(4, overload=3.0), 21, wheels=2)
+    m2, e2 = mean_W(hexagonal_packing(4, overload=3.0, basis="closing"), 12)
+    z = (m1 - m2) / np.hypot(e1, e2)
+    assert z.size >= 18 and np.all(np.abs(z) < 4), z
+    m3, e3 = mean_W(hexagonal_packing(4, overload=3.0, basis="closing", lateral=1.3), 13)
+    assert np.max(np.abs((m1 - m3) / np.hypot(e1, e3))) > 4
+
+
+def test_wheels_resume_bit_identical_and_keep_the_identity_at_0(write_scene, tmp_path, comm):
+    """A run with wheel moves stopped and resumed gives the uninterrupted run's G bit for bit; ``wheels = 0``
+    leaves the identity as before the option, another value enters it."""
+    sampler = {"chains": 2, "sweeps": 300, "burn_in": 20, "checkpoint_every": 40, "wheels": 2}
+    scene = load_scene(write_scene("w.toml", name="wh", packing=HEX, sampler=sampler))
+    assert scene.identity()["scene"]["sampler.wheels"] == 2
+    assert "sampler.wheels" not in load_scene(write_scene("n.toml", packing=HEX)).identity()["scene"]
+    run_scene(scene, comm, out_path=tmp_path / "ref.h5")
+    run_scene(load_scene(write_scene("p.toml", name="wh", packing=HEX, sampler={**sampler, "wheels": 0})),
+              comm, out_path=tmp_path / "plain.h5")
+    ref, plain = read_result(tmp_path / "ref.h5"), read_result(tmp_path / "plain.h5")
+    assert not np.array_equal(ref.G, plain.G)  # the control: the wheels change the chains
+
+    class StopAfter:
+        n = 3
+
+        def __call__(self):
+            self.n -= 1
+            return self.n < 0
+
+    out = tmp_path / "o.h5"
+    assert run_scene(scene, comm, out_path=out, should_stop=StopAfter()).status == "stopped"
+    assert run_scene(scene, comm, out_path=out, resume=True).status == "complete"
+    got = read_result(out)
+    np.testing.assert_array_equal(got.G, ref.G)
+    np.testing.assert_array_equal(got.G_err, ref.G_err)

@@ -162,14 +162,18 @@ class CoordinateHitAndRun(_Sampler):
                            "(mpiforce.run.plan.SLOW_DIRECTIONS)", low=0),
         Option[int | None]("slow_lag", (int,), None, "the slow directions' lag in sweeps; by default "
                            "burn_in // 400", low=1),
+        # Measured: studies/results/speed_hexagonal_top.md (hexagonal L = 20: 6 layers, 5.2-5.7x).
+        Option[int]("wheels", (int,), 0, "hexagonal, periodic sides and layer sums: after every sweep one chord "
+                    "along each wheel move (the self-stress of one loop) with its corner in this many top "
+                    "layers; 0: none", low=0, later=True),
     )
 
     def __init__(self, polytope, *, scan: str = options[0].default, overrelaxation: float = options[1].default,
-                 slow_directions: int | None = None, slow_lag: int | None = None):
+                 slow_directions: int | None = None, slow_lag: int | None = None, wheels: int = 0):
         """``slow_directions`` and ``slow_lag`` are the chains' to use (:class:`~mpiforce.chains.ChainRunner`)."""
         super().__init__(polytope)
         check_options(self.options, scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions,
-                      slow_lag=slow_lag)
+                      slow_lag=slow_lag, wheels=wheels)
         # Each column positives first, for the branch-free chord of the split kernel.
         order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
         self.c_indices = self.indices[order]
@@ -183,14 +187,17 @@ class CoordinateHitAndRun(_Sampler):
         self._order = np.zeros(0, dtype=np.int64)
         self.overrelaxation = float(overrelaxation)
         self._no_directions = np.zeros((0, self.d))
+        self.wheels = _wheel_arrays(polytope, wheels) if wheels else None
 
     def numbers_per_sweep(self):
-        return 2 * self.d
+        return 2 * self.d + (len(self.wheels[0]) - 1 if self.wheels else 0)
 
     def move(self, state) -> Move:
+        sparse = {} if self.wheels is None else dict(zip(("v_ptr", "v_idx", "v_val", "av_ptr", "av_idx", "av_val"),
+                                                           self.wheels, strict=True))
         return Move(indptr=self.indptr, indices=self.c_indices, data=self.c_data, split=self.split,
                     neg_inv=self.neg_inv, overrelaxation=self.overrelaxation, directions=state.directions,
-                    A_directions=state.A_directions)
+                    A_directions=state.A_directions, **sparse)
 
     def draw(self, state, n_sweeps) -> Draws:
         """The coordinate of every step (drawn, or in order) and its uniform; a uniform per slow-direction chord."""
@@ -203,7 +210,28 @@ class CoordinateHitAndRun(_Sampler):
             coords = self._order[:n]
         uniforms = rng.random(n)
         K = state.directions.shape[0]
-        return Draws(coords, uniforms, self._no_directions, rng.random(n_sweeps * K) if K else _NO_FLOATS)
+        chords = rng.random(n_sweeps * K) if K else _NO_FLOATS
+        if self.wheels is None:
+            return Draws(coords, uniforms, self._no_directions, chords)
+        return Draws(coords, uniforms, self._no_directions, chords, rng.random(n_sweeps * (len(self.wheels[0]) - 1)))
+
+
+def _wheel_arrays(polytope, depth: int) -> tuple:
+    """The wheel moves of the top ``depth`` layers and their rows of ``A``, as CSC arrays
+    ``(v_ptr, v_idx, v_val, av_ptr, av_idx, av_val)`` for the kernel; ValueError for a packing without them."""
+    import scipy.sparse as sp
+    make = getattr(polytope.packing, "wheel_moves", None)
+    if make is None:
+        raise ValueError("sampler.wheels applies to the hexagonal packing only")
+    V = sp.csc_array(make(depth))
+    AV = sp.csc_array(polytope.A @ V)
+    # Rounding left by exact cancellations (a wheel changes 18 forces; A V holds them and residues near 1e-16).
+    AV.data[np.abs(AV.data) <= 1e-13 * np.abs(AV.data).max(initial=0.0)] = 0.0
+    AV.eliminate_zeros()
+    V.sort_indices(), AV.sort_indices()
+    return tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in
+                 ((V.indptr, np.int64), (V.indices, np.int64), (V.data, np.float64),
+                  (AV.indptr, np.int64), (AV.indices, np.int64), (AV.data, np.float64)))
 
 
 

@@ -14,6 +14,7 @@ Smith, R. L. (1984).  Efficient Monte Carlo procedures for generating points
 uniformly distributed over bounded regions.  Operations Research 32, 1296.
 """
 
+import numpy as np
 from numba import njit
 
 from .linalg import chord
@@ -53,4 +54,55 @@ def direction_chords(t, slack, U, AU, uniforms, q):
             t[i] += lam * U[k, i]
         for r in range(slack.shape[0]):
             slack[r] += lam * AU[k, r]
+    return degenerate
+
+
+@njit(cache=True, nogil=True)
+def sparse_chords(t, slack, t_ptr, t_idx, t_val, a_ptr, a_idx, a_val, uniforms, q):
+    """One chord along each of ``n`` sparse fixed directions, in order; returns the number of degenerate chords.
+
+    The same move as :func:`direction_chords` for directions with a few nonzeros: direction ``k`` is
+    column ``k`` of ``V`` (CSC ``t_ptr, t_idx, t_val``, shape (d, n)), and ``A V`` its rows of ``A``
+    (CSC ``a_ptr, a_idx, a_val``, shape (m, n)), so a chord costs O(nonzeros), not O(m + d).  The wheel
+    moves of the hexagonal packing (:meth:`~mpiforce.model.HexagonalPacking.wheel_moves`) are such.
+
+    Parameters
+    ----------
+    t : ndarray, shape (d,)
+    slack : ndarray, shape (m,)
+        ``A t + b``, updated in place.
+    t_ptr, t_idx, t_val : ndarray
+        The directions ``V`` in CSC form.
+    a_ptr, a_idx, a_val : ndarray
+        ``A V`` in CSC form.
+    uniforms : ndarray, shape (n,)
+        One ``U(0, 1)`` per chord: ``u < q`` reflects, otherwise the point is
+        ``lo + ((u - q) / (1 - q)) (hi - lo)``.
+    q : float
+        Probability of a reflection.
+    """
+    degenerate = 0
+    for k in range(t_ptr.shape[0] - 1):
+        lo = -np.inf
+        hi = np.inf
+        for p in range(a_ptr[k], a_ptr[k + 1]):
+            a = a_val[p]
+            v = -slack[a_idx[p]] / a
+            if a > 0.0:
+                if v > lo:
+                    lo = v
+            elif v < hi:
+                hi = v
+        if not hi > lo:
+            degenerate += 1
+            continue
+        u = uniforms[k]
+        if u < q:
+            lam = lo + hi
+        else:
+            lam = lo + ((u - q) / (1.0 - q)) * (hi - lo)
+        for p in range(t_ptr[k], t_ptr[k + 1]):
+            t[t_idx[p]] += lam * t_val[p]
+        for p in range(a_ptr[k], a_ptr[k + 1]):
+            slack[a_idx[p]] += lam * a_val[p]
     return degenerate

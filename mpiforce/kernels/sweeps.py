@@ -17,7 +17,7 @@ from numba import njit
 
 from .ball_walk import ball_walk
 from .coordinate import coordinate_hit_and_run_split
-from .directions import direction_chords
+from .directions import direction_chords, sparse_chords
 from .hit_and_run import hit_and_run
 from .record import record_welford
 
@@ -55,6 +55,10 @@ class Move(NamedTuple):
         sweep (:func:`~mpiforce.kernels.directions.direction_chords`); ``K = 0`` for none.
     A_directions : ndarray, shape (K, m)
         ``A u`` of each direction.
+    v_ptr, v_idx, v_val, av_ptr, av_idx, av_val : ndarray
+        Coordinate moves: sparse fixed directions ``V`` (CSC, shape (d, n)) and ``A V`` (CSC, shape (m, n)),
+        one chord along each after every sweep, after the dense ones
+        (:func:`~mpiforce.kernels.directions.sparse_chords`); empty for none.
     """
 
     indptr: np.ndarray
@@ -67,6 +71,12 @@ class Move(NamedTuple):
     work: np.ndarray = _NO_FLOATS
     radius: float = float("nan")
     overrelaxation: float = 0.0
+    v_ptr: np.ndarray = _NO_INTS
+    v_idx: np.ndarray = _NO_INTS
+    v_val: np.ndarray = _NO_FLOATS
+    av_ptr: np.ndarray = _NO_INTS
+    av_idx: np.ndarray = _NO_INTS
+    av_val: np.ndarray = _NO_FLOATS
 
 
 class Draws(NamedTuple):
@@ -83,17 +93,20 @@ class Draws(NamedTuple):
         Random-direction moves: a standard normal direction per step (else shape (0, d)).
     chord_uniforms : ndarray, shape (n_sweeps * K,)
         Coordinate moves with ``K`` fixed directions: a ``U(0, 1)`` per chord (else empty).
+    sparse_uniforms : ndarray, shape (n_sweeps * n,)
+        Coordinate moves with ``n`` sparse fixed directions: a ``U(0, 1)`` per chord (else empty).
     """
 
     coords: np.ndarray
     uniforms: np.ndarray
     directions: np.ndarray
     chord_uniforms: np.ndarray
+    sparse_uniforms: np.ndarray = _NO_FLOATS
 
 
 @njit(cache=True, nogil=True)
 def sweep(method, t, slack, g, dr, s):
-    """Sweep ``s`` of a block: ``d`` steps of ``method`` (coordinate moves: then ``K`` chords).
+    """Sweep ``s`` of a block: ``d`` steps of ``method`` (coordinate moves: then ``K`` dense and ``n`` sparse chords).
 
     It reads that sweep's share of ``dr``.
 
@@ -108,6 +121,10 @@ def sweep(method, t, slack, g, dr, s):
         if K > 0:
             count += direction_chords(t, slack, g.directions, g.A_directions, dr.chord_uniforms[s * K:(s + 1) * K],
                                       g.overrelaxation)
+        n = g.v_ptr.shape[0] - 1
+        if n > 0:
+            count += sparse_chords(t, slack, g.v_ptr, g.v_idx, g.v_val, g.av_ptr, g.av_idx, g.av_val,
+                                   dr.sparse_uniforms[s * n:(s + 1) * n], g.overrelaxation)
         return count
     if method == HIT_AND_RUN:
         return hit_and_run(t, slack, g.indptr, g.indices, g.data, dr.directions[a:b], dr.uniforms[a:b], g.work)

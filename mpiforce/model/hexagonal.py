@@ -271,6 +271,17 @@ class HexagonalPacking(LatticeMembers):
         from .hexagonal_walls import walled_polytope
         return walled_polytope(self, load)
 
+    @property
+    def has_wheel_moves(self) -> bool:
+        """True where :meth:`wheel_moves` is built: periodic sides, one lateral sum per layer, pegs."""
+        return not self.walls and self.lateral_sum == "layer" and not self.flat
+
+    def wheel_moves(self, depth: int):
+        """Sparse directions in ``t`` that change three layers' forces only, shape (d, n)
+        (:func:`~mpiforce.model.hexagonal_periodic.wheel_moves`)."""
+        from .hexagonal_periodic import wheel_moves
+        return wheel_moves(self, depth)
+
     def horizontal_fluctuation(self, polytope) -> tuple:
         """``h[i, j] - h[i, j-1]`` of every grain; between walls, ``right - left`` with a wall's force standing in
         for an edge grain's missing neighbour (:func:`~mpiforce.model.horizontal_fluctuation`)."""

@@ -164,3 +164,33 @@ def _W_from_forces(self, load: Load):
     e0 = np.zeros(L * M)
     e0[:M] = load.top(M)
     return E, e0
+
+
+# A wheel: the self-stress of one loop, (layer, column, sign) offsets in the contacts h from its corner (i0, j0).
+WHEEL = ((0, 1, -1), (0, 2, 1), (1, 0, 1), (1, 2, -1), (2, 0, -1), (2, 1, 1))
+
+
+def wheel_moves(self, depth: int) -> sp.csc_array:
+    """The wheel moves with a corner in the top ``depth`` layers, as directions in ``t``, shape (d, n).
+
+    A wheel at corner ``(i0, j0)`` adds ``-1, +1`` to ``h[i0, j0+1], h[i0, j0+2]``, ``+1, -1`` to
+    ``h[i0+1, j0], h[i0+1, j0+2]`` and ``-1, +1`` to ``h[i0+2, j0], h[i0+2, j0+1]`` (columns modulo
+    ``M``): every layer's sum and every grain's balance hold, and only the 18 forces of those three layers
+    change (the self-stress of one loop of the contact network), so a chord along it is cut by 18 rows.
+    Corners ``i0 = 0 .. min(depth, L - 2) - 1``, every ``j0``: ``n = M min(depth, L - 2)``.  Periodic sides,
+    one lateral sum per layer, pegs (``ValueError`` otherwise).
+    """
+    if not self.has_wheel_moves:
+        raise ValueError("wheel moves are built for the hexagonal packing with periodic sides, one lateral sum "
+                         "per layer and pegs")
+    L, M = self.layers, self.width
+    n = M - 1
+    corners = max(0, min(int(depth), L - 2))
+    dh = np.zeros((corners * M, L, M))
+    for i0 in range(corners):
+        for j0 in range(M):
+            for di, dj, sign in WHEEL:
+                dh[i0 * M + j0, i0 + di, (j0 + dj) % M] += sign
+    # In t: the contacts h[i, j < M-1] ("closing"), or their cut sums ("pairs").
+    dt = np.cumsum(dh, axis=2) if self.basis == "pairs" else dh
+    return sp.csc_array(dt[:, :, :n].reshape(corners * M, L * n).T)

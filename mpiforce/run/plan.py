@@ -275,6 +275,9 @@ def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
     if s["slow_directions"] is None:  # by packing, for a method that has them (the scene's text holds 0 otherwise)
         s["slow_directions"] = SLOW_DIRECTIONS.get(packing.kind, 0) if "slow_directions" in declared else 0
         scene = scene.with_values(**{"sampler.slow_directions": s["slow_directions"]})
+    if s.get("wheels") and not getattr(packing, "has_wheel_moves", False):
+        raise SceneError(f"sampler.wheels = {s['wheels']} applies to the hexagonal packing with periodic sides, one "
+                         "lateral sum per layer and pegs only (set it to 0)")
     depths = tuple(range(1, packing.layers + 1)) if s.get("layers") is None else tuple(s["layers"])
     sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
                           seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],
