@@ -193,8 +193,8 @@ class CoordinateHitAndRun(_Sampler):
         return 2 * self.d + (len(self.wheels[0]) - 1 if self.wheels else 0)
 
     def move(self, state) -> Move:
-        sparse = {} if self.wheels is None else dict(zip(("v_ptr", "v_idx", "v_val", "av_ptr", "av_idx", "av_val"),
-                                                           self.wheels, strict=True))
+        names = ("v_ptr", "v_idx", "v_val", "av_ptr", "av_idx", "av_val", "av_neg_inv")
+        sparse = {} if self.wheels is None else dict(zip(names, self.wheels, strict=True))
         return Move(indptr=self.indptr, indices=self.c_indices, data=self.c_data, split=self.split,
                     neg_inv=self.neg_inv, overrelaxation=self.overrelaxation, directions=state.directions,
                     A_directions=state.A_directions, **sparse)
@@ -218,7 +218,8 @@ class CoordinateHitAndRun(_Sampler):
 
 def _wheel_arrays(polytope, depth: int) -> tuple:
     """The wheel moves of the top ``depth`` layers and their rows of ``A``, as CSC arrays
-    ``(v_ptr, v_idx, v_val, av_ptr, av_idx, av_val)`` for the kernel; ValueError for a packing without them."""
+    ``(v_ptr, v_idx, v_val, av_ptr, av_idx, av_val, av_neg_inv)`` for the kernel; ValueError for a packing
+    without them."""
     import scipy.sparse as sp
     make = getattr(polytope.packing, "wheel_moves", None)
     if make is None:
@@ -231,7 +232,8 @@ def _wheel_arrays(polytope, depth: int) -> tuple:
     V.sort_indices(), AV.sort_indices()
     return tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in
                  ((V.indptr, np.int64), (V.indices, np.int64), (V.data, np.float64),
-                  (AV.indptr, np.int64), (AV.indices, np.int64), (AV.data, np.float64)))
+                  (AV.indptr, np.int64), (AV.indices, np.int64), (AV.data, np.float64),
+                  (-1.0 / AV.data, np.float64)))
 
 
 

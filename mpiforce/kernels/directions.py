@@ -58,7 +58,7 @@ def direction_chords(t, slack, U, AU, uniforms, q):
 
 
 @njit(cache=True, nogil=True)
-def sparse_chords(t, slack, t_ptr, t_idx, t_val, a_ptr, a_idx, a_val, uniforms, q):
+def sparse_chords(t, slack, t_ptr, t_idx, t_val, a_ptr, a_idx, a_val, a_neg_inv, uniforms, q):
     """One chord along each of ``n`` sparse fixed directions, in order; returns the number of degenerate chords.
 
     The same move as :func:`direction_chords` for directions with a few nonzeros: direction ``k`` is
@@ -75,6 +75,8 @@ def sparse_chords(t, slack, t_ptr, t_idx, t_val, a_ptr, a_idx, a_val, uniforms, 
         The directions ``V`` in CSC form.
     a_ptr, a_idx, a_val : ndarray
         ``A V`` in CSC form.
+    a_neg_inv : ndarray
+        ``-1 / a_val`` (a product, not a division, bounds the chord).
     uniforms : ndarray, shape (n,)
         One ``U(0, 1)`` per chord: ``u < q`` reflects, otherwise the point is
         ``lo + ((u - q) / (1 - q)) (hi - lo)``.
@@ -86,13 +88,11 @@ def sparse_chords(t, slack, t_ptr, t_idx, t_val, a_ptr, a_idx, a_val, uniforms, 
         lo = -np.inf
         hi = np.inf
         for p in range(a_ptr[k], a_ptr[k + 1]):
-            a = a_val[p]
-            v = -slack[a_idx[p]] / a
-            if a > 0.0:
-                if v > lo:
-                    lo = v
-            elif v < hi:
-                hi = v
+            v = slack[a_idx[p]] * a_neg_inv[p]
+            if a_neg_inv[p] < 0.0:
+                lo = max(lo, v)
+            else:
+                hi = min(hi, v)
         if not hi > lo:
             degenerate += 1
             continue

@@ -55,7 +55,7 @@ class Move(NamedTuple):
         sweep (:func:`~mpiforce.kernels.directions.direction_chords`); ``K = 0`` for none.
     A_directions : ndarray, shape (K, m)
         ``A u`` of each direction.
-    v_ptr, v_idx, v_val, av_ptr, av_idx, av_val : ndarray
+    v_ptr, v_idx, v_val, av_ptr, av_idx, av_val, av_neg_inv : ndarray
         Coordinate moves: sparse fixed directions ``V`` (CSC, shape (d, n)) and ``A V`` (CSC, shape (m, n)),
         one chord along each after every sweep, after the dense ones
         (:func:`~mpiforce.kernels.directions.sparse_chords`); empty for none.
@@ -77,6 +77,7 @@ class Move(NamedTuple):
     av_ptr: np.ndarray = _NO_INTS
     av_idx: np.ndarray = _NO_INTS
     av_val: np.ndarray = _NO_FLOATS
+    av_neg_inv: np.ndarray = _NO_FLOATS
 
 
 class Draws(NamedTuple):
@@ -123,7 +124,7 @@ def sweep(method, t, slack, g, dr, s):
                                       g.overrelaxation)
         n = g.v_ptr.shape[0] - 1
         if n > 0:
-            count += sparse_chords(t, slack, g.v_ptr, g.v_idx, g.v_val, g.av_ptr, g.av_idx, g.av_val,
+            count += sparse_chords(t, slack, g.v_ptr, g.v_idx, g.v_val, g.av_ptr, g.av_idx, g.av_val, g.av_neg_inv,
                                    dr.sparse_uniforms[s * n:(s + 1) * n], g.overrelaxation)
         return count
     if method == HIT_AND_RUN:
