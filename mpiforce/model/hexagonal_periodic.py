@@ -1,8 +1,11 @@
 """The hexagonal packing with periodic sides (docs/model.md): its polytope, layer by layer.
 
-One lateral sum per layer (the default: free parameters ``h[i, 0..M-2]`` of
-every layer, ``h[i, M-1]`` from the layer's sum, ``d = L (M - 1)``) or one
-global sum (every ``h`` but the last, ``d = L M - 1``); ``3 L M`` rows.  The
+One lateral sum per layer (the default: ``M - 1`` free parameters a layer,
+``d = L (M - 1)``: with ``basis = "pairs"`` the layer's cut sums ``u[i, j] =
+h[i, 0] + ... + h[i, j]``, so ``h[i, j] = u[i, j] - u[i, j-1]`` and ``h[i,
+M-1] = S_i - u[i, M-2]``; with ``"closing"`` the contacts ``h[i, 0..M-2]``,
+``h[i, M-1]`` from the layer's sum ``S_i``) or one global sum (every ``h`` but
+the last, ``d = L M - 1``); ``3 L M`` rows.  The
 sums are :meth:`~mpiforce.model.HexagonalPacking.lateral_force` over a
 layer's grains.  On a flat floor the bottom layer's side contacts follow
 from the forces crossing a vertical cut (docs/boundaries.md, "Flat floor").
@@ -41,6 +44,8 @@ def periodic_polytope(self, load: Load) -> ForcePolytope:
                                     lambda F, f0: (F[exists], f0[exists]))
     if not flat:
         t0 = np.repeat(self.lateral_force(load), nfree)[:d]
+        if self.basis == "pairs":  # the cut sums of the uniform h: (j + 1) h_i
+            t0 = t0 * np.tile(np.arange(1.0, nfree + 1), self.layers)
         return ForcePolytope(A=sp.csc_array(D), b=d0.copy(), C=C, w0=w0, D=D, d0=d0, t0=t0,
                              x=self.positions(), packing=self, load=load,
                              W_from_slack=slack_map(*_W_from_forces(self, load), C, w0),  # type: ignore[call-arg]
@@ -108,6 +113,13 @@ def _propagate(self, load: Load, d: int, lifted: bool = False) -> tuple:
             cols = np.concatenate([i * M + np.arange(M - 1), np.arange(d), [n]])
             vals = np.concatenate([np.ones(M - 1), -np.ones(d), [total]])
             h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, n + 1)))
+        elif self.basis == "pairs":
+            # Parameter i*(M-1)+j is the cut sum u[j] = h[0] + ... + h[j]: h[j] = u[j] - u[j-1], h[M-1] = sum - u[M-2].
+            k = i * nfree + np.arange(nfree)
+            rows = np.concatenate([np.arange(nfree), np.arange(1, M), [M - 1]])
+            cols = np.concatenate([k, k, [n]])
+            vals = np.concatenate([np.ones(nfree), -np.ones(nfree), [sums[i]]])
+            h = AffineLayer(sp.csr_array((vals, (rows, cols)), shape=(M, n + 1)))
         else:
             lateral_sum = sums[i]
             # h[i, j] for j < M-1 is parameter i*(M-1)+j; h[i, M-1] = sum - others.
@@ -152,3 +164,33 @@ def _W_from_forces(self, load: Load):
     e0 = np.zeros(L * M)
     e0[:M] = load.top(M)
     return E, e0
+
+
+# A wheel: the self-stress of one loop, (layer, column, sign) offsets in the contacts h from its corner (i0, j0).
+WHEEL = ((0, 1, -1), (0, 2, 1), (1, 0, 1), (1, 2, -1), (2, 0, -1), (2, 1, 1))
+
+
+def wheel_moves(self, depth: int) -> sp.csc_array:
+    """The wheel moves with a corner in the top ``depth`` layers, as directions in ``t``, shape (d, n).
+
+    A wheel at corner ``(i0, j0)`` adds ``-1, +1`` to ``h[i0, j0+1], h[i0, j0+2]``, ``+1, -1`` to
+    ``h[i0+1, j0], h[i0+1, j0+2]`` and ``-1, +1`` to ``h[i0+2, j0], h[i0+2, j0+1]`` (columns modulo
+    ``M``): every layer's sum and every grain's balance hold, and only the 18 forces of those three layers
+    change (the self-stress of one loop of the contact network), so a chord along it is cut by 18 rows.
+    Corners ``i0 = 0 .. min(depth, L - 2) - 1``, every ``j0``: ``n = M min(depth, L - 2)``.  Periodic sides,
+    one lateral sum per layer, pegs (``ValueError`` otherwise).
+    """
+    if not self.has_wheel_moves:
+        raise ValueError("wheel moves are built for the hexagonal packing with periodic sides, one lateral sum "
+                         "per layer and pegs")
+    L, M = self.layers, self.width
+    n = M - 1
+    corners = max(0, min(int(depth), L - 2))
+    dh = np.zeros((corners * M, L, M))
+    for i0 in range(corners):
+        for j0 in range(M):
+            for di, dj, sign in WHEEL:
+                dh[i0 * M + j0, i0 + di, (j0 + dj) % M] += sign
+    # In t: the contacts h[i, j < M-1] ("closing"), or their cut sums ("pairs").
+    dt = np.cumsum(dh, axis=2) if self.basis == "pairs" else dh
+    return sp.csc_array(dt[:, :, :n].reshape(corners * M, L * n).T)
