@@ -27,6 +27,7 @@ import numpy as np
 from ..kernels import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Move, Recorder, idle_recorder, refresh_slack, \
     run_sweeps
 from .options import Option, check_options
+from .wheels import wheel_arrays
 
 _NO_INTS = np.zeros(0, dtype=np.int64)
 _NO_FLOATS = np.zeros(0)
@@ -187,7 +188,7 @@ class CoordinateHitAndRun(_Sampler):
         self._order = np.zeros(0, dtype=np.int64)
         self.overrelaxation = float(overrelaxation)
         self._no_directions = np.zeros((0, self.d))
-        self.wheels = _wheel_arrays(polytope, wheels) if wheels else None
+        self.wheels = wheel_arrays(polytope, wheels) if wheels else None
 
     def numbers_per_sweep(self):
         return 2 * self.d + (len(self.wheels[0]) - 1 if self.wheels else 0)
@@ -215,25 +216,6 @@ class CoordinateHitAndRun(_Sampler):
             return Draws(coords, uniforms, self._no_directions, chords)
         return Draws(coords, uniforms, self._no_directions, chords, rng.random(n_sweeps * (len(self.wheels[0]) - 1)))
 
-
-def _wheel_arrays(polytope, depth: int) -> tuple:
-    """The wheel moves of the top ``depth`` layers and their rows of ``A``, as CSC arrays
-    ``(v_ptr, v_idx, v_val, av_ptr, av_idx, av_val, av_neg_inv)`` for the kernel; ValueError for a packing
-    without them."""
-    import scipy.sparse as sp
-    make = getattr(polytope.packing, "wheel_moves", None)
-    if make is None:
-        raise ValueError("sampler.wheels applies to the hexagonal packing only")
-    V = sp.csc_array(make(depth))
-    AV = sp.csc_array(polytope.A @ V)
-    # Rounding left by exact cancellations (a wheel changes 18 forces; A V holds them and residues near 1e-16).
-    AV.data[np.abs(AV.data) <= 1e-13 * np.abs(AV.data).max(initial=0.0)] = 0.0
-    AV.eliminate_zeros()
-    V.sort_indices(), AV.sort_indices()
-    return tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in
-                 ((V.indptr, np.int64), (V.indices, np.int64), (V.data, np.float64),
-                  (AV.indptr, np.int64), (AV.indices, np.int64), (AV.data, np.float64),
-                  (-1.0 / AV.data, np.float64)))
 
 
 

@@ -1,0 +1,33 @@
+"""Wheel moves as sparse fixed directions for the coordinate kernel (hexagonal packing, periodic, layer sums).
+
+A wheel changes six contacts in three consecutive layers around one loop of grains and leaves every other
+force as it is (a self-stress of that loop), so its chord is cut only by the constraints of those few forces
+instead of a light cone down the packing; the packing says which wheels exist (``wheel_moves``). Layer:
+chains (reads the model's polytope, feeds the kernels' arrays).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["wheel_arrays"]
+
+
+def wheel_arrays(polytope, depth: int) -> tuple:
+    """The wheel moves of the top ``depth`` layers and their rows of ``A``, as CSC arrays
+    ``(v_ptr, v_idx, v_val, av_ptr, av_idx, av_val, av_neg_inv)`` for the kernel; ValueError for a packing
+    without them."""
+    import scipy.sparse as sp
+    make = getattr(polytope.packing, "wheel_moves", None)
+    if make is None:
+        raise ValueError("sampler.wheels applies to the hexagonal packing only")
+    V = sp.csc_array(make(depth))
+    AV = sp.csc_array(polytope.A @ V)
+    # Rounding left by exact cancellations (a wheel changes 18 forces; A V holds them and residues near 1e-16).
+    AV.data[np.abs(AV.data) <= 1e-13 * np.abs(AV.data).max(initial=0.0)] = 0.0
+    AV.eliminate_zeros()
+    V.sort_indices(), AV.sort_indices()
+    return tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in
+                 ((V.indptr, np.int64), (V.indices, np.int64), (V.data, np.float64),
+                  (AV.indptr, np.int64), (AV.indices, np.int64), (AV.data, np.float64),
+                  (-1.0 / AV.data, np.float64)))
