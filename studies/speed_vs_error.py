@@ -1,12 +1,24 @@
 """Speed against error: mpiforce's samplers beside hopsy and a plain dense baseline, per grain.
 
 Usage: .venv/bin/python studies/speed_vs_error.py --packing rectangular --layers 10
-       [--replicas 8] [--seconds 20] [--burn-in SWEEPS] [--methods plain overrelaxed hopsy] [--tag before]
+       [--replicas 8] [--seconds 20] [--burn-in SWEEPS] [--slice 0.25]
+       [--methods plain overrelaxed hopsy] [--tag before]
 
 Every method runs ``--replicas`` independent chains (replicas) from the
-interior point, one after another in this process, each for about
-``--seconds`` CPU seconds after a burn-in of a tenth of that (or of
-``--burn-in`` sweeps, the same for every method).  The
+interior point, each for about ``--seconds`` CPU seconds after a burn-in of
+a tenth of that (or of ``--burn-in`` sweeps, the same for every method).
+
+**The methods are interleaved** in this one process: every replica of every
+method is a chain kept alive between turns, and the turns go round robin
+(replica 1 of each method in turn, then replica 2 of each, ..., then again),
+each turn about ``--slice`` CPU seconds of that chain's sweeps.  A turn
+continues its chain where the last one stopped (mpiforce's chains stop at
+a block boundary, hopsy's Markov chain object and the dense chain carry
+their own state), so a replica's chain, seed and statistics are those of
+the same replica run alone; only the timing is shared out.  Each method is
+charged its own process CPU time inside its own turns, so a change of the
+machine's load falls on every method alike instead of on whichever ran
+then.  The
 observables are every non-constant ``W`` at depth 2 and below.  At
 geometric checkpoints each replica's running means are kept with the CPU
 time spent.
@@ -31,7 +43,7 @@ UniformCoordinateHitAndRunProposal on the polytope of ``mpiforce export``;
 benchmark only), ``dense`` (dense numpy hit-and-run), ``har``, ``ballwalk``.
 Rectangular only: ``overrelaxed_Ta``, ``slow_Ta``, ``hopsy_Ta`` run the same
 methods in the former coordinates (``packing.free_variable = "Ta"``; the
-default is the half-difference ``(Ta - Tb)/2``).  Ratios are taken within this one run.  Writes
+default is the half-difference ``(Ta - Tb)/2``).  Ratios are taken within this one interleaved run.  Writes
 ``studies/results/speed_vs_error_{packing}_L{L}[_{tag}].{md,json,png}``.
 """
 
@@ -46,10 +58,11 @@ from mpiforce import hexagonal_packing, rectangular_packing
 from mpiforce.analysis.convergence import autocorrelation_times, rank_diagnostics
 from mpiforce.analysis.diagnostics import estimate_ensemble, varies
 from mpiforce.chains import ChainRunner, ChainSettings
-from mpiforce.harness import (chain_seconds_per_sweep, geometric_checkpoints, pyplot, run_replica, save_figure,
+from mpiforce.harness import (chain_seconds_per_sweep, geometric_checkpoints, pyplot, running_mean, save_figure,
                               seconds_per_sweep, sweeps_for, write_table)
 
 TRACE_DRAWS = 8192
+SLICE: list = [0.25]  # CPU seconds of one turn of one replica (--slice)
 
 
 def observables(P):
@@ -66,6 +79,51 @@ def burn_in(total: int) -> int:
     return max(1, total // 10) if BURN_IN[0] is None else BURN_IN[0]
 
 
+def interleave(replicas):
+    """Run the replica generators round robin, one turn each in the given order, until all are done.
+
+    Every ``replicas[i]`` is a generator that does one turn of its chain per
+    ``next`` and returns its result; returns the results in the same order.
+    """
+    live = dict(enumerate(replicas))
+    out = [None] * len(replicas)
+    while live:
+        for i, gen in list(live.items()):
+            try:
+                next(gen)
+            except StopIteration as done:
+                out[i] = done.value
+                del live[i]
+    return out
+
+
+def counted_turns(targets, per_sweep, draw, reached):
+    """The turns of a chain that advances by a count of sweeps (a generator; returns its CPU seconds).
+
+    ``draw(n)`` runs ``n`` more sweeps.  ``targets`` are ``(sweeps, checkpoint)``
+    pairs in order, ``checkpoint`` None for the end of the burn-in; when the
+    chain is there, ``reached(checkpoint, cpu)`` is called.  A turn is
+    ``--slice`` CPU seconds' worth of sweeps at ``per_sweep``, cut at the
+    targets as one uninterrupted run would be; the CPU time charged is the
+    time inside the turns.
+    """
+    per_turn, done, cpu, i = max(1, int(SLICE[0] / per_sweep)), 0, 0.0, 0
+    while i < len(targets):
+        t0, budget = time.process_time(), per_turn
+        while i < len(targets) and budget > 0:
+            n = min(budget, targets[i][0] - done)
+            if n > 0:
+                draw(n)
+                done, budget = done + n, budget - n
+            if done == targets[i][0]:
+                reached(targets[i][1], cpu + time.process_time() - t0)
+                i += 1
+        cpu += time.process_time() - t0
+        if i < len(targets):
+            yield
+    return cpu
+
+
 def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0, slow_directions=0):
     rows = observables(P)
 
@@ -75,12 +133,29 @@ def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0, slow_direc
         per_sweep = chain_seconds_per_sweep(ChainRunner(P, ChainSettings(method, 10**9, 0, 0, **kw), 0, rows[:1]))
         total = sweeps_for(seconds, per_sweep)
         settings = ChainSettings(method, total, burn_in(total), seed, n_batches=64, trace_draws=TRACE_DRAWS, **kw)
-        rep = run_replica(P, settings, rows, 0, geometric_checkpoints(total))
-        summary, _, _ = estimate_ensemble([rep.chain], P, rows)
-        trace = rep.chain.trace
-        return rep.checkpoints, dict(own_ess=summary.ess, var_W=summary.var,
-                                     ess_by="batch means with the trace floor (mpiforce's G_err)",
-                                     trace=trace.values[:trace.n_draws].copy(), thin=trace.thin, dim=P.dim)
+        runner = ChainRunner(P, settings, 0, rows)  # as harness.run_replica, a turn at a time
+        runner.warm_up()
+        chain = runner.new_chain(0)
+        checkpoints, cpu, i = [], 0.0, 0
+        targets = [(settings.burn_in, None)] + [(settings.burn_in + k, k) for k in geometric_checkpoints(total)]
+        yield
+        while i < len(targets):
+            t0 = time.process_time()
+            deadline = t0 + SLICE[0]
+            while i < len(targets):  # a turn stops at a block boundary: the chain goes on bit for bit
+                if not runner.advance(chain, until=targets[i][0], should_stop=lambda: time.process_time() > deadline):
+                    break
+                if targets[i][1] is not None:
+                    checkpoints.append((cpu + time.process_time() - t0, targets[i][1], running_mean(chain)))
+                i += 1
+            cpu += time.process_time() - t0
+            if i < len(targets):
+                yield
+        summary, _, _ = estimate_ensemble([chain], P, rows)
+        trace = chain.trace
+        return checkpoints, dict(own_ess=summary.ess, var_W=summary.var,
+                                 ess_by="batch means with the trace floor (mpiforce's G_err)",
+                                 trace=trace.values[:trace.n_draws].copy(), thin=trace.thin, dim=P.dim)
     return run
 
 
@@ -98,16 +173,23 @@ def hopsy_runner(P):
         per_sweep = seconds_per_sweep(lambda n: hopsy.sample(mc, rng, n_samples=n, thinning=P.dim))
         total = sweeps_for(seconds, per_sweep)
         thin = max(1, -(-total // TRACE_DRAWS))
-        t0 = time.process_time()
-        hopsy.sample(mc, rng, n_samples=burn_in(total), thinning=P.dim)
-        out, done, acc, trace = [], 0, np.zeros(len(rows)), []
-        for k in geometric_checkpoints(total):
-            _, states = hopsy.sample(mc, rng, n_samples=k - done, thinning=P.dim)
-            W = states[0] @ C.T + w0
-            acc += W.sum(axis=0)
-            trace.append(W)
-            done = k
-            out.append((time.process_time() - t0, k, acc / k))
+        out, acc, trace, states = [], np.zeros(len(rows)), [], []
+
+        def draw(n):  # hopsy's sample continues the Markov chain mc with rng
+            states.append(hopsy.sample(mc, rng, n_samples=n, thinning=P.dim)[1][0])
+
+        def reached(k, cpu):
+            if k is not None:
+                W = np.concatenate(states) @ C.T + w0  # the draws since the last checkpoint, in one product
+                acc[:] += W.sum(axis=0)
+                trace.append(W)
+                out.append((cpu, k, acc / k))
+            states.clear()
+
+        b = burn_in(total)
+        yield
+        yield from counted_turns([(b, None)] + [(b + k, k) for k in geometric_checkpoints(total)], per_sweep,
+                                 draw, reached)
         trace = np.concatenate(trace)
         return out, dict(own_ess=np.asarray(hopsy.ess(trace[None])).ravel(), var_W=trace.var(axis=0, ddof=1),
                          ess_by="hopsy.ess (bulk)", trace=trace[thin - 1::thin], thin=thin, dim=P.dim)
@@ -140,16 +222,23 @@ def dense_runner(P):
 
     def run(seed, seconds):
         rng = np.random.default_rng(seed)
-        t = P.t0.copy()
-        per_sweep = seconds_per_sweep(lambda n: sweeps(t.copy(), rng, n))
+        t = [P.t0.copy()]
+        per_sweep = seconds_per_sweep(lambda n: sweeps(t[0].copy(), rng, n))
         total = sweeps_for(seconds, per_sweep)
-        t0 = time.process_time()
-        t = sweeps(t, rng, burn_in(total))
-        out, done, acc, trace = [], 0, np.zeros(len(rows)), []
-        for k in geometric_checkpoints(total):
-            t = sweeps(t, rng, k - done, acc, trace)
-            done = k
-            out.append((time.process_time() - t0, k, acc / k))
+        out, acc, trace, recording = [], np.zeros(len(rows)), [], [False]
+
+        def draw(n):
+            t[0] = sweeps(t[0], rng, n, acc, trace) if recording[0] else sweeps(t[0], rng, n)
+
+        def reached(k, cpu):
+            if k is not None:
+                out.append((cpu, k, acc / k))
+            recording[0] = True
+
+        b = burn_in(total)
+        yield
+        yield from counted_turns([(b, None)] + [(b + k, k) for k in geometric_checkpoints(total)], per_sweep,
+                                 draw, reached)
         trace = np.array(trace)
         ess = rank_diagnostics(trace[None])["ess_bulk"]
         return out, dict(own_ess=ess, var_W=trace.var(axis=0, ddof=1), ess_by="arviz bulk ESS", trace=trace,
@@ -204,8 +293,10 @@ def main():
     ap.add_argument("--methods", nargs="+", default=["plain", "overrelaxed", "hopsy"])
     ap.add_argument("--tag", default="")
     ap.add_argument("--burn-in", type=int, default=None, help="sweeps of burn-in (default: a tenth of the run)")
+    ap.add_argument("--slice", type=float, default=SLICE[0], help="CPU seconds of one turn of one replica")
     args = ap.parse_args()
     BURN_IN[0] = args.burn_in
+    SLICE[0] = args.slice
     L = args.layers
     if args.packing == "hexagonal":
         P, label = hexagonal_packing(L, overload=10.0), f"hexagonal L={L} F=10"
@@ -232,12 +323,14 @@ def main():
                         lambda: mpiforce_runner(P_Ta, chrr, overrelaxation=q, slow_directions=K)),
             "hopsy_Ta": ("hopsy CHRR in Ta", lambda: hopsy_runner(P_Ta))})
     rows = observables(P)
+    runs = {key: factories[key][1]() for key in args.methods}
+    # round robin: replica r of every method in turn, then replica r + 1, ..., one turn each, until all are done
+    order = [(key, r) for r in range(args.replicas) for key in args.methods]
+    done = dict(zip(order, interleave([runs[key](1000 + r, args.seconds) for key, r in order])))
     results = {}
     for key in args.methods:
-        name, make = factories[key]
-        run = make()
-        runs = [run(1000 + r, args.seconds) for r in range(args.replicas)]
-        results[name] = summarise(runs, rows, P.width, P.dim)
+        name = factories[key][0]
+        results[name] = summarise([done[key, r] for r in range(args.replicas)], rows, P.width, P.dim)
         print(name, json.dumps(results[name][-1]), flush=True)
     base = results.get("hopsy CHRR", [None])[-1]
 
@@ -249,7 +342,8 @@ def main():
             return "not resolved (" + ", ".join(last["tau_status"]) + ")"
         return f"{last['tau_max']:.0f} (z = {last['tau_slowest_z']}; run = {last['run_in_tau']:.0f} tau)"
 
-    lines = [f"Scene: {label}; {args.replicas} replicas of about {args.seconds:.0f} CPU s each, one core, one run; "
+    lines = [f"Scene: {label}; {args.replicas} replicas of about {args.seconds:.0f} CPU s each, one core, one run, "
+             f"the methods interleaved (round robin in turns of about {args.slice:g} CPU s of one replica); "
              f"observables: the {len(rows)} non-constant W at z >= 2.", "",
              "| method | sweeps per replica | steps/s | tau of slowest W (sweeps) | worst-grain efficiency (z) "
              "| vs hopsy | 90th pct efficiency | vs hopsy | median efficiency | vs hopsy | slowest-W trace efficiency "
