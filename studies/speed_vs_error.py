@@ -4,9 +4,11 @@ Usage: .venv/bin/python studies/speed_vs_error.py --packing rectangular --layers
        [--replicas 8] [--seconds 20] [--burn-in SWEEPS] [--slice 0.25]
        [--methods plain overrelaxed hopsy] [--tag before]
 
-Every method runs ``--replicas`` independent chains (replicas) from the
-interior point, each for about ``--seconds`` CPU seconds after a burn-in of
-a tenth of that (or of ``--burn-in`` sweeps, the same for every method).
+Every method runs ``--replicas`` independent chains (replicas), mpiforce's
+from their own dispersed starts (the package's default ``start``), hopsy's
+and the dense one's from the interior point, each for about ``--seconds``
+CPU seconds after a burn-in of a tenth of that (or of ``--burn-in``
+sweeps, the same for every method).
 
 **The methods are interleaved** in this one process: every replica of every
 method is a chain kept alive between turns, and the turns go round robin
@@ -18,8 +20,7 @@ their own state), so a replica's chain, seed and statistics are those of
 the same replica run alone; only the timing is shared out.  Each method is
 charged its own process CPU time inside its own turns, so a change of the
 machine's load falls on every method alike instead of on whichever ran
-then.  The
-observables are every non-constant ``W`` at depth 2 and below.  At
+then.  The observables are every non-constant ``W`` at depth 2 and below.  At
 geometric checkpoints each replica's running means are kept with the CPU
 time spent.
 
