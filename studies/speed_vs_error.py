@@ -358,8 +358,9 @@ def main():
                      f"| {last['median_efficiency']:.3g} | {vs(last, 'median_efficiency')} | {te} "
                      f"| {vs(last, 'trace_efficiency')} | {last['own_ess_per_s']:.3g} | {last['replica_ess_per_s']:.3g} |")
     lines += ["", "Efficiency: 1/(var x CPU s), var the replica spread of a grain's mean (worst: the largest "
-              "var x CPU s over the grains; with R replicas each var is uncertain by about sqrt(2/(R-1)), so "
-              "ratios carry a factor of about 1.5). Trace efficiency: 1/(var_W x tau x CPU s per sweep) of the "
+              "var x CPU s over the grains; with R replicas each var is uncertain by about sqrt(2/(R-1)), and a "
+              "ratio of two methods' vars follows F(R-1, R-1): a factor of 2.2 at one sigma for R = 8, 2.0 for "
+              "R = 10, 1.4 for R = 32). Trace efficiency: 1/(var_W x tau x CPU s per sweep) of the "
               "slowest W, from the pooled traces, only where tau is resolved (runs of 50 tau or more). "
               "ESS columns: median grain, per CPU second (own: the method's own estimator). "
               "steps/s: recorded steps over CPU seconds that include the burn-in ("
