@@ -85,3 +85,14 @@ def finished_run(directory: Path, scene: str, out: str = "run.h5", quiet: bool =
         if stream is not None:
             stream.close()
     return directory / out
+
+
+class StopAfter:
+    """A should_stop that turns true after ``n`` polls: a signal at a known moment."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def __call__(self):
+        self.n -= 1
+        return self.n < 0

@@ -7,6 +7,7 @@ import pytest
 
 from mpiforce import SceneError, load_scene, read_result, run_scene
 from mpiforce.store import checkpoint_dir
+from helpers import StopAfter
 
 SAMPLER = dict(chains=3, sweeps=600, burn_in=40, seed=5, checkpoint_every=70, refresh_every=25, trace_draws=16,
                baseline="sampled")
@@ -38,17 +39,6 @@ def finished_checkpoint(out) -> bool:
     meta = checkpoint_dir(out) / "meta.json"
     return meta.is_file() and json.loads(meta.read_text()).get("finished") is True and \
         len(list(checkpoint_dir(out).glob("*.npz"))) == 2 * SAMPLER["chains"]
-
-
-class StopAfter:
-    """A should_stop that turns true after ``n`` polls: a signal at a known moment."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def __call__(self):
-        self.n -= 1
-        return self.n < 0
 
 
 @pytest.mark.slow

@@ -10,6 +10,7 @@ import pytest
 
 from mpiforce import SceneError, load_scene, rectangular_packing, run_scene
 from mpiforce.chains import ChainRunner, ChainSettings
+from helpers import StopAfter
 
 RECT = {"kind": "rectangular", "layers": 3, "mu": 0.5}
 
@@ -66,15 +67,8 @@ def test_checkpoint_in_Ta_resumes_only_in_Ta(write_scene, tmp_path, comm):
     ta = load_scene(write_scene("ta.toml", name="fv", packing={**RECT, "free_variable": "Ta"}, sampler=sampler))
     new = load_scene(write_scene("new.toml", name="fv", packing=RECT, sampler=sampler))
 
-    class StopAfter:
-        n = 2
-
-        def __call__(self):
-            self.n -= 1
-            return self.n < 0
-
     out = tmp_path / "o.h5"
-    assert run_scene(ta, comm, out_path=out, should_stop=StopAfter()).status == "stopped"
+    assert run_scene(ta, comm, out_path=out, should_stop=StopAfter(2)).status == "stopped"
     with pytest.raises(SceneError, match="packing.free_variable"):
         run_scene(new, comm, out_path=out, resume=True)
     assert run_scene(ta, comm, out_path=out, resume=True).status == "complete"

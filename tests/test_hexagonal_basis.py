@@ -13,6 +13,7 @@ import pytest
 from mpiforce import SceneError, hexagonal_packing, load_scene, read_result, run_scene
 from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainRunner, ChainSettings
+from helpers import StopAfter
 
 HEX = {"kind": "hexagonal", "layers": 3}
 
@@ -97,15 +98,8 @@ def test_checkpoint_in_closing_resumes_only_in_closing(write_scene, tmp_path, co
     old = load_scene(write_scene("old.toml", name="hb", packing={**HEX, "basis": "closing"}, sampler=sampler))
     new = load_scene(write_scene("new.toml", name="hb", packing=HEX, sampler=sampler))
 
-    class StopAfter:
-        n = 2
-
-        def __call__(self):
-            self.n -= 1
-            return self.n < 0
-
     out = tmp_path / "o.h5"
-    assert run_scene(old, comm, out_path=out, should_stop=StopAfter()).status == "stopped"
+    assert run_scene(old, comm, out_path=out, should_stop=StopAfter(2)).status == "stopped"
     with pytest.raises(SceneError, match="packing.basis"):
         run_scene(new, comm, out_path=out, resume=True)
     assert run_scene(old, comm, out_path=out, resume=True).status == "complete"
@@ -164,7 +158,7 @@ def test_wheels_resume_bit_identical_and_keep_the_identity_at_0(write_scene, tmp
             return self.n < 0
 
     out = tmp_path / "o.h5"
-    assert run_scene(scene, comm, out_path=out, should_stop=StopAfter()).status == "stopped"
+    assert run_scene(scene, comm, out_path=out, should_stop=StopAfter(2)).status == "stopped"
     assert run_scene(scene, comm, out_path=out, resume=True).status == "complete"
     got = read_result(out)
     np.testing.assert_array_equal(got.G, ref.G)

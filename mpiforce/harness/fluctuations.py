@@ -34,10 +34,13 @@ a chain-level bootstrap of the per-chain Welford sums.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 import scipy.sparse as sp
 
+from ..analysis.convergence import trace_diagnostics
+from ..analysis.diagnostics import summarize_chains
 from ..analysis.profile import centre, crossing, first_sign_change, lattice_line
 from ..chains import merge_many, run_chains
 from ..errors import SceneError
@@ -58,7 +61,10 @@ def horizontal_forces(P):
 
 
 def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progress=None):
-    """Per-chain ``(n, mean, m2)`` of ``[W, fluctuation, h]`` of every grain, and the polytope.
+    """The polytope, per-chain ``(n, mean, m2)`` of ``[W, fluctuation, h]`` of every grain, and the chains'
+    convergence ``(worst R-hat, smallest bulk ESS)`` over ``W`` and the fluctuation of every grain that varies
+    (R-hat: the larger of split R-hat over batch halves and arviz's rank-normalised one; bulk ESS from the
+    thinned traces; NaN without traces).
 
     Burn-in is a tenth of ``sweeps``; the scene's sampler settings otherwise.
     ``reference``: the same scene at ``F = 0``, on its own streams.  Slots
@@ -79,13 +85,19 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     total = settings.sweeps + settings.burn_in
     report = None if progress is None else (lambda chain: progress(chain.index, chain.done, total))
     done = run_chains(both, settings, range(chains), ANALYSIS_STREAM + int(reference), rows, progress=report)
+    summary, traces = summarize_chains(done), trace_diagnostics(done, len(rows))
+    ours = rows < 2 * P.layers * P.width  # W and the fluctuation, not h
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN: no traces
+        convergence = (float(np.nanmax(np.fmax(summary.rhat[ours], traces.rhat_rank[ours]))),
+                       float(np.nanmin(traces.ess_bulk[ours])))
     stats = []
     for chain in done:
         n, mean, m2 = merge_many(*chain.batches.used())
         full_mean, full_m2 = np.full(len(both.w0), np.nan), np.full(len(both.w0), np.nan)
         full_mean[rows], full_m2[rows] = mean, m2
         stats.append((n, full_mean, full_m2))
-    return P, stats
+    return P, stats, convergence
 
 
 def pooled(stats):
@@ -144,6 +156,8 @@ class Fluctuations:
         ``<h>(x, z)``, the mean horizontal contact force of every grain (NaN where none; None without ``h``).
     delta : ndarray, shape (L, M)
         ``delta`` of every grain (see :func:`profiles`).
+    convergence : tuple
+        ``(worst R-hat, smallest bulk ESS)`` of the loaded chains (:func:`scene_chains`).
     """
 
     polytope: ForcePolytope
@@ -155,6 +169,7 @@ class Fluctuations:
     crossings: dict
     mean_h: np.ndarray | None = None
     delta: np.ndarray | None = None
+    convergence: tuple = (float("nan"), float("nan"))
 
 
 def _spread(samples):
@@ -166,10 +181,10 @@ def measure(plan, chains: int, sweeps: int, n_boot: int, rng, progress=None) -> 
     """Run the chains of a scene (and, without an exact baseline, of its reference) and bootstrap its profiles.
 
     ``progress``: as for :func:`scene_chains`."""
-    P, stats = scene_chains(plan, chains, sweeps, progress=progress)
+    P, stats, convergence = scene_chains(plan, chains, sweeps, progress=progress)
     background = P.exact_baseline()
     if background is None:
-        R, ref_stats = scene_chains(plan, chains, sweeps, reference=True, progress=progress)
+        R, ref_stats, _ = scene_chains(plan, chains, sweeps, reference=True, progress=progress)
         _, ref_mean, _ = merge_many(np.array([s[0] for s in ref_stats]), np.array([s[1] for s in ref_stats]),
                                     np.array([s[2] for s in ref_stats]))
         background = ref_mean[:P.layers * P.width].reshape(P.layers, P.width)
@@ -185,4 +200,4 @@ def measure(plan, chains: int, sweeps: int, n_boot: int, rng, progress=None) -> 
     mean_h = mean[2 * k:3 * k].reshape(shape) if len(mean) >= 3 * k else None
     return Fluctuations(P, value, boot.std(axis=0), crossing(value[4]), _spread(zx_boot),
                         float(np.mean(~np.isfinite(zx_boot))), crossings, mean_h,
-                        np.sqrt(within[k:2 * k]).reshape(shape))
+                        np.sqrt(within[k:2 * k]).reshape(shape), convergence)

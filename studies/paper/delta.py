@@ -73,7 +73,10 @@ def main():
         interpolated = "; ".join(
             f"delta read as the {reading} ({DELTA_READINGS[reading]:.2f} x the standard deviation): "
             + ("not reached" if np.isnan(z) else f"{z:.2f} +- {e:.2f}") for reading, (z, e) in m.crossings.items())
-        lines += [f"## {name}", "", f"z_x (first z >= 2 with excess/delta < 1 on the line): {zx_text}"
+        rhat, ess = m.convergence
+        lines += [f"## {name}", "", f"Chains: worst R-hat {rhat:.3f}, smallest bulk ESS {ess:.0f} (W and the "
+                  "fluctuation of every grain; converged: R-hat <= 1.01 and ESS >= 400)", "",
+                  f"z_x (first z >= 2 with excess/delta < 1 on the line): {zx_text}"
                   f" (bootstrap: never in {m.never:.0%} of resamples)", "",
                   f"z_x interpolated (first crossing of the threshold, between depths): {interpolated}", "",
                   "| z | W line | delta line | excess/delta line | W centre | delta centre |",
@@ -87,7 +90,8 @@ def main():
                              excess_over_delta_err=err[4, i], W_centre=value[2, i], W_centre_err=err[2, i],
                              delta_centre=value[3, i], delta_centre_err=err[3, i], z_x=zx, z_x_err=zx_err,
                              z_x_std=m.crossings["std"][0], z_x_std_err=m.crossings["std"][1],
-                             z_x_range=m.crossings["range"][0], z_x_range_err=m.crossings["range"][1]))
+                             z_x_range=m.crossings["range"][0], z_x_range_err=m.crossings["range"][1],
+                             worst_rhat=rhat, min_bulk_ess=ess))
         lines.append("")
         zs = np.arange(2, P.layers + 1)
         ax.errorbar(zs, value[4, 1:], yerr=err[4, 1:], marker="o", ms=3, capsize=2, label=name)
