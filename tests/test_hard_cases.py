@@ -71,7 +71,7 @@ NEARLY_EMPTY = pytest.mark.xfail(strict=True, reason="F -> -p from dispersed sta
                                            (-0.9, "dispersed", None), (-0.9, "dispersed", "closing"),
                                            (-0.999, "interior", "closing"),
                                            pytest.param(-0.999, "dispersed", "closing", marks=NEARLY_EMPTY),
-                                           pytest.param(-0.999, "dispersed", None, marks=NEARLY_EMPTY)])
+                                           pytest.param(-0.999, "dispersed", "pairs", marks=NEARLY_EMPTY)])
 def test_overload_extremes(F, start, basis):
     P = hexagonal_packing(4, overload=F, basis=basis)
     out, s, G, G_err = sample(P, start=start)

@@ -29,7 +29,7 @@ def test_the_two_bases_are_one_polytope():
     L = 4
     for kw in ({}, {"gravity": 0.3, "lateral": 2.0}, {"floor": "flat"}):
         closing = hexagonal_packing(L, overload=3.0, basis="closing", **kw)
-        pairs = hexagonal_packing(L, overload=3.0, **kw)
+        pairs = hexagonal_packing(L, overload=3.0, basis="pairs", **kw)
         assert pairs.packing.basis == "pairs" and pairs.dim == closing.dim
         M = closing.width
         rng = np.random.default_rng(5)
@@ -41,7 +41,7 @@ def test_the_two_bases_are_one_polytope():
             assert np.abs(pairs.D @ t - closing.D @ t).max() > 1e-3  # the negative control
         if "floor" not in kw:  # on a flat floor t0 is an LP's deepest point, one of many, not the same forces
             np.testing.assert_allclose(pairs.slack(pairs.t0), closing.slack(closing.t0), atol=1e-12)
-    P = hexagonal_packing(L, overload=3.0)
+    P = hexagonal_packing(L, overload=3.0, basis="pairs")
     h_rows = np.arange(L * P.width) * 3  # the rows of D that are h
     col = P.D[h_rows][:, [(P.width - 1) + 2]].toarray().ravel()  # layer 1, u[1, 2]
     assert sorted(np.flatnonzero(col)) == [P.width + 2, P.width + 3] and col[P.width + 2] == -col[P.width + 3] == 1
@@ -66,7 +66,7 @@ def mean_W(P, seed, sweeps=6000, chains=4, **options):
 
 def test_both_bases_sample_the_same_means():
     """Mean W from the cut sums and from the contacts agree within 4 sigma; another ensemble (k = 1.3) does not."""
-    m1, e1 = mean_W(hexagonal_packing(4, overload=3.0), 11)
+    m1, e1 = mean_W(hexagonal_packing(4, overload=3.0, basis="pairs"), 11)
     m2, e2 = mean_W(hexagonal_packing(4, overload=3.0, basis="closing"), 12)
     z = (m1 - m2) / np.hypot(e1, e2)
     assert z.size >= 18 and np.all(np.abs(z) < 4), z
@@ -75,10 +75,13 @@ def test_both_bases_sample_the_same_means():
 
 
 def test_basis_scene_key(write_scene):
-    """``"closing"`` leaves the identity as before the key; the default is recorded; refusals are one line."""
+    """``"closing"``, the default, leaves the identity as before the key; ``"pairs"`` is recorded; refusals are
+    one line."""
     old = load_scene(write_scene("closing.toml", packing={**HEX, "basis": "closing"}))
-    new = load_scene(write_scene("new.toml", packing=HEX))
-    assert "packing.basis" not in old.identity()["scene"]
+    default = load_scene(write_scene("default.toml", packing=HEX))
+    new = load_scene(write_scene("new.toml", packing={**HEX, "basis": "pairs"}))
+    assert "packing.basis" not in old.identity()["scene"] and "packing.basis" not in default.identity()["scene"]
+    assert default.packing.basis == "closing"
     assert new.identity()["scene"]["packing.basis"] == "pairs"
     assert 'basis = "pairs"' in new.scene.to_toml()
     walls = load_scene(write_scene("walls.toml", packing={**HEX, "sides": "walls", "lateral": 2.0}))
@@ -96,7 +99,7 @@ def test_checkpoint_in_closing_resumes_only_in_closing(write_scene, tmp_path, co
     """A checkpoint's chain state is in one basis' coordinates: the other refuses it, naming the key."""
     sampler = {"chains": 2, "sweeps": 400, "burn_in": 20, "checkpoint_every": 50}
     old = load_scene(write_scene("old.toml", name="hb", packing={**HEX, "basis": "closing"}, sampler=sampler))
-    new = load_scene(write_scene("new.toml", name="hb", packing=HEX, sampler=sampler))
+    new = load_scene(write_scene("new.toml", name="hb", packing={**HEX, "basis": "pairs"}, sampler=sampler))
 
     out = tmp_path / "o.h5"
     assert run_scene(old, comm, out_path=out, should_stop=StopAfter(2)).status == "stopped"
@@ -129,7 +132,7 @@ def test_wheels_elsewhere_are_one_line(write_scene, packing):
 
 def test_wheels_sample_the_same_means():
     """With wheel moves the mean W agree with the plain contacts basis within 4 sigma; another ensemble does not."""
-    m1, e1 = mean_W(hexagonal_packing(4, overload=3.0), 21, wheels=2)
+    m1, e1 = mean_W(hexagonal_packing(4, overload=3.0, basis="pairs"), 21, wheels=2)
     m2, e2 = mean_W(hexagonal_packing(4, overload=3.0, basis="closing"), 12)
     z = (m1 - m2) / np.hypot(e1, e2)
     assert z.size >= 18 and np.all(np.abs(z) < 4), z
@@ -150,15 +153,8 @@ def test_wheels_resume_bit_identical_and_keep_the_identity_at_0(write_scene, tmp
     ref, plain = read_result(tmp_path / "ref.h5"), read_result(tmp_path / "plain.h5")
     assert not np.array_equal(ref.G, plain.G)  # the control: the wheels change the chains
 
-    class StopAfter:
-        n = 3
-
-        def __call__(self):
-            self.n -= 1
-            return self.n < 0
-
     out = tmp_path / "o.h5"
-    assert run_scene(scene, comm, out_path=out, should_stop=StopAfter(2)).status == "stopped"
+    assert run_scene(scene, comm, out_path=out, should_stop=StopAfter(3)).status == "stopped"
     assert run_scene(scene, comm, out_path=out, resume=True).status == "complete"
     got = read_result(out)
     np.testing.assert_array_equal(got.G, ref.G)

@@ -190,7 +190,7 @@ def test_dimensions_and_constraint_counts_follow_model():
 
 
 def test_matrices_stay_sparse_at_L20_with_the_known_column_counts():
-    P = hexagonal_packing(20, overload=10.0)
+    P = hexagonal_packing(20, overload=10.0, basis="pairs")
     R = rectangular_packing(20, overload=3.0)
     for Q in (P, R):
         assert sp.issparse(Q.A) and Q.A.format == "csc" and sp.issparse(Q.C) and sp.issparse(Q.D)

@@ -8,10 +8,10 @@ Three boundaries (``sides``, ``lateral_sum``):
 
 - periodic sides, one lateral sum per layer (the default): ``M - 1`` free
   parameters a layer, ``d = L (M - 1)``, ``3 L M`` rows; by default
-  (``basis = "pairs"``) the layer's cut sums ``u[i, j] = h[i, 0] + ... +
-  h[i, j]``, ``j = 0 .. M-2``, so that one coordinate moves two neighbouring
-  contacts; with ``basis = "closing"`` the contacts ``h[i, 0..M-2]``
-  themselves, ``h[i, M-1]`` from the layer's sum;
+  (``basis = "closing"``) the contacts ``h[i, 0..M-2]`` themselves,
+  ``h[i, M-1]`` from the layer's sum; with ``basis = "pairs"`` the layer's cut
+  sums ``u[i, j] = h[i, 0] + ... + h[i, j]``, ``j = 0 .. M-2``, so that one
+  coordinate moves two neighbouring contacts;
 - periodic sides, one global lateral sum: every ``h`` but the last,
   ``d = L M - 1``, ``3 L M`` rows;
 - walls: the box of ``docs/boundaries.md``.  Even layers (``i = 0, 2, ...``)
@@ -87,8 +87,9 @@ class HexagonalPacking(LatticeMembers):
         ``h[i, M-1]``).  The same polytope and uniform measure (a triangular
         linear map, constant Jacobian); different mixing.  ``"pairs"`` applies
         to periodic sides with one lateral sum per layer; ``None`` gives
-        ``"pairs"`` there and ``"closing"`` otherwise (the only choice with walls
-        or one global sum).
+        ``"closing"``, the only choice with walls or one global sum, and the
+        default because the cut sums mix far worse at the seam of a layer at
+        small F (``studies/results/speed_hexagonal_seam.md``).
     """
 
     layers: int
@@ -121,7 +122,7 @@ class HexagonalPacking(LatticeMembers):
             object.__setattr__(self, "lateral_sum", check_choice("lateral_sum", self.lateral_sum or "layer",
                                                                  LATERAL_SUMS))
         layer_sums = not self.walls and self.lateral_sum == "layer"
-        basis = check_choice("basis", self.basis or ("pairs" if layer_sums else "closing"), BASES)
+        basis = check_choice("basis", self.basis or "closing", BASES)
         if basis == "pairs" and not layer_sums:
             raise ParameterError("basis", "{basis} = 'pairs' applies to periodic sides with one lateral sum per "
                                  "layer only (%s): there the contacts themselves are the parameters, 'closing'"
@@ -198,7 +199,7 @@ class HexagonalPacking(LatticeMembers):
         per force of every slot (``3 L M``, or ``4 L M`` with ``wall``).  A change of ``h`` runs
         down a few lattice lines, so ``A`` has about ``4 L^2 M + 6 L M`` nonzeros with layer
         sums in the ``"closing"`` basis, and about ``3 L^2 M + 6 L M`` (a bound, within 1.3x from
-        L = 3) in the default ``"pairs"``, whose two neighbouring contacts' cones overlap; with a global sum or
+        L = 3) in ``"pairs"``, whose two neighbouring contacts' cones overlap; with a global sum or
         walls that is an upper bound, and ``C``, ``D`` no more (the estimate against the built counts:
         studies/results/model_size.md, measured in the ``"closing"`` basis).
 

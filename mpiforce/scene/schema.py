@@ -46,7 +46,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "angle": (_NUM, _model_default(RectangularPacking, "angle")),
         "floor": ((str,), _model_default(HexagonalPacking, "floor")),
         "free_variable": ((str,), _model_default(RectangularPacking, "free_variable")),
-        # hexagonal: the packing's default for its sides and sums ("pairs" with layer sums), filled in by the plan
+        # hexagonal: "closing" (the default) or "pairs" (periodic sides, layer sums), filled in by the plan
         "basis": ((str,), None),
         "file": ((str,), REQUIRED),  # network: the network file (docs/networks.md)
         # network read from a LAMMPS dump: the pairs' dump, the floor's height, gravity per unit area
@@ -121,7 +121,8 @@ LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "pack
               **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.
-QUIET_KEYS = {"packing.floor": "pegs", **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
+QUIET_KEYS = {"packing.floor": "pegs", "packing.basis": "closing",
+              **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # The model's parameter names, and the scene keys that set them.
 PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
 
