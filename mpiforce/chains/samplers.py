@@ -188,17 +188,16 @@ class CoordinateHitAndRun(_Sampler):
         self._order = np.zeros(0, dtype=np.int64)
         self.overrelaxation = float(overrelaxation)
         self._no_directions = np.zeros((0, self.d))
-        self.wheels = wheel_arrays(polytope, wheels) if wheels else None
+        self.wheels = wheel_arrays(polytope, wheels) if wheels else {}
+        self.n_wheels = len(self.wheels["v_ptr"]) - 1 if wheels else 0
 
     def numbers_per_sweep(self):
-        return 2 * self.d + (len(self.wheels[0]) - 1 if self.wheels else 0)
+        return 2 * self.d + self.n_wheels
 
     def move(self, state) -> Move:
-        names = ("v_ptr", "v_idx", "v_val", "av_ptr", "av_idx", "av_val", "av_neg_inv")
-        sparse = {} if self.wheels is None else dict(zip(names, self.wheels, strict=True))
         return Move(indptr=self.indptr, indices=self.c_indices, data=self.c_data, split=self.split,
                     neg_inv=self.neg_inv, overrelaxation=self.overrelaxation, directions=state.directions,
-                    A_directions=state.A_directions, **sparse)
+                    A_directions=state.A_directions, **self.wheels)
 
     def draw(self, state, n_sweeps) -> Draws:
         """The coordinate of every step (drawn, or in order) and its uniform; a uniform per slow-direction chord."""
@@ -212,10 +211,9 @@ class CoordinateHitAndRun(_Sampler):
         uniforms = rng.random(n)
         K = state.directions.shape[0]
         chords = rng.random(n_sweeps * K) if K else _NO_FLOATS
-        if self.wheels is None:
+        if not self.n_wheels:
             return Draws(coords, uniforms, self._no_directions, chords)
-        return Draws(coords, uniforms, self._no_directions, chords, rng.random(n_sweeps * (len(self.wheels[0]) - 1)))
-
+        return Draws(coords, uniforms, self._no_directions, chords, rng.random(n_sweeps * self.n_wheels))
 
 
 

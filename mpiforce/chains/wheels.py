@@ -13,10 +13,10 @@ import numpy as np
 __all__ = ["wheel_arrays"]
 
 
-def wheel_arrays(polytope, depth: int) -> tuple:
-    """The wheel moves of the top ``depth`` layers and their rows of ``A``, as CSC arrays
-    ``(v_ptr, v_idx, v_val, av_ptr, av_idx, av_val, av_neg_inv)`` for the kernel; ValueError for a packing
-    without them."""
+def wheel_arrays(polytope, depth: int) -> dict:
+    """The wheel moves of the top ``depth`` layers and their rows of ``A``, as CSC arrays under the names of
+    :class:`~mpiforce.kernels.Move`'s fields (``v_ptr, v_idx, v_val`` for ``V``, shape (d, n); ``av_ptr,
+    av_idx, av_val, av_neg_inv`` for ``A V``, shape (m, n)); ValueError for a packing without them."""
     import scipy.sparse as sp
     make = getattr(polytope.packing, "wheel_moves", None)
     if make is None:
@@ -27,7 +27,7 @@ def wheel_arrays(polytope, depth: int) -> tuple:
     AV.data[np.abs(AV.data) <= 1e-13 * np.abs(AV.data).max(initial=0.0)] = 0.0
     AV.eliminate_zeros()
     V.sort_indices(), AV.sort_indices()
-    return tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in
-                 ((V.indptr, np.int64), (V.indices, np.int64), (V.data, np.float64),
-                  (AV.indptr, np.int64), (AV.indices, np.int64), (AV.data, np.float64),
-                  (-1.0 / AV.data, np.float64)))
+    arrays = {"v_ptr": V.indptr, "v_idx": V.indices, "v_val": V.data, "av_ptr": AV.indptr, "av_idx": AV.indices,
+              "av_val": AV.data, "av_neg_inv": -1.0 / AV.data}
+    return {name: np.ascontiguousarray(a, dtype=np.float64 if a.dtype.kind == "f" else np.int64)
+            for name, a in arrays.items()}

@@ -87,7 +87,7 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     done = run_chains(both, settings, range(chains), ANALYSIS_STREAM + int(reference), rows, progress=report)
     summary, traces = summarize_chains(done), trace_diagnostics(done, len(rows))
     ours = rows < 2 * P.layers * P.width  # W and the fluctuation, not h
-    with np.errstate(all="ignore"), warnings.catch_warnings():
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN: no traces
         convergence = (float(np.nanmax(np.fmax(summary.rhat[ours], traces.rhat_rank[ours]))),
                        float(np.nanmin(traces.ess_bulk[ours])))

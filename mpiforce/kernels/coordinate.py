@@ -29,6 +29,8 @@ using ordered overrelaxation.  In Learning in Graphical Models, 205.
 import numpy as np
 from numba import njit
 
+from .linalg import chord_step
+
 
 @njit(cache=True, nogil=True, inline="always")
 def _move(t, slack, indptr, indices, data, k, lo, hi, u, q):
@@ -38,10 +40,7 @@ def _move(t, slack, indptr, indices, data, k, lo, hi, u, q):
     """
     if not hi > lo:
         return 1
-    if u < q:
-        lam = lo + hi
-    else:
-        lam = lo + ((u - q) / (1.0 - q)) * (hi - lo)
+    lam = chord_step(lo, hi, u, q)
     t[k] += lam
     for p in range(indptr[k], indptr[k + 1]):
         slack[indices[p]] += lam * data[p]

@@ -17,7 +17,7 @@ uniformly distributed over bounded regions.  Operations Research 32, 1296.
 import numpy as np
 from numba import njit
 
-from .linalg import chord
+from .linalg import chord, chord_step
 
 
 @njit(cache=True, nogil=True)
@@ -45,11 +45,7 @@ def direction_chords(t, slack, U, AU, uniforms, q):
         if not hi > lo:
             degenerate += 1
             continue
-        u = uniforms[k]
-        if u < q:
-            lam = lo + hi
-        else:
-            lam = lo + ((u - q) / (1.0 - q)) * (hi - lo)
+        lam = chord_step(lo, hi, uniforms[k], q)
         for i in range(t.shape[0]):
             t[i] += lam * U[k, i]
         for r in range(slack.shape[0]):
@@ -96,11 +92,7 @@ def sparse_chords(t, slack, t_ptr, t_idx, t_val, a_ptr, a_idx, a_val, a_neg_inv,
         if not hi > lo:
             degenerate += 1
             continue
-        u = uniforms[k]
-        if u < q:
-            lam = lo + hi
-        else:
-            lam = lo + ((u - q) / (1.0 - q)) * (hi - lo)
+        lam = chord_step(lo, hi, uniforms[k], q)
         for p in range(t_ptr[k], t_ptr[k + 1]):
             t[t_idx[p]] += lam * t_val[p]
         for p in range(a_ptr[k], a_ptr[k + 1]):

@@ -15,6 +15,15 @@ def csc_matvec(indptr, indices, data, u, out):
                 out[indices[p]] += data[p] * uk
 
 
+@njit(cache=True, nogil=True, inline="always")
+def chord_step(lo, hi, u, q):
+    """The step ``lam`` on the chord ``[lo, hi]`` from one ``U(0, 1)`` ``u``: ``u < q`` reflects through the
+    chord's midpoint (``lo + hi``), otherwise ``lo + ((u - q) / (1 - q)) (hi - lo)``, uniform on the chord."""
+    if u < q:
+        return lo + hi
+    return lo + ((u - q) / (1.0 - q)) * (hi - lo)
+
+
 @njit(cache=True, nogil=True)
 def chord(slack, Au):
     """Limits ``(lo, hi)`` of ``lam`` with ``slack + lam * Au >= 0``.
