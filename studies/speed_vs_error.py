@@ -323,6 +323,12 @@ def main():
             "slow_Ta": (f"mpiforce CHRR in Ta (q = {q}, {K} slow directions; 0.2.0's default)",
                         lambda: mpiforce_runner(P_Ta, chrr, overrelaxation=q, slow_directions=K)),
             "hopsy_Ta": ("hopsy CHRR in Ta", lambda: hopsy_runner(P_Ta))})
+    if args.packing == "hexagonal":  # the same methods in 0.3.0's default: the contacts basis without wheels
+        P_closing = hexagonal_packing(L, overload=10.0, basis="closing")
+        factories.update({
+            "overrelaxed_closing": (f"mpiforce CHRR in the contacts basis (q = {q}; 0.3.0's default)",
+                                    lambda: mpiforce_runner(P_closing, chrr, overrelaxation=q)),
+            "hopsy_closing": ("hopsy CHRR in the contacts basis", lambda: hopsy_runner(P_closing))})
     rows = observables(P)
     runs = {key: factories[key][1]() for key in args.methods}
     # round robin: replica r of every method in turn, then replica r + 1, ..., one turn each, until all are done

@@ -17,6 +17,11 @@ batch means with the traces' floor (``estimate_ensemble``).
 - Short runs (60 sweeps, 6 to 25 tau: the slowest W has tau of about 9
   sweeps): the negative control is the batch means alone, whose batches
   (one or two sweeps) are far shorter than tau.
+- These four run in the contacts basis without wheels (``basis = "closing"``,
+  ``wheels = 0``), the chains their tau was measured for.  Converged runs of
+  the package's default (the cut sums with seam and wheel moves), whose
+  chains at this size are nearly independent sweep to sweep: the negative
+  control is the wrong model's answer.
 """
 
 import numpy as np
@@ -29,9 +34,11 @@ from mpiforce.chains import ChainSettings, run_chains
 from mpiforce.harness import exact_centroid
 
 REPLICAS = 60
-PLAIN = dict(overrelaxation=0.0, slow_directions=0)
-CASES = {"converged": dict(sweeps=3000, **PLAIN), "converged, overrelaxed": dict(sweeps=3000, overrelaxation=0.9),
-         "converged, slow directions": dict(sweeps=3000, overrelaxation=0.95, slow_directions=8),
+PLAIN = dict(overrelaxation=0.0, slow_directions=0, wheels=0)
+CASES = {"converged": dict(sweeps=3000, **PLAIN),
+         "converged, overrelaxed": dict(sweeps=3000, overrelaxation=0.9, wheels=0),
+         "converged, slow directions": dict(sweeps=3000, overrelaxation=0.95, slow_directions=8, wheels=0),
+         "converged, default": dict(sweeps=3000, basis=None),
          "short": dict(sweeps=60, **PLAIN)}
 
 
@@ -39,14 +46,15 @@ CASES = {"converged": dict(sweeps=3000, **PLAIN), "converged, overrelaxed": dict
 @pytest.fixture(scope="module", params=[pytest.param(k, marks=pytest.mark.slow) if k.startswith("converged") else k
                                         for k in CASES])
 def replicas(request):
-    P = hexagonal_packing(3, 3, overload=4.0)
+    case = dict(CASES[request.param])
+    basis = case.pop("basis", "closing")
+    P = hexagonal_packing(3, 3, overload=4.0, basis=basis)
     c, _ = exact_centroid(P.A.toarray(), P.b, P.t0)
     rows = np.arange(3, 9)  # depths 2 and 3: the random ones
     G_exact = ((P.C @ c + P.w0)[rows] - 1.0) / 4.0
     ref = exact_summary(np.ones(len(rows)))
-    W = hexagonal_packing(3, 3, overload=4.0, lateral=1.03)
+    W = hexagonal_packing(3, 3, overload=4.0, lateral=1.03, basis=basis)
     G_wrong = ((W.C @ exact_centroid(W.A.toarray(), W.b, W.t0)[0] + W.w0)[rows] - 1.0) / 4.0
-    case = CASES[request.param]
     z, z_naive, z_batch, z_wrong = [], [], [], []
     for r in range(REPLICAS):
         settings = ChainSettings("coordinate-hit-and-run", case["sweeps"], 50 if case["sweeps"] < 200 else 400,
@@ -60,7 +68,7 @@ def replicas(request):
         z_batch.append((G - G_exact) / response(batches, ref, 4.0)[1])
         z_wrong.append((G - G_wrong) / G_err)
     controls = {"converged": z_naive, "converged, overrelaxed": z_wrong, "converged, slow directions": z_wrong,
-                "short": z_batch}
+                "converged, default": z_wrong, "short": z_batch}
     return request.param, np.array(z), np.array(controls[request.param])
 
 

@@ -33,8 +33,9 @@ def _moving(r):
 
 @pytest.mark.parametrize("start", ["dispersed", "interior"])
 def test_a_short_run_warns(tmp_path, start):
-    # L = 10, F = 10, 100 sweeps, no burn-in; t0 puts the whole overload on the lattice lines.
-    r = _run(tmp_path, f"short-{start}", layers=10, overload=10.0, sweeps=100, burn_in=0, seed=1, start=start)
+    # L = 20, F = 10, 50 sweeps, no burn-in; t0 puts the whole overload on the lattice lines.  (At L = 10 the
+    # default's seam and wheel moves relax t0 within 20 sweeps: no drift is left there to catch.)
+    r = _run(tmp_path, f"short-{start}", layers=20, overload=10.0, sweeps=50, burn_in=0, seed=1, start=start)
     moving = _moving(r)
     assert len(moving) == 1 and moving[0].startswith("loaded:")
     assert "away from the chains' starts" in moving[0]

@@ -13,6 +13,7 @@ import pytest
 from mpiforce import SceneError, hexagonal_packing, load_scene, read_result, run_scene
 from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainRunner, ChainSettings
+from mpiforce.model.hexagonal_periodic import seam_moves
 from helpers import StopAfter
 
 HEX = {"kind": "hexagonal", "layers": 3}
@@ -75,13 +76,14 @@ def test_both_bases_sample_the_same_means():
 
 
 def test_basis_scene_key(write_scene):
-    """``"closing"``, the default, leaves the identity as before the key; ``"pairs"`` is recorded; refusals are
-    one line."""
+    """``"closing"`` leaves the identity as before the key (and as before the wheels); ``"pairs"``, the default
+    on pegs, is recorded; refusals are one line."""
     old = load_scene(write_scene("closing.toml", packing={**HEX, "basis": "closing"}))
     default = load_scene(write_scene("default.toml", packing=HEX))
     new = load_scene(write_scene("new.toml", packing={**HEX, "basis": "pairs"}))
-    assert "packing.basis" not in old.identity()["scene"] and "packing.basis" not in default.identity()["scene"]
-    assert default.packing.basis == "closing"
+    assert "packing.basis" not in old.identity()["scene"] and "sampler.wheels" not in old.identity()["scene"]
+    unnamed = [{k: v for k, v in plan.identity()["scene"].items() if k != "name"} for plan in (default, new)]
+    assert default.packing.basis == "pairs" and unnamed[0] == unnamed[1]
     assert new.identity()["scene"]["packing.basis"] == "pairs"
     assert 'basis = "pairs"' in new.scene.to_toml()
     walls = load_scene(write_scene("walls.toml", packing={**HEX, "sides": "walls", "lateral": 2.0}))
@@ -122,6 +124,37 @@ def test_wheel_moves_change_three_layers_only(basis):
         hexagonal_packing(4, overload=1.0, sides="walls").packing.wheel_moves(2)
 
 
+def test_seam_moves_move_the_seam_pair_only():
+    """In the cut sums each layer's seam move raises h[i, M-1] and lowers h[i, 0] and no other contact; in the
+    contacts basis there are none (its coordinate h[i, 0] is that move); with wheels the sampler ends a sweep
+    with them, without wheels not."""
+    P = hexagonal_packing(5, overload=3.0, basis="pairs")
+    L, M = P.packing.layers, P.width
+    V = seam_moves(P.packing)
+    assert V.shape == (P.dim, L)
+    h_rows = np.arange(L * M) * 3  # the forces per grain are (h, a, b)
+    for i in range(L):
+        dh = (P.D @ V[:, [i]].toarray().ravel())[h_rows].reshape(L, M)
+        expected = np.zeros((L, M))
+        expected[i, M - 1], expected[i, 0] = 1.0, -1.0
+        np.testing.assert_allclose(dh, expected, atol=1e-12)
+    assert seam_moves(hexagonal_packing(5, overload=3.0, basis="closing").packing).shape == (P.dim, 0)
+    assert P.packing.sparse_moves(0).shape == (P.dim, 0)
+    assert P.packing.sparse_moves(2).shape == (P.dim, L + 2 * M)
+
+
+def test_the_default_is_the_cut_sums_with_seam_and_wheels_on_pegs_only(write_scene):
+    """Periodic sides with layer sums on pegs: the cut sums and every layer's wheels, written in the scene's
+    text; walls, one global sum and a flat floor keep the contacts and no wheels."""
+    plan = load_scene(write_scene("d.toml", packing=dict(HEX, layers=5)))
+    assert plan.packing.basis == "pairs" and plan.sampler.options["wheels"] == 5
+    assert 'basis = "pairs"' in plan.scene.to_toml() and "wheels = 5" in plan.scene.to_toml()
+    for other in ({"sides": "walls", "lateral": 2.0}, {"lateral_sum": "global"}, {"floor": "flat"}):
+        plan = load_scene(write_scene("e.toml", packing=dict(HEX, layers=5, **other)))
+        assert plan.packing.basis == "closing" and plan.sampler.options["wheels"] == 0
+        assert "basis" not in plan.scene.to_toml() and "wheels" not in plan.scene.to_toml()
+
+
 @pytest.mark.parametrize("packing", [{"kind": "rectangular", "layers": 3}, {**HEX, "sides": "walls", "lateral": 2.0},
                                      {**HEX, "lateral_sum": "global"}, {**HEX, "floor": "flat"}])
 def test_wheels_elsewhere_are_one_line(write_scene, packing):
@@ -146,7 +179,8 @@ def test_wheels_resume_bit_identical_and_keep_the_identity_at_0(write_scene, tmp
     sampler = {"chains": 2, "sweeps": 300, "burn_in": 20, "checkpoint_every": 40, "wheels": 2}
     scene = load_scene(write_scene("w.toml", name="wh", packing=HEX, sampler=sampler))
     assert scene.identity()["scene"]["sampler.wheels"] == 2
-    assert "sampler.wheels" not in load_scene(write_scene("n.toml", packing=HEX)).identity()["scene"]
+    none = load_scene(write_scene("n.toml", packing=HEX, sampler={"wheels": 0}))
+    assert "sampler.wheels" not in none.identity()["scene"]
     run_scene(scene, comm, out_path=tmp_path / "ref.h5")
     run_scene(load_scene(write_scene("p.toml", name="wh", packing=HEX, sampler={**sampler, "wheels": 0})),
               comm, out_path=tmp_path / "plain.h5")

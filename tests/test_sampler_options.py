@@ -63,7 +63,7 @@ def test_in_range_values_pass():
     """The control of the test above: values inside the declared ranges are accepted."""
     s = ChainSettings("coordinate-hit-and-run", 10, 0, 1, overrelaxation=0.0, scan="random", slow_directions=0,
                       slow_lag=1)
-    assert s.options == {"scan": "random", "overrelaxation": 0.0, "slow_directions": 0, "slow_lag": 1, "wheels": 0}
+    assert s.options == {"scan": "random", "overrelaxation": 0.0, "slow_directions": 0, "slow_lag": 1, "wheels": None}
 
 
 @pytest.mark.parametrize("method", ["hit-and-run", "ball-walk"])

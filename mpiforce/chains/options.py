@@ -45,7 +45,10 @@ class Option(Generic[T]):
         The allowed values are ``< below``.
     later : bool
         Added after the first scene format: a run's identity and its scene's
-        text leave it out at its default, so older checkpoints and outputs still match.
+        text leave it out at :attr:`earlier`, so older checkpoints and outputs still match.
+    earlier : T or None
+        With ``later``, the value runs written before the key had (what its
+        absence from a run's identity means); None: the default.
     """
 
     name: str
@@ -56,6 +59,12 @@ class Option(Generic[T]):
     low: float | None = None
     below: float | None = None
     later: bool = False
+    earlier: T | None = None
+
+    @property
+    def before(self):
+        """The value of a later option in a run written before it: :attr:`earlier`, or the default."""
+        return self.default if self.earlier is None else self.earlier
 
     def problem(self, value) -> str | None:
         """Why ``value`` is not allowed (the end of a sentence that starts with the key), or None."""

@@ -27,7 +27,7 @@ import numpy as np
 from ..kernels import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Move, Recorder, idle_recorder, refresh_slack, \
     run_sweeps
 from .options import Option, check_options
-from .wheels import wheel_arrays
+from .wheels import default_wheels, wheel_arrays
 
 _NO_INTS = np.zeros(0, dtype=np.int64)
 _NO_FLOATS = np.zeros(0)
@@ -163,14 +163,16 @@ class CoordinateHitAndRun(_Sampler):
                            "(mpiforce.run.plan.SLOW_DIRECTIONS)", low=0),
         Option[int | None]("slow_lag", (int,), None, "the slow directions' lag in sweeps; by default "
                            "burn_in // 400", low=1),
-        # Measured: studies/results/speed_hexagonal_top.md (hexagonal L = 20: 6 layers, 5.2-5.7x).
-        Option[int]("wheels", (int,), 0, "hexagonal, periodic sides and layer sums: after every sweep one chord "
-                    "along each wheel move (the self-stress of one loop) with its corner in this many top "
-                    "layers; 0: none", low=0, later=True),
+        # Measured: studies/results/speed_hexagonal_seam_wheels.md (hexagonal L = 20, F = 1-30: 4-11x).
+        Option[int | None]("wheels", (int,), None, "hexagonal, periodic sides, layer sums and pegs: after every "
+                           "sweep one chord along each wheel move (the self-stress of one loop) with its corner "
+                           "in this many top layers, and in the cut sums along every layer's seam pair; 0: none; "
+                           "by default every layer in the cut sums, else 0 (mpiforce.chains.wheels.default_wheels)",
+                           low=0, later=True, earlier=0),
     )
 
     def __init__(self, polytope, *, scan: str = options[0].default, overrelaxation: float = options[1].default,
-                 slow_directions: int | None = None, slow_lag: int | None = None, wheels: int = 0):
+                 slow_directions: int | None = None, slow_lag: int | None = None, wheels: int | None = None):
         """``slow_directions`` and ``slow_lag`` are the chains' to use (:class:`~mpiforce.chains.ChainRunner`)."""
         super().__init__(polytope)
         check_options(self.options, scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions,
@@ -188,8 +190,8 @@ class CoordinateHitAndRun(_Sampler):
         self._order = np.zeros(0, dtype=np.int64)
         self.overrelaxation = float(overrelaxation)
         self._no_directions = np.zeros((0, self.d))
-        self.wheels = wheel_arrays(polytope, wheels) if wheels else {}
-        self.n_wheels = len(self.wheels["v_ptr"]) - 1 if wheels else 0
+        self.wheels = wheel_arrays(polytope, default_wheels(polytope.packing) if wheels is None else wheels)
+        self.n_wheels = len(self.wheels["v_ptr"]) - 1 if self.wheels else 0
 
     def numbers_per_sweep(self):
         return 2 * self.d + self.n_wheels

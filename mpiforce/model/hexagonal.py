@@ -86,10 +86,12 @@ class HexagonalPacking(LatticeMembers):
         ``h[i, j < M-1]`` (a step moves ``h[i, j]`` and the closing contact
         ``h[i, M-1]``).  The same polytope and uniform measure (a triangular
         linear map, constant Jacobian); different mixing.  ``"pairs"`` applies
-        to periodic sides with one lateral sum per layer; ``None`` gives
-        ``"closing"``, the only choice with walls or one global sum, and the
-        default because the cut sums mix far worse at the seam of a layer at
-        small F (``studies/results/speed_hexagonal_seam.md``).
+        to periodic sides with one lateral sum per layer, where the sampler
+        adds the seam pair's move (``h[i, M-1]`` against ``h[i, 0]``,
+        :meth:`sparse_moves`) on pegs; ``None`` gives ``"pairs"`` there on
+        pegs (with the seam moves and the wheels, the fastest measured:
+        ``studies/results/speed_hexagonal_seam_wheels.md``) and ``"closing"``
+        elsewhere, the only choice with walls or one global sum.
     """
 
     layers: int
@@ -122,7 +124,8 @@ class HexagonalPacking(LatticeMembers):
             object.__setattr__(self, "lateral_sum", check_choice("lateral_sum", self.lateral_sum or "layer",
                                                                  LATERAL_SUMS))
         layer_sums = not self.walls and self.lateral_sum == "layer"
-        basis = check_choice("basis", self.basis or "closing", BASES)
+        basis = check_choice("basis", self.basis or ("pairs" if layer_sums and self.floor == "pegs" else "closing"),
+                             BASES)
         if basis == "pairs" and not layer_sums:
             raise ParameterError("basis", "{basis} = 'pairs' applies to periodic sides with one lateral sum per "
                                  "layer only (%s): there the contacts themselves are the parameters, 'closing'"
@@ -282,6 +285,19 @@ class HexagonalPacking(LatticeMembers):
         (:func:`~mpiforce.model.hexagonal_periodic.wheel_moves`)."""
         from .hexagonal_periodic import wheel_moves
         return wheel_moves(self, depth)
+
+    def sparse_moves(self, wheels: int):
+        """The fixed moves a coordinate sweep ends with, as sparse directions in ``t``, shape (d, n): for
+        ``wheels > 0`` where :attr:`has_wheel_moves`, every layer's seam pair in the cut sums
+        (:func:`~mpiforce.model.hexagonal_periodic.seam_moves`), then the wheels with a corner in the top
+        ``wheels`` layers (:meth:`wheel_moves`); none for ``wheels = 0``; ``ValueError`` elsewhere."""
+        import scipy.sparse as sp
+        if not wheels:
+            return sp.csc_array((self.dim, 0))
+        if not self.has_wheel_moves:
+            return self.wheel_moves(wheels)  # raises: no wheels here
+        from .hexagonal_periodic import seam_moves
+        return sp.hstack([seam_moves(self), self.wheel_moves(wheels)], format="csc")
 
     def horizontal_fluctuation(self, polytope) -> tuple:
         """``h[i, j] - h[i, j-1]`` of every grain; between walls, ``right - left`` with a wall's force standing in

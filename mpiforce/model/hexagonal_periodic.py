@@ -184,13 +184,40 @@ def wheel_moves(self, depth: int) -> sp.csc_array:
         raise ValueError("wheel moves are built for the hexagonal packing with periodic sides, one lateral sum "
                          "per layer and pegs")
     L, M = self.layers, self.width
-    n = M - 1
     corners = max(0, min(int(depth), L - 2))
     dh = np.zeros((corners * M, L, M))
     for i0 in range(corners):
         for j0 in range(M):
             for di, dj, sign in WHEEL:
                 dh[i0 * M + j0, i0 + di, (j0 + dj) % M] += sign
-    # In t: the contacts h[i, j < M-1] ("closing"), or their cut sums ("pairs").
+    return _in_t(self, dh)
+
+
+def seam_moves(self) -> sp.csc_array:
+    """The seam pair's move of every layer, as directions in ``t``, shape (d, n).
+
+    In the cut sums (``basis = "pairs"``) a coordinate step moves ``h[i, j]`` against ``h[i, j+1]`` for ``j <
+    M - 1``; the pair across the seam, ``h[i, M-1]`` against ``h[i, 0]``, has no coordinate of its own (a step
+    along it moves every ``u[i, j]`` of the layer at once).  This adds it: ``+1`` to ``h[i, M-1]``, ``-1`` to
+    ``h[i, 0]``, so that every neighbour pair of a layer has its move and the layer has no seam.  ``n = L`` in
+    the cut sums; none (``n = 0``) in the contacts basis, whose coordinate ``h[i, 0]`` is that move already.
+    Periodic sides, one lateral sum per layer, pegs (``ValueError`` otherwise).
+    """
+    if not self.has_wheel_moves:
+        raise ValueError("seam moves are built for the hexagonal packing with periodic sides, one lateral sum "
+                         "per layer and pegs")
+    L, M = self.layers, self.width
+    if self.basis != "pairs":
+        return sp.csc_array((L * (M - 1), 0))
+    dh = np.zeros((L, L, M))
+    dh[np.arange(L), np.arange(L), M - 1] = 1.0
+    dh[np.arange(L), np.arange(L), 0] = -1.0
+    return _in_t(self, dh)
+
+
+def _in_t(self, dh) -> sp.csc_array:
+    """Moves given as changes of the contacts, ``dh`` of shape (n, L, M) with zero layer sums, as directions in
+    ``t``, shape (d, n): the contacts ``h[i, j < M-1]`` ("closing"), or their cut sums ("pairs")."""
+    n, L, M = dh.shape
     dt = np.cumsum(dh, axis=2) if self.basis == "pairs" else dh
-    return sp.csc_array(dt[:, :, :n].reshape(corners * M, L * n).T)
+    return sp.csc_array(dt[:, :, :M - 1].reshape(n, L * (M - 1)).T)

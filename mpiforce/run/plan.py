@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..chains import ChainSettings, sampler_class
+from ..chains.wheels import default_wheels
 from ..errors import ParameterError, SceneError
 from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, Packing
 from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
@@ -275,6 +276,9 @@ def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
     if s["slow_directions"] is None:  # by packing, for a method that has them (the scene's text holds 0 otherwise)
         s["slow_directions"] = SLOW_DIRECTIONS.get(packing.kind, 0) if "slow_directions" in declared else 0
         scene = scene.with_values(**{"sampler.slow_directions": s["slow_directions"]})
+    if "wheels" in declared and s["wheels"] is None:  # by packing (the scene's text holds the number)
+        s["wheels"] = default_wheels(packing)
+        scene = scene.with_values(**{"sampler.wheels": s["wheels"]})
     if s.get("wheels") and not getattr(packing, "has_wheel_moves", False):
         raise SceneError(f"sampler.wheels = {s['wheels']} applies to the hexagonal packing with periodic sides, one "
                          "lateral sum per layer and pegs only (set it to 0)")

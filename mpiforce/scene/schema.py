@@ -118,11 +118,11 @@ WRITERS = ("auto", "gather", "mpio")
 LATER_KEYS = {"packing.sides": "periodic", "packing.lateral_sum": "layer", "packing.floor": "pegs",
               "packing.free_variable": "Ta", "sampler.start": "interior", "packing.contacts_file": None,
               "packing.basis": "closing", "packing.floor_y": None, "packing.weight_per_area": None,
-              **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
+              **{k: o.before for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # Later keys the scene's text leaves out at these values too, so that the text stored in a run file (and pinned
 # in tests/golden) stays what it was before them; reading the text back gives the same value.
 QUIET_KEYS = {"packing.floor": "pegs", "packing.basis": "closing",
-              **{k: o.default for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
+              **{k: o.before for k, (o, _) in SAMPLER_OPTIONS.items() if o.later}}
 # The model's parameter names, and the scene keys that set them.
 PARAMETER_KEYS = {key: f"{section}.{key}" for section in ("packing", "load") for key in SCHEMA[section]}
 
