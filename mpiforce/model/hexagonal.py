@@ -124,8 +124,8 @@ class HexagonalPacking(LatticeMembers):
             object.__setattr__(self, "lateral_sum", check_choice("lateral_sum", self.lateral_sum or "layer",
                                                                  LATERAL_SUMS))
         layer_sums = not self.walls and self.lateral_sum == "layer"
-        basis = check_choice("basis", self.basis or ("pairs" if layer_sums and self.floor == "pegs" else "closing"),
-                             BASES)
+        # The cut sums by default exactly where their seam and wheel moves are built.
+        basis = check_choice("basis", self.basis or ("pairs" if self.has_wheel_moves else "closing"), BASES)
         if basis == "pairs" and not layer_sums:
             raise ParameterError("basis", "{basis} = 'pairs' applies to periodic sides with one lateral sum per "
                                  "layer only (%s): there the contacts themselves are the parameters, 'closing'"
@@ -294,10 +294,9 @@ class HexagonalPacking(LatticeMembers):
         import scipy.sparse as sp
         if not wheels:
             return sp.csc_array((self.dim, 0))
-        if not self.has_wheel_moves:
-            return self.wheel_moves(wheels)  # raises: no wheels here
         from .hexagonal_periodic import seam_moves
-        return sp.hstack([seam_moves(self), self.wheel_moves(wheels)], format="csc")
+        wheel = self.wheel_moves(wheels)  # first: its ValueError is the one for a packing without them
+        return sp.hstack([seam_moves(self), wheel], format="csc")
 
     def horizontal_fluctuation(self, polytope) -> tuple:
         """``h[i, j] - h[i, j-1]`` of every grain; between walls, ``right - left`` with a wall's force standing in
