@@ -1,12 +1,13 @@
 """The package's wheel moves (``sampler.wheels``) against the bases alone, side by side.
 
 Usage: .venv/bin/python studies/hexagonal_wheels.py [--layers 20] [--sweeps 30000]
-       [--variants closing:0 pairs:0 pairs:20] [--overload 10] [--lateral 1] [--seed 1]
+       [--variants closing:0 pairs:0 pairs:20 pairs:20:4] [--overload 10] [--lateral 1] [--seed 1]
        [--start interior] [--burn-in SWEEPS] [--tag TAG]
 
 Hexagonal, periodic sides, one lateral sum per layer, F = ``--overload``:
-each variant ``basis:wheels`` is ``packing.basis`` with ``sampler.wheels``
-(in ``pairs`` a positive ``wheels`` brings the seam pair moves too), through
+each variant ``basis:wheels[:modes]`` is ``packing.basis`` with ``sampler.wheels``
+(in ``pairs`` a positive ``wheels`` brings the seam pair moves too) and
+``sampler.layer_modes`` (default 0), through
 the package's own chains (:class:`~mpiforce.chains.ChainRunner`), interleaved
 chain by chain in one process: 4 chains each, from ``t0`` (so that every
 variant starts alike) or from the package's dispersed starts (``--start
@@ -45,15 +46,15 @@ def main():
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     L, sweeps, F, k = args.layers, args.sweeps, args.overload, args.lateral
-    variants = [(v.split(":")[0], int(v.split(":")[1])) for v in args.variants]
+    variants = [(v.split(":")[0], int(v.split(":")[1]), int((v.split(":") + ["0"])[2])) for v in args.variants]
     burn_in = sweeps // 10 if args.burn_in is None else args.burn_in
     P = {b: hexagonal_packing(L, overload=F, lateral=k, basis=b) for b in ("closing", "pairs")}
     rows = np.arange(P["pairs"].width, L * P["pairs"].width)
     rows = rows[varies(P["pairs"], rows)]
     runners = []
-    for basis, wheels in variants:
+    for basis, wheels, modes in variants:
         settings = ChainSettings("coordinate-hit-and-run", sweeps, burn_in, args.seed, trace_draws=4096,
-                                 start=args.start, wheels=wheels)
+                                 start=args.start, wheels=wheels, layer_modes=modes)
         runner = ChainRunner(P[basis], settings, 0, rows)
         runner.warm_up()
         runners.append((runner, settings))
@@ -77,16 +78,16 @@ def main():
              f"(seed {args.seed}, q = 0.95), the package's chains, interleaved chain by chain in one "
              "process. tau: Sokal's window on the pooled traces (about 10-20% error). Measured "
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", "",
-             "| packing.basis, sampler.wheels | CPU ms per sweep | tau slowest W (sweeps) | worst var_W x tau "
+             "| packing.basis, sampler.wheels, sampler.layer_modes | CPU ms per sweep | tau slowest W (sweeps) | worst var_W x tau "
              "| worst var_W x tau x CPU ms per sweep | worst R-hat | smallest bulk ESS |",
              "|---|---|---|---|---|---|---|"]
-    for v, (basis, wheels) in enumerate(variants):
+    for v, (basis, wheels, modes) in enumerate(variants):
         traces = np.array([c.trace.used() for c in chains[v]])
         taus, _ = autocorrelation_times(traces, chains[v][0].trace.thin)
         var = traces.reshape(-1, traces.shape[2]).var(axis=0)
         ms = 1e3 * cpu[v] / (4 * sweeps)
         rank = rank_diagnostics(traces)
-        lines.append(f"| {basis}, {wheels} | {ms:.4f} | {np.nanmax(taus):.0f} | {np.nanmax(var * taus):.3g} "
+        lines.append(f"| {basis}, {wheels}, {modes} | {ms:.4f} | {np.nanmax(taus):.0f} | {np.nanmax(var * taus):.3g} "
                      f"| {np.nanmax(var * taus) * ms:.3g} | {np.nanmax(rank['rhat']):.3f} "
                      f"| {np.nanmin(rank['ess_bulk']):.0f} |")
         print(lines[-1], flush=True)

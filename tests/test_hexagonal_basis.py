@@ -13,7 +13,8 @@ import pytest
 from mpiforce import SceneError, hexagonal_packing, load_scene, read_result, run_scene
 from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainRunner, ChainSettings
-from mpiforce.model.hexagonal_periodic import seam_moves
+from mpiforce.chains.wheels import LAYER_MODES, default_layer_modes
+from mpiforce.model.hexagonal_periodic import mode_moves, seam_moves
 from helpers import StopAfter
 
 HEX = {"kind": "hexagonal", "layers": 3}
@@ -143,24 +144,65 @@ def test_seam_moves_move_the_seam_pair_only():
     assert P.packing.sparse_moves(2).shape == (P.dim, L + 2 * M)
 
 
+@pytest.mark.parametrize("basis", ["pairs", "closing"])
+def test_layer_modes_move_one_layer_by_a_wave(basis):
+    """Each layer mode changes its own layer's contacts by cos or sin(2 pi m j / M), and no contact of another
+    layer (the layer's sum holds), in either basis; the modes stop at (M - 1) // 2."""
+    P = hexagonal_packing(4, overload=3.0, basis=basis, width=7)
+    L, M = P.packing.layers, P.width
+    V = mode_moves(P.packing, 2)
+    assert V.shape == (P.dim, 2 * L * 2)
+    h_rows = np.arange(L * M) * 3
+    j = np.arange(M)
+    for i in range(L):
+        for q, wave in enumerate([np.cos(2 * np.pi * j / M), np.cos(4 * np.pi * j / M),
+                                  np.sin(2 * np.pi * j / M), np.sin(4 * np.pi * j / M)]):
+            dh = (P.D @ V[:, [4 * i + q]].toarray().ravel())[h_rows].reshape(L, M)
+            expected = np.zeros((L, M))
+            expected[i] = wave
+            np.testing.assert_allclose(dh, expected, atol=1e-12)
+    assert mode_moves(P.packing, 10).shape == (P.dim, 2 * L * 3)
+    assert P.packing.sparse_moves(0, 2).shape == (P.dim, 4 * L)
+    assert P.packing.sparse_moves(2, 2).shape[1] == P.packing.sparse_moves(2).shape[1] + 4 * L
+
+
+def test_layer_modes_sample_the_same_means():
+    """With the layer modes (and no wheels) the mean W agree with the contacts basis within 4 sigma; another
+    ensemble does not."""
+    m1, e1 = mean_W(hexagonal_packing(4, overload=3.0, basis="pairs"), 23, wheels=0, layer_modes=3)
+    m2, e2 = mean_W(hexagonal_packing(4, overload=3.0, basis="closing"), 12)
+    z = (m1 - m2) / np.hypot(e1, e2)
+    assert z.size >= 18 and np.all(np.abs(z) < 4), z
+    m3, e3 = mean_W(hexagonal_packing(4, overload=3.0, basis="closing", lateral=1.3), 13)
+    assert np.max(np.abs((m1 - m3) / np.hypot(e1, e3))) > 4
+
+
 def test_the_default_is_the_cut_sums_with_seam_and_wheels_on_pegs_only(write_scene):
-    """Periodic sides with layer sums on pegs: the cut sums and every layer's wheels, written in the scene's
-    text; walls, one global sum and a flat floor keep the contacts and no wheels."""
+    """Periodic sides with layer sums on pegs: the cut sums, every layer's wheels and its longest waves, written
+    in the scene's text; walls, one global sum and a flat floor keep the contacts and none of those moves."""
     plan = load_scene(write_scene("d.toml", packing=dict(HEX, layers=5)))
     assert plan.packing.basis == "pairs" and plan.sampler.options["wheels"] == 5
-    assert 'basis = "pairs"' in plan.scene.to_toml() and "wheels = 5" in plan.scene.to_toml()
+    assert plan.sampler.options["layer_modes"] == LAYER_MODES > 0  # M = 11
+    assert default_layer_modes(hexagonal_packing(40, overload=1.0).packing) == 81 // 20
+    text = plan.scene.to_toml()
+    assert 'basis = "pairs"' in text and "wheels = 5" in text and f"layer_modes = {LAYER_MODES}" in text
+    assert plan.identity()["scene"]["sampler.layer_modes"] == LAYER_MODES
     for other in ({"sides": "walls", "lateral": 2.0}, {"lateral_sum": "global"}, {"floor": "flat"}):
         plan = load_scene(write_scene("e.toml", packing=dict(HEX, layers=5, **other)))
         assert plan.packing.basis == "closing" and plan.sampler.options["wheels"] == 0
-        assert "basis" not in plan.scene.to_toml() and "wheels" not in plan.scene.to_toml()
+        assert plan.sampler.options["layer_modes"] == 0
+        text = plan.scene.to_toml()
+        assert "basis" not in text and "wheels" not in text and "layer_modes" not in text
+        assert "sampler.layer_modes" not in plan.identity()["scene"]
 
 
 @pytest.mark.parametrize("packing", [{"kind": "rectangular", "layers": 3}, {**HEX, "sides": "walls", "lateral": 2.0},
                                      {**HEX, "lateral_sum": "global"}, {**HEX, "floor": "flat"}])
-def test_wheels_elsewhere_are_one_line(write_scene, packing):
-    with pytest.raises(SceneError, match=r"^sampler.wheels = 2 applies to the hexagonal packing with periodic sides"):
-        load_scene(write_scene("w.toml", packing=packing, sampler={"wheels": 2}))
-    load_scene(write_scene("z.toml", packing=packing, sampler={"wheels": 0}))  # the control: 0 is accepted
+@pytest.mark.parametrize("key", ["wheels", "layer_modes"])
+def test_wheels_elsewhere_are_one_line(write_scene, packing, key):
+    with pytest.raises(SceneError, match=rf"^sampler.{key} = 2 applies to the hexagonal packing with periodic sides"):
+        load_scene(write_scene("w.toml", packing=packing, sampler={key: 2}))
+    load_scene(write_scene("z.toml", packing=packing, sampler={key: 0}))  # the control: 0 is accepted
 
 
 def test_wheels_sample_the_same_means():

@@ -50,6 +50,7 @@ def test_the_plan_carries_exactly_the_methods_options(write_scene, method):
     ("slow_directions", -1, "sampler.slow_directions must be >= 0, got -1"),
     ("slow_lag", 0, "sampler.slow_lag must be >= 1, got 0"),
     ("wheels", -1, "sampler.wheels must be >= 0, got -1"),
+    ("layer_modes", -1, "sampler.layer_modes must be >= 0, got -1"),
 ])
 def test_the_declared_range_is_checked_once_for_the_scene_and_for_the_chains(write_scene, key, value, match):
     path = write_scene(packing={"kind": "hexagonal", "layers": 3}, load={"overload": 2.0}, sampler={key: value})
@@ -63,7 +64,8 @@ def test_in_range_values_pass():
     """The control of the test above: values inside the declared ranges are accepted."""
     s = ChainSettings("coordinate-hit-and-run", 10, 0, 1, overrelaxation=0.0, scan="random", slow_directions=0,
                       slow_lag=1)
-    assert s.options == {"scan": "random", "overrelaxation": 0.0, "slow_directions": 0, "slow_lag": 1, "wheels": None}
+    assert s.options == {"scan": "random", "overrelaxation": 0.0, "slow_directions": 0, "slow_lag": 1, "wheels": None,
+                         "layer_modes": None}
 
 
 @pytest.mark.parametrize("method", ["hit-and-run", "ball-walk"])

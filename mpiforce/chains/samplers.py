@@ -27,7 +27,7 @@ import numpy as np
 from ..kernels import BALL_WALK, COORDINATE, HIT_AND_RUN, Draws, Move, Recorder, idle_recorder, refresh_slack, \
     run_sweeps
 from .options import Option, check_options
-from .wheels import default_wheels, wheel_arrays
+from .wheels import default_layer_modes, default_wheels, wheel_arrays
 
 _NO_INTS = np.zeros(0, dtype=np.int64)
 _NO_FLOATS = np.zeros(0)
@@ -169,14 +169,19 @@ class CoordinateHitAndRun(_Sampler):
                            "in this many top layers, and in the cut sums along every layer's seam pair; 0: none; "
                            "by default every layer in the cut sums, else 0 (mpiforce.chains.wheels.default_wheels)",
                            low=0, later=True, earlier=0),
+        Option[int | None]("layer_modes", (int,), None, "hexagonal, periodic sides, layer sums and pegs: after "
+                           "every sweep one chord along each of every layer's this many longest waves of its "
+                           "contacts (a cosine and a sine each); 0: none; by default by packing "
+                           "(mpiforce.chains.wheels.default_layer_modes)", low=0, later=True, earlier=0),
     )
 
     def __init__(self, polytope, *, scan: str = options[0].default, overrelaxation: float = options[1].default,
-                 slow_directions: int | None = None, slow_lag: int | None = None, wheels: int | None = None):
+                 slow_directions: int | None = None, slow_lag: int | None = None, wheels: int | None = None,
+                 layer_modes: int | None = None):
         """``slow_directions`` and ``slow_lag`` are the chains' to use (:class:`~mpiforce.chains.ChainRunner`)."""
         super().__init__(polytope)
         check_options(self.options, scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions,
-                      slow_lag=slow_lag, wheels=wheels)
+                      slow_lag=slow_lag, wheels=wheels, layer_modes=layer_modes)
         # Each column positives first, for the branch-free chord of the split kernel.
         order = np.lexsort((self.data <= 0, np.repeat(np.arange(self.d), np.diff(self.indptr))))
         self.c_indices = self.indices[order]
@@ -190,7 +195,8 @@ class CoordinateHitAndRun(_Sampler):
         self._order = np.zeros(0, dtype=np.int64)
         self.overrelaxation = float(overrelaxation)
         self._no_directions = np.zeros((0, self.d))
-        self.wheels = wheel_arrays(polytope, default_wheels(polytope.packing) if wheels is None else wheels)
+        self.wheels = wheel_arrays(polytope, default_wheels(polytope.packing) if wheels is None else wheels,
+                                   default_layer_modes(polytope.packing) if layer_modes is None else layer_modes)
         self.n_wheels = len(self.wheels["v_ptr"]) - 1 if self.wheels else 0
 
     def numbers_per_sweep(self):

@@ -1,18 +1,26 @@
-"""Seam and wheel moves as sparse fixed directions for the coordinate kernel (hexagonal, periodic, layer sums).
+"""Seam, wheel and layer-wave moves as sparse fixed directions for the coordinate kernel (hexagonal, periodic,
+layer sums).
 
 A wheel changes six contacts in three consecutive layers around one loop of grains and leaves every other
 force as it is (a self-stress of that loop), so its chord is cut only by the constraints of those few forces
 instead of a light cone down the packing.  A seam move is the one neighbour pair of a layer that the cut
-sums leave without a coordinate.  The packing says which moves exist (``sparse_moves``); this module says how
-many wheels a sampler uses by default (:func:`default_wheels`).  Layer: chains (reads the model's polytope,
-feeds the kernels' arrays).
+sums leave without a coordinate.  A layer wave moves every contact of one layer at once along one of the
+layer's longest waves, which the local moves relax only by diffusion.  The packing says which moves exist
+(``sparse_moves``); this module says how many a sampler uses by default (:func:`default_wheels`,
+:func:`default_layer_modes`).  Layer: chains (reads the model's polytope, feeds the kernels' arrays).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["default_wheels", "wheel_arrays"]
+__all__ = ["default_layer_modes", "default_wheels", "wheel_arrays"]
+
+# Every layer's longest waves chorded by default (mode_moves), where the packing has them in the cut sums: at
+# least LAYER_MODES, and one per GRAINS_PER_MODE grains of a layer. Measured:
+# studies/results/speed_hexagonal_layer_modes.md (2 best at L = 10 and 20, 4 better than 2 at L = 40).
+LAYER_MODES = 2
+GRAINS_PER_MODE = 20
 
 
 def default_wheels(packing) -> int:
@@ -27,19 +35,30 @@ def default_wheels(packing) -> int:
     return int(packing.layers) if has else 0
 
 
-def wheel_arrays(polytope, depth: int) -> dict:
-    """The packing's sparse moves for ``depth > 0`` (its seam moves, then the wheels of the top ``depth``
-    layers) and their rows of ``A``, as CSC arrays under the names of :class:`~mpiforce.kernels.Move`'s fields
-    (``v_ptr, v_idx, v_val`` for ``V``, shape (d, n); ``av_ptr, av_idx, av_val, av_neg_inv`` for ``A V``,
-    shape (m, n)); ``{}`` for ``depth = 0`` or a packing without such moves; ValueError for wheels on a
-    packing without them."""
+def default_layer_modes(packing) -> int:
+    """``sampler.layer_modes`` when a scene leaves it unset: ``max(LAYER_MODES, M // GRAINS_PER_MODE)`` waves
+    where the packing has wheel moves in the cut sums, else 0.
+
+    Under local moves alone (neighbour pairs, wheels) a wave of wavelength ``M / m`` along a layer relaxes by
+    diffusion, in a time growing as ``(M / m)^2``, so a wider layer needs more of its longest waves chorded.
+    """
+    has = getattr(packing, "has_wheel_moves", False) and getattr(packing, "basis", None) == "pairs"
+    return max(LAYER_MODES, int(packing.width) // GRAINS_PER_MODE) if has else 0
+
+
+def wheel_arrays(polytope, depth: int, modes: int = 0) -> dict:
+    """The packing's sparse moves (for ``depth > 0`` its seam moves and the wheels of the top ``depth`` layers,
+    then every layer's ``modes`` longest waves) and their rows of ``A``, as CSC arrays under the names of
+    :class:`~mpiforce.kernels.Move`'s fields (``v_ptr, v_idx, v_val`` for ``V``, shape (d, n); ``av_ptr,
+    av_idx, av_val, av_neg_inv`` for ``A V``, shape (m, n)); ``{}`` for ``depth = modes = 0`` or a packing
+    without such moves; ValueError for them on a packing without them."""
     import scipy.sparse as sp
-    if not depth:
+    if not depth and not modes:
         return {}
     make = getattr(polytope.packing, "sparse_moves", None)
     if make is None:
         raise ValueError("sampler.wheels applies to the hexagonal packing only")
-    V = sp.csc_array(make(depth))
+    V = sp.csc_array(make(depth, modes))
     if V.shape[1] == 0:
         return {}
     AV = sp.csc_array(polytope.A @ V)

@@ -286,17 +286,11 @@ class HexagonalPacking(LatticeMembers):
         from .hexagonal_periodic import wheel_moves
         return wheel_moves(self, depth)
 
-    def sparse_moves(self, wheels: int):
-        """The fixed moves a coordinate sweep ends with, as sparse directions in ``t``, shape (d, n): for
-        ``wheels > 0`` where :attr:`has_wheel_moves`, every layer's seam pair in the cut sums
-        (:func:`~mpiforce.model.hexagonal_periodic.seam_moves`), then the wheels with a corner in the top
-        ``wheels`` layers (:meth:`wheel_moves`); none for ``wheels = 0``; ``ValueError`` elsewhere."""
-        import scipy.sparse as sp
-        if not wheels:
-            return sp.csc_array((self.dim, 0))
-        from .hexagonal_periodic import seam_moves
-        wheel = self.wheel_moves(wheels)  # first: its ValueError is the one for a packing without them
-        return sp.hstack([seam_moves(self), wheel], format="csc")
+    def sparse_moves(self, wheels: int, modes: int = 0):
+        """The fixed moves a coordinate sweep ends with, sparse directions in ``t``, shape (d, n)
+        (:func:`~mpiforce.model.hexagonal_periodic.sparse_moves`)."""
+        from .hexagonal_periodic import sparse_moves
+        return sparse_moves(self, wheels, modes)
 
     def horizontal_fluctuation(self, polytope) -> tuple:
         """``h[i, j] - h[i, j-1]`` of every grain; between walls, ``right - left`` with a wall's force standing in

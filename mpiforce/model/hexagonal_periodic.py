@@ -193,6 +193,23 @@ def wheel_moves(self, depth: int) -> sp.csc_array:
     return _in_t(self, dh)
 
 
+def sparse_moves(self, wheels: int, modes: int = 0) -> sp.csc_array:
+    """The fixed moves a coordinate sweep ends with, as directions in ``t``, shape (d, n).
+
+    For ``wheels > 0``: every layer's seam pair in the cut sums (:func:`seam_moves`), then the wheels with a
+    corner in the top ``wheels`` layers (:func:`wheel_moves`); then, for ``modes > 0``, every layer's
+    ``modes`` longest waves (:func:`mode_moves`).  None (``n = 0``) for zeros; ``ValueError`` for a packing
+    without them.
+    """
+    parts = [sp.csc_array((self.dim, 0))]
+    if wheels:
+        wheel = wheel_moves(self, wheels)  # first: its ValueError is the one for a packing without them
+        parts += [seam_moves(self), wheel]
+    if modes:
+        parts.append(mode_moves(self, modes))
+    return sp.hstack(parts, format="csc")
+
+
 def seam_moves(self) -> sp.csc_array:
     """The seam pair's move of every layer, as directions in ``t``, shape (d, n).
 
@@ -213,6 +230,29 @@ def seam_moves(self) -> sp.csc_array:
     dh[np.arange(L), np.arange(L), M - 1] = 1.0
     dh[np.arange(L), np.arange(L), 0] = -1.0
     return _in_t(self, dh)
+
+
+def mode_moves(self, modes: int) -> sp.csc_array:
+    """The longest waves of every layer's contacts, as directions in ``t``, shape (d, n).
+
+    Mode ``m = 1 .. modes`` of layer ``i`` adds ``cos(2 pi m j / M)``, and another ``sin(2 pi m j / M)``, to
+    ``h[i, j]`` for every ``j``: the layer's sum holds (``h[i, M-1]`` absorbs the rounding), and the chord is
+    cut by the layer's forces and every force below it.  A neighbour pair or a wheel moves a contact by one
+    grain, so a wave of wavelength ``M / m`` along a layer relaxes by diffusion under those moves alone, in
+    about ``(M / (2 pi m))^2`` of their times; a chord along the wave moves it at once (the long-wavelength
+    moves of multigrid Monte Carlo, Goodman and Sokal 1989).  ``n = 2 L min(modes, (M - 1) // 2)``.
+    Periodic sides, one lateral sum per layer, pegs (``ValueError`` otherwise).
+    """
+    if not self.has_wheel_moves:
+        raise ValueError("layer modes are built for the hexagonal packing with periodic sides, one lateral sum "
+                         "per layer and pegs")
+    L, M = self.layers, self.width
+    K = max(0, min(int(modes), (M - 1) // 2))
+    phase = 2 * np.pi * np.outer(np.arange(1, K + 1), np.arange(M)) / M  # (K, M)
+    waves = np.concatenate([np.cos(phase), np.sin(phase)])  # (2K, M)
+    dh = np.zeros((L, 2 * K, L, M))
+    dh[np.arange(L), :, np.arange(L), :] = waves
+    return _in_t(self, dh.reshape(L * 2 * K, L, M))
 
 
 def _in_t(self, dh) -> sp.csc_array:

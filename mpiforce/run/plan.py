@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..chains import ChainSettings, sampler_class
-from ..chains.wheels import default_wheels
+from ..chains.wheels import default_layer_modes, default_wheels
 from ..errors import ParameterError, SceneError
 from ..model import MODEL_VERSION, PACKINGS, ForcePolytope, Load, Packing
 from ..scene import LATER_KEYS, PARAMETER_KEYS, Scene, read_scene
@@ -197,10 +197,12 @@ class RunPlan:
         """What a checkpoint or a finished output must match to belong to this run.
 
         Keys added later (:data:`~mpiforce.scene.LATER_KEYS`) are left out at the
-        values that mean the scene as it was before them.
+        values that mean the scene as it was before them, and so is a later sampler
+        option that the method does not have (the plan leaves it ``None``).
         """
         values = {k: v for k, v in self.scene.values.items()
-                  if not k.startswith("output.") and not (k in LATER_KEYS and v == LATER_KEYS[k])}
+                  if not k.startswith("output.") and not (k in LATER_KEYS and v == LATER_KEYS[k])
+                  and not (k in LATER_KEYS and k.startswith("sampler.") and v is None)}
         return {"format": CHECKPOINT_FORMAT, "model_version": MODEL_VERSION, "scene": values,
                 **self.packing.identity()}
 
@@ -276,12 +278,13 @@ def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
     if s["slow_directions"] is None:  # by packing, for a method that has them (the scene's text holds 0 otherwise)
         s["slow_directions"] = SLOW_DIRECTIONS.get(packing.kind, 0) if "slow_directions" in declared else 0
         scene = scene.with_values(**{"sampler.slow_directions": s["slow_directions"]})
-    if "wheels" in declared and s["wheels"] is None:  # by packing (the scene's text holds the number)
-        s["wheels"] = default_wheels(packing)
-        scene = scene.with_values(**{"sampler.wheels": s["wheels"]})
-    if s.get("wheels") and not getattr(packing, "has_wheel_moves", False):
-        raise SceneError(f"sampler.wheels = {s['wheels']} applies to the hexagonal packing with periodic sides, one "
-                         "lateral sum per layer and pegs only (set it to 0)")
+    for key, default in (("wheels", default_wheels), ("layer_modes", default_layer_modes)):
+        if key in declared and s[key] is None:  # by packing (the scene's text holds the number)
+            s[key] = default(packing)
+            scene = scene.with_values(**{f"sampler.{key}": s[key]})
+        if s.get(key) and not getattr(packing, "has_wheel_moves", False):
+            raise SceneError(f"sampler.{key} = {s[key]} applies to the hexagonal packing with periodic sides, one "
+                             "lateral sum per layer and pegs only (set it to 0)")
     depths = tuple(range(1, packing.layers + 1)) if s.get("layers") is None else tuple(s["layers"])
     sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
                           seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],
