@@ -100,11 +100,13 @@ def test_slow_directions_are_learned_and_used():
 
 
 class _BiasedCoordinate(samplers_mod.CoordinateHitAndRun):
-    """Negative control: never uses the top 3% of each chord (a one-sided safety margin)."""
+    """Negative control: never uses the top 3% of each chord (a one-sided safety margin), on every move: the
+    coordinate steps, the fixed directions and the packing's sparse moves (wheels, layer waves)."""
 
     def draw(self, state, n_sweeps):
         fair = super().draw(state, n_sweeps)
-        return fair._replace(uniforms=0.97 * fair.uniforms)
+        return fair._replace(uniforms=0.97 * fair.uniforms, chord_uniforms=0.97 * fair.chord_uniforms,
+                             sparse_uniforms=0.97 * fair.sparse_uniforms)
 
 
 @pytest.mark.parametrize("seed", [11, 12])
