@@ -27,10 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from mpiforce import hexagonal_packing
-from mpiforce.analysis.convergence import autocorrelation_times, rank_diagnostics
 from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainSettings
-from mpiforce.chains.chain import ChainRunner
+from mpiforce.harness import run_interleaved, slowest_w
 
 
 def main():
@@ -51,24 +50,13 @@ def main():
     P = {b: hexagonal_packing(L, overload=F, lateral=k, basis=b) for b in ("closing", "pairs")}
     rows = np.arange(P["pairs"].width, L * P["pairs"].width)
     rows = rows[varies(P["pairs"], rows)]
-    runners = []
-    for basis, wheels, modes in variants:
-        settings = ChainSettings("coordinate-hit-and-run", sweeps, burn_in, args.seed, trace_draws=4096,
-                                 start=args.start, wheels=wheels, layer_modes=modes)
-        runner = ChainRunner(P[basis], settings, 0, rows)
-        runner.warm_up()
-        runners.append((runner, settings))
-    chains = [[] for _ in variants]
-    cpu = np.zeros(len(variants))
-    for c in range(4):
-        for v, (runner, settings) in enumerate(runners):
-            chain = runner.new_chain(c)
-            runner.advance(chain, until=settings.burn_in)
-            t0 = time.process_time()
-            runner.advance(chain)
-            cpu[v] += time.process_time() - t0
-            assert chain.max_violation < 1e-9
-            chains[v].append(chain)
+    variants_settings = [(P[basis], ChainSettings("coordinate-hit-and-run", sweeps, burn_in, args.seed,
+                                                  trace_draws=4096, start=args.start, wheels=wheels,
+                                                  layer_modes=modes))
+                         for basis, wheels, modes in variants]
+    chains, cpu = run_interleaved(variants_settings, rows)
+    for runs in chains:
+        assert all(chain.max_violation < 1e-9 for chain in runs)
     tag = f"_{args.tag}" if args.tag else ""
     lines = [f"Command: `.venv/bin/python studies/hexagonal_wheels.py --layers {L} --sweeps {sweeps} "
              f"--variants {' '.join(args.variants)} --overload {F:g} --lateral {k:g} --seed {args.seed} "
@@ -82,14 +70,9 @@ def main():
              "| worst var_W x tau x CPU ms per sweep | worst R-hat | smallest bulk ESS |",
              "|---|---|---|---|---|---|---|"]
     for v, (basis, wheels, modes) in enumerate(variants):
-        traces = np.array([c.trace.used() for c in chains[v]])
-        taus, _ = autocorrelation_times(traces, chains[v][0].trace.thin)
-        var = traces.reshape(-1, traces.shape[2]).var(axis=0)
-        ms = 1e3 * cpu[v] / (4 * sweeps)
-        rank = rank_diagnostics(traces)
-        lines.append(f"| {basis}, {wheels}, {modes} | {ms:.4f} | {np.nanmax(taus):.0f} | {np.nanmax(var * taus):.3g} "
-                     f"| {np.nanmax(var * taus) * ms:.3g} | {np.nanmax(rank['rhat']):.3f} "
-                     f"| {np.nanmin(rank['ess_bulk']):.0f} |")
+        r = slowest_w(chains[v], cpu[v], sweeps)
+        lines.append(f"| {basis}, {wheels}, {modes} | {r['ms']:.4f} | {r['tau']:.0f} | {r['var_tau']:.3g} "
+                     f"| {r['var_tau'] * r['ms']:.3g} | {r['rhat']:.3f} | {r['ess']:.0f} |")
         print(lines[-1], flush=True)
     out = Path(__file__).parent / "results" / f"speed_hexagonal_wheels_L{L}{tag}.md"
     out.write_text(f"# The package's wheel moves, hexagonal L = {L}\n\n" + "\n".join(lines) + "\n")

@@ -23,10 +23,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from mpiforce import rectangular_packing
-from mpiforce.analysis.convergence import autocorrelation_times, rank_diagnostics
 from mpiforce.analysis.diagnostics import varies
 from mpiforce.chains import ChainSettings
-from mpiforce.chains.chain import ChainRunner
+from mpiforce.harness import run_interleaved, slowest_w
 from mpiforce.model.rectangular import RectangularPacking
 
 
@@ -54,22 +53,9 @@ def main():
     P = rectangular_packing(L, overload=3.0, mu=0.5)
     rows = np.arange(P.width, L * P.width)
     rows = rows[varies(P, rows)]
-    runners = []
-    for K in args.modes:
-        settings = ChainSettings("coordinate-hit-and-run", sweeps, args.burn_in, args.seed, trace_draws=4096,
-                                 slow_directions=8, layer_modes=K)
-        runner = ChainRunner(P, settings, 0, rows)
-        runner.warm_up()
-        runners.append((runner, settings))
-    chains, cpu = [[] for _ in args.modes], np.zeros(len(args.modes))
-    for c in range(4):
-        for v, (runner, settings) in enumerate(runners):
-            chain = runner.new_chain(c)
-            runner.advance(chain, until=settings.burn_in)
-            t0 = time.process_time()
-            runner.advance(chain)
-            cpu[v] += time.process_time() - t0
-            chains[v].append(chain)
+    chains, cpu = run_interleaved([(P, ChainSettings("coordinate-hit-and-run", sweeps, args.burn_in, args.seed,
+                                                     trace_draws=4096, slow_directions=8, layer_modes=K))
+                                   for K in args.modes], rows)
     lines = [f"Command: `.venv/bin/python studies/rectangular_layer_modes.py --layers {L} --sweeps {sweeps} "
              f"--burn-in {args.burn_in} --modes {' '.join(map(str, args.modes))} --seed {args.seed}`", "",
              f"Rectangular L = {L}, F = 3, mu = 0.5, the default free variable and 8 slow directions; 4 chains x "
@@ -79,13 +65,9 @@ def main():
              "| layer modes | CPU ms per sweep | tau slowest W (sweeps) | worst var_W x tau x CPU ms per sweep "
              "| worst R-hat | smallest bulk ESS |", "|---|---|---|---|---|---|"]
     for v, K in enumerate(args.modes):
-        traces = np.array([c.trace.used() for c in chains[v]])
-        taus, _ = autocorrelation_times(traces, chains[v][0].trace.thin)
-        var = traces.reshape(-1, traces.shape[2]).var(axis=0)
-        ms = 1e3 * cpu[v] / (4 * sweeps)
-        rank = rank_diagnostics(traces)
-        lines.append(f"| {K} | {ms:.4f} | {np.nanmax(taus):.0f} | {np.nanmax(var * taus) * ms:.3g} "
-                     f"| {np.nanmax(rank['rhat']):.3f} | {np.nanmin(rank['ess_bulk']):.0f} |")
+        r = slowest_w(chains[v], cpu[v], sweeps)
+        lines.append(f"| {K} | {r['ms']:.4f} | {r['tau']:.0f} | {r['var_tau'] * r['ms']:.3g} | {r['rhat']:.3f} "
+                     f"| {r['ess']:.0f} |")
         print(lines[-1], flush=True)
     out = Path(__file__).parent / "results" / f"speed_rectangular_layer_modes_L{L}.md"
     out.write_text(f"# Layer waves as moves in the rectangular packing, L = {L} (a dead end)\n\n"

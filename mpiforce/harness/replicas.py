@@ -79,6 +79,54 @@ def run_chains_timed(polytope, settings: ChainSettings, rows, n_chains: int, ens
     return chains, cpu
 
 
+def run_interleaved(variants, rows, n_chains: int = 4):
+    """Chains of several variants, interleaved chain by chain in this process, so that a load on the machine
+    falls on each alike; the clock runs over the recorded sweeps alone.
+
+    Parameters
+    ----------
+    variants : list of (ForcePolytope, ChainSettings)
+    rows : ndarray of int
+        The recorded ``W`` rows (the same for every variant).
+
+    Returns
+    -------
+    chains : list of list of Chain
+        ``n_chains`` chains per variant.
+    cpu : ndarray, shape (len(variants),)
+        CPU seconds of each variant's recorded sweeps.
+    """
+    runners = []
+    for polytope, settings in variants:
+        runner = ChainRunner(polytope, settings, 0, rows)
+        runner.warm_up()
+        runners.append((runner, settings))
+    chains: list[list] = [[] for _ in variants]
+    cpu = np.zeros(len(variants))
+    for c in range(n_chains):
+        for v, (runner, settings) in enumerate(runners):
+            chain = runner.new_chain(c)
+            runner.advance(chain, until=settings.burn_in)
+            t0 = time.process_time()
+            runner.advance(chain)
+            cpu[v] += time.process_time() - t0
+            chains[v].append(chain)
+    return chains, cpu
+
+
+def slowest_w(chains, cpu_seconds: float, sweeps: int) -> dict:
+    """What ``studies/hexagonal_wheels.py``'s tables report of one variant's chains: CPU ms per recorded sweep
+    (``ms``), tau of the slowest ``W`` (``tau``, Sokal's window on the pooled traces), the worst grain's
+    ``var_W x tau`` (``var_tau``), the worst rank-normalised R-hat (``rhat``) and smallest bulk ESS (``ess``)."""
+    traces = np.array([c.trace.used() for c in chains])
+    taus, _ = autocorrelation_times(traces, chains[0].trace.thin)
+    var = traces.reshape(-1, traces.shape[2]).var(axis=0)
+    rank = rank_diagnostics(traces)
+    return dict(ms=1e3 * cpu_seconds / (len(chains) * sweeps), tau=float(np.nanmax(taus)),
+                var_tau=float(np.nanmax(var * taus)), rhat=float(np.nanmax(rank["rhat"])),
+                ess=float(np.nanmin(rank["ess_bulk"])))
+
+
 def mixing_summary(chains, rows, cpu_seconds: float, width: int) -> dict:
     """The slowest recorded ``W`` of a set of chains, and what it costs.
 
