@@ -62,9 +62,9 @@ def test_friction_extremes(mu):
         assert np.all(dev <= K * G_err + 20 * mu)
 
 
-NEARLY_EMPTY = pytest.mark.xfail(strict=True, reason="F -> -p from dispersed starts: a slow mode, R-hat 1.10 "
-                                  "(closing) and 1.4-1.5 (pairs, the default's seam and wheel moves) after 20000 "
-                                  "sweeps (docs/starting-point.md, 'Not resolved'); strict, so a fix shows")
+NEARLY_EMPTY = pytest.mark.xfail(strict=True, reason="F -> -p from dispersed starts: a slow mode, R-hat "
+                                  "1.10 (closing) and 1.13 (pairs, the default's seam, wheel and layer-wave moves) "
+                                  "after 20000 sweeps (docs/starting-point.md, 'Not resolved'); strict, so a fix shows")
 
 
 @pytest.mark.parametrize("F,start,basis", [(100.0, "dispersed", None), (1000.0, "dispersed", None),
@@ -88,14 +88,14 @@ def test_overload_extremes(F, start, basis):
 @pytest.mark.parametrize("basis", ["pairs", "closing"])
 def test_nearly_empty_grain_is_flagged_from_dispersed_starts(basis):
     """The slow mode of F -> -p shows in R-hat from dispersed starts, in either basis (with the pairs' default
-    seam and wheel moves); from the common start ``t0`` the cut sums' chains without those moves agree with
+    seam, wheel and layer-wave moves); from the common start ``t0`` the cut sums' chains without those moves agree with
     each other and hide it (the negative control: R-hat near 1 while the mirror-symmetric G is 4 sigma
     asymmetric), which is why the dispersed start is the default."""
     P = hexagonal_packing(4, overload=-0.999, basis=basis)
     out, s, G, G_err = sample(P, start="dispersed")
-    assert np.nanmax(s.rhat) > 1.05  # seed 3: 1.10 (closing), 4.8 (pairs); check_common's limit is 1.05
+    assert np.nanmax(s.rhat) > 1.05  # seed 3: 1.10 (closing), 1.13 (pairs); check_common's limit is 1.05
     if basis == "pairs":
-        out, s, G, G_err = sample(P, start="interior", wheels=0)
+        out, s, G, G_err = sample(P, start="interior", wheels=0, layer_modes=0)
         assert np.nanmax(s.rhat) < 1.01
         with pytest.raises(AssertionError):
             check_common(P, out, s, G, G_err)
