@@ -19,7 +19,9 @@ The scenes are hexagonal ``L = 20``, ``F = 10`` with ``k`` in {0.5, 1, 2, 4,
 ``L = 20``, the overloads ``F`` in {1, 3, 10, 30} test the paper's claims
 that ``z*`` grows with ``F`` and that the response is linear at small ``F``.  Each runs through ``mpiforce run`` (4 chains x
 ``--sweeps``, a LOWER precision than the scene files' 8 x 200000), into
-``runs/paper/beyond/``; an existing run of the same precision is reused unless ``--rerun``.
+``runs/paper/beyond/``; an existing run of the same precision, or one extended from it with
+``mpiforce run ... --resume --set sampler.sweeps=MORE`` (the same chains and burn-in, more sweeps), is
+reused unless ``--rerun``.
 ``z*``, the peak at ``z = 15`` and the ``dx`` slope come from those runs with
 the definitions and chain bootstrap of ``studies/paper/figures.py``;
 ``delta`` and ``z_x`` from ``studies/paper/delta.py`` (its own chains,
@@ -60,14 +62,21 @@ def scenes():
 
 
 def same_precision(out, path, sweeps, chains):
-    """True if ``out`` exists and is a run of the scene at ``path`` with these sweeps and chains."""
+    """True if ``out`` exists and is a run of the scene at ``path`` with these chains and burn-in and at
+    least these sweeps (a run extended with ``--resume`` counts)."""
     if not out.exists():
         return False
     ran = Run(out).scene
     want = load_scene(path, [f"sampler.sweeps={sweeps}", f"sampler.burn_in={sweeps // 10}",
                              f"sampler.chains={chains}"]).scene
-    return all(ran.get(part) == {k: v for k, v in want.section(part).items() if v is not None}
-               for part in ("packing", "load", "sampler"))
+    wanted = {part: {k: v for k, v in want.section(part).items() if v is not None}
+              for part in ("packing", "load", "sampler")}
+    ran_sampler = dict(ran.get("sampler", {}))
+    if ran_sampler.get("sweeps", 0) < sweeps:
+        return False
+    ran_sampler["sweeps"] = sweeps
+    return ran.get("packing") == wanted["packing"] and ran.get("load") == wanted["load"] \
+        and ran_sampler == wanted["sampler"]
 
 
 def run(path, out, sweeps, chains):
