@@ -116,13 +116,15 @@ def main():
         table.append(dict(k=k, F=F, zstar=zstar, zstar_err=zstar_err, slope=slope, slope_err=slope_err,
                           centre=centre, centre_err=centre_err, line=at_line, line_err=at_line_err,
                           delta15=value[1, 14], delta15_err=err[1, 14], zx=zx, zx_err=zx_err,
-                          rhat=r.rhat, min_ess=r.min_ess))
+                          rhat=r.rhat, min_ess=r.min_ess, precision=r.precision,
+                          delta_rhat=m.convergence[0], delta_ess=m.convergence[1]))
         profiles_at_15.append((k, F, keys, gm))
         print(f"k = {k:g}, F = {F:g}: z* = {zstar:.3g}, z_x = {zx:.3g}, R-hat {r.rhat:.3f}", flush=True)
     lines = [f"# z* against the lateral stress k and the overload F (hexagonal L = 20; {args.chains} chains x "
-             f"{args.sweeps} sweeps per run, lower precision; delta from {args.chains} x {args.delta_sweeps})",
-             "", "| k | F | z* | G(0, 15) | G(7, 15), lattice line | width slope (clipped, z > L/2) | delta(15) on the line | z_x "
-             "| worst R-hat | min ESS |", "|---|---|---|---|---|---|---|---|---|---|"]
+             f"at least {args.sweeps} sweeps per run; delta from {args.chains} x {args.delta_sweeps})",
+             "", "| k | F | z* | G(0, 15) | G(7, 15), lattice line | width slope (clipped, z > L/2) "
+             "| delta(15) on the line | z_x | chains x sweeps | worst R-hat | min ESS | delta chains: R-hat / ESS |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def fmt(v, e, digits=3):
         return "not reached" if not np.isfinite(v) else f"{v:.{digits}g} +- {e:.2g}"
@@ -130,7 +132,8 @@ def main():
         lines.append(f"| {row['k']:g} | {row['F']:g} | {fmt(row['zstar'], row['zstar_err'])} | {fmt(row['centre'], row['centre_err'])}"
                      f" | {fmt(row['line'], row['line_err'])} | {fmt(row['slope'], row['slope_err'])}"
                      f" | {fmt(row['delta15'], row['delta15_err'])} | {fmt(row['zx'], row['zx_err'])}"
-                     f" | {row['rhat']:.3f} | {row['min_ess']:.0f} |")
+                     f" | {row['precision']} | {row['rhat']:.3f} | {row['min_ess']:.0f}"
+                     f" | {row['delta_rhat']:.3f} / {row['delta_ess']:.0f} |")
     lines += ["", f"Wall time of this script: {time.time() - t_start:.0f} s."]
     write_table(HERE / "lateral", lines)
     print("\n".join(lines))
