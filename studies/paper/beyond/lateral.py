@@ -69,14 +69,17 @@ def same_precision(out, path, sweeps, chains):
     ran = Run(out).scene
     want = load_scene(path, [f"sampler.sweeps={sweeps}", f"sampler.burn_in={sweeps // 10}",
                              f"sampler.chains={chains}"]).scene
-    wanted = {part: {k: v for k, v in want.section(part).items() if v is not None}
-              for part in ("packing", "load", "sampler")}
-    ran_sampler = dict(ran.get("sampler", {}))
-    if ran_sampler.get("sweeps", 0) < sweeps:
+    # A run file's scene leaves out the options it was written before (packing.floor, say): compare the
+    # options it records, and ask for every sampler option.
+    recorded = {part: dict(ran.get(part, {})) for part in ("packing", "load", "sampler")}
+    if recorded["sampler"].get("sweeps", 0) < sweeps:
         return False
-    ran_sampler["sweeps"] = sweeps
-    return ran.get("packing") == wanted["packing"] and ran.get("load") == wanted["load"] \
-        and ran_sampler == wanted["sampler"]
+    recorded["sampler"]["sweeps"] = sweeps
+    for part, options in recorded.items():
+        wanted = {k: v for k, v in want.section(part).items() if v is not None}
+        if any(wanted.get(k) != v for k, v in options.items()) or (part == "sampler" and options != wanted):
+            return False
+    return True
 
 
 def run(path, out, sweeps, chains):
