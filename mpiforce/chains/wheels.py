@@ -31,8 +31,7 @@ def default_wheels(packing) -> int:
     contacts alone; in the contacts the wheels did not pay (studies/results/speed_hexagonal_seam_wheels.md).
     So a scene in ``basis = "closing"`` samples as before the wheels.
     """
-    has = getattr(packing, "has_wheel_moves", False) and getattr(packing, "basis", None) == "pairs"
-    return int(packing.layers) if has else 0
+    return int(packing.layers) if _cut_sums_with_wheels(packing) else 0
 
 
 def default_layer_modes(packing) -> int:
@@ -42,8 +41,12 @@ def default_layer_modes(packing) -> int:
     Under local moves alone (neighbour pairs, wheels) a wave of wavelength ``M / m`` along a layer relaxes by
     diffusion, in a time growing as ``(M / m)^2``, so a wider layer needs more of its longest waves chorded.
     """
-    has = getattr(packing, "has_wheel_moves", False) and getattr(packing, "basis", None) == "pairs"
-    return max(LAYER_MODES, int(packing.width) // GRAINS_PER_MODE) if has else 0
+    return max(LAYER_MODES, int(packing.width) // GRAINS_PER_MODE) if _cut_sums_with_wheels(packing) else 0
+
+
+def _cut_sums_with_wheels(packing) -> bool:
+    """Where the defaults turn the sparse moves on: a packing with wheel moves, in the cut sums."""
+    return bool(getattr(packing, "has_wheel_moves", False)) and getattr(packing, "basis", None) == "pairs"
 
 
 def wheel_arrays(polytope, depth: int, modes: int = 0) -> dict:
