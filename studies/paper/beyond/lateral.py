@@ -66,20 +66,17 @@ def same_precision(out, path, sweeps, chains):
     least these sweeps (a run extended with ``--resume`` counts)."""
     if not out.exists():
         return False
-    ran = Run(out).scene
+    run = Run(out)
+    if run.recorded_sweeps < sweeps:  # the sweeps its chains did, not the scene's: a killed run is not reused
+        return False
     want = load_scene(path, [f"sampler.sweeps={sweeps}", f"sampler.burn_in={sweeps // 10}",
                              f"sampler.chains={chains}"]).scene
-    # A run file's scene leaves out the options it was written before (packing.floor, say): compare the
-    # options it records, and ask for every sampler option.
-    recorded = {part: dict(ran.get(part, {})) for part in ("packing", "load", "sampler")}
-    if recorded["sampler"].get("sweeps", 0) < sweeps:
-        return False
-    recorded["sampler"]["sweeps"] = sweeps
-    for part, options in recorded.items():
-        wanted = {k: v for k, v in want.section(part).items() if v is not None}
-        if any(wanted.get(k) != v for k, v in options.items()) or (part == "sampler" and options != wanted):
-            return False
-    return True
+    wanted = {part: {k: v for k, v in want.section(part).items() if v is not None}
+              for part in ("packing", "load", "sampler")}
+    sampler = dict(run.scene.get("sampler", {}), sweeps=sweeps)
+    # A run file's scene leaves out the options it predates (packing.floor, say): compare those it records.
+    return sampler == wanted["sampler"] and all(
+        wanted[part].get(k) == v for part in ("packing", "load") for k, v in run.scene.get(part, {}).items())
 
 
 def run(path, out, sweeps, chains):
