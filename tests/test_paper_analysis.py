@@ -95,3 +95,41 @@ def test_measure_records_the_mean_horizontal_force_and_its_sum_rule(write_scene,
     rect = load_scene(write_scene("r.toml", packing={"kind": "rectangular", "mu": 0.5},
                                   sampler={"chains": 2, "sweeps": 50}))
     assert measure(rect, 2, 50, 3, np.random.default_rng(3)).mean_h is None
+
+
+def test_checkpointed_chains_shared_by_two_processes_are_the_uninterrupted_ones(write_scene, tmp_path, monkeypatch):
+    """Chains split between two callers and resumed from a mid-run checkpoint give the one-call stats bit for bit."""
+    from mpiforce.errors import SceneError
+    from mpiforce.harness import fluctuations
+    from mpiforce.run import load_scene
+    plan = load_scene(write_scene(packing={"kind": "rectangular", "mu": 0.5}, sampler={"chains": 2, "sweeps": 300}))
+    _, whole, _ = fluctuations.scene_chains(plan, 3, 300)
+    box = tmp_path / "ck"
+    with pytest.raises(fluctuations.ChainsPending):                  # chain 2 is another process's, not yet run
+        fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=range(0, 2))
+    # Chain 2 checkpoints after every block, and is killed at 100 of its 330 sweeps ...
+    monkeypatch.setattr(fluctuations, "CHECKPOINT_EVERY", 0.0)
+
+    class Killed(Exception):
+        pass
+
+    def kill(chain, done, total):
+        if done >= 100:
+            raise Killed
+    with pytest.raises(Killed):
+        fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=[2], progress=kill)
+    saved = fluctuations.Chain.from_arrays(dict(np.load(box / "loaded" / "chain-2.npz"))).done
+    assert 0 < saved < 100      # the block before the kill
+    # ... and is resumed from there; chains 0 and 1 are read, not rerun.
+    before = (box / "loaded" / "chain-0.npz").stat().st_mtime_ns
+    seen = []
+    _, shared, _ = fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=[2],
+                                             progress=lambda chain, done, total: seen.append(done))
+    assert seen[0] > saved                                          # it went on from the checkpoint
+    assert (box / "loaded" / "chain-0.npz").stat().st_mtime_ns == before
+    for a, b in zip(whole, shared, strict=True):
+        assert a[0] == b[0]
+        np.testing.assert_array_equal(a[1], b[1])
+        np.testing.assert_array_equal(a[2], b[2])
+    with pytest.raises(SceneError, match="checkpoints of other chains"):
+        fluctuations.scene_chains(plan, 3, 400, checkpoints=box)

@@ -34,7 +34,10 @@ a chain-level bootstrap of the per-chain Welford sums.
 from __future__ import annotations
 
 import dataclasses
+import json
+import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -42,13 +45,16 @@ import scipy.sparse as sp
 from ..analysis.convergence import trace_diagnostics
 from ..analysis.diagnostics import summarize_chains
 from ..analysis.profile import centre, crossing, first_sign_change, lattice_line
-from ..chains import merge_many, run_chains
+from ..chains import Chain, ChainRunner, merge_many
 from ..errors import SceneError
 from ..model import ForcePolytope, horizontal_fluctuation
+from ..store.files import write_replacing
 
 # Spawn key of these chains, apart from the loaded (0) and reference (1) chains of ``mpiforce run``;
 # the reference chains of a walled scene use ANALYSIS_STREAM + 1.
 ANALYSIS_STREAM = 2
+# Seconds of sampling between two checkpoints of a chain.
+CHECKPOINT_EVERY = 300.0
 # Reading of delta -> the threshold of excess / delta (standard deviation) that it means.
 DELTA_READINGS = {"std": 1.0, "range": 2.0 * np.sqrt(3.0)}
 
@@ -60,7 +66,12 @@ def horizontal_forces(P):
     return P.packing.horizontal_forces(P)
 
 
-def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progress=None):
+class ChainsPending(Exception):
+    """Raised by :func:`scene_chains` when chains that another process runs have not yet finished in ``checkpoints``."""
+
+
+def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progress=None, checkpoints=None,
+                 mine=None):
     """The polytope, per-chain ``(n, mean, m2)`` of ``[W, fluctuation, h]`` of every grain, and the chains'
     convergence ``(worst R-hat, smallest bulk ESS)`` over ``W`` and the fluctuation of every grain that varies
     (R-hat: the larger of split R-hat over batch halves and arviz's rank-normalised one; bulk ESS from the
@@ -71,6 +82,14 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     without a grain (walls) are NaN; ``h`` (:func:`horizontal_forces`) only
     where the packing has it.  ``progress``, if given, is called after every
     block of sweeps with ``(chain id, sweeps done, sweeps in all)`` of the chain.
+
+    ``checkpoints``: a directory where every chain is saved as it runs (every
+    :data:`CHECKPOINT_EVERY` seconds and at its end) and resumed from, bit for
+    bit, by a later call with the same scene, ``chains`` and ``sweeps`` (a
+    directory of another raises :class:`~mpiforce.errors.SceneError`).
+    ``mine``: the chain ids this process runs (default all); the others are
+    read from ``checkpoints`` once finished, and :class:`ChainsPending` is
+    raised while any is not, so that processes can share the chains.
     """
     P = plan.polytope(reference=reference)
     h = horizontal_forces(P)
@@ -84,7 +103,9 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     rows = np.flatnonzero(np.isfinite(both.w0))
     total = settings.sweeps + settings.burn_in
     report = None if progress is None else (lambda chain: progress(chain.index, chain.done, total))
-    done = run_chains(both, settings, range(chains), ANALYSIS_STREAM + int(reference), rows, progress=report)
+    done = _run(ChainRunner(both, settings, ANALYSIS_STREAM + int(reference), rows), chains, report,
+                None if checkpoints is None else _checkpoint_dir(checkpoints, plan, chains, sweeps, reference),
+                range(chains) if mine is None else mine)
     summary, traces = summarize_chains(done), trace_diagnostics(done, len(rows))
     ours = rows < 2 * P.layers * P.width  # W and the fluctuation, not h
     with warnings.catch_warnings():
@@ -98,6 +119,58 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
         full_mean[rows], full_m2[rows] = mean, m2
         stats.append((n, full_mean, full_m2))
     return P, stats, convergence
+
+
+def _checkpoint_dir(root, plan, chains: int, sweeps: int, reference: bool) -> Path:
+    """``root``'s folder for these chains, made if new; refuses one written for another scene or length."""
+    folder = Path(root) / ("reference" if reference else "loaded")
+    folder.mkdir(parents=True, exist_ok=True)
+    key = json.dumps({"identity": plan.identity(), "chains": chains, "sweeps": sweeps}, sort_keys=True, default=str)
+    marker = folder / "chains.json"
+    if not marker.exists():
+        write_replacing(marker, lambda fh: fh.write(key.encode()))
+    elif marker.read_text() != key:
+        raise SceneError(f"{folder}: checkpoints of other chains (another scene, --chains or --sweeps); "
+                         "use another directory")
+    return folder
+
+
+def _run(runner, chains: int, report, folder, mine) -> list:
+    """Chains ``0 .. chains - 1``: those in ``mine`` run here (resumed from ``folder`` if saved), the rest read."""
+    total = runner.total()
+
+    def save(chain):
+        write_replacing(folder / f"chain-{chain.index}.npz", lambda fh: np.savez(fh, **chain.to_arrays()))
+
+    def load(c):
+        if folder is None or not (folder / f"chain-{c}.npz").exists():
+            return None
+        path = folder / f"chain-{c}.npz"
+        with np.load(path) as arrays:
+            return Chain.from_arrays(dict(arrays))
+
+    done = {}
+    for c in mine:
+        chain = load(c) or runner.new_chain(c)
+        last = [time.monotonic()]
+
+        def on_block(ch, last=last):
+            if report is not None:
+                report(ch)
+            if folder is not None and time.monotonic() - last[0] >= CHECKPOINT_EVERY:
+                save(ch)
+                last[0] = time.monotonic()
+
+        runner.advance(chain, on_block=on_block)
+        if folder is not None:
+            save(chain)
+        done[c] = chain
+    for c in sorted(set(range(chains)) - set(done)):
+        chain = load(c)
+        if chain is None or chain.done < total:
+            raise ChainsPending(f"chain {c} of {chains} is not finished in {folder}")
+        done[c] = chain
+    return [done[c] for c in range(chains)]
 
 
 def pooled(stats):
@@ -177,14 +250,16 @@ def _spread(samples):
     return float(np.std(samples[finite])) if finite.sum() > 1 else float("nan")
 
 
-def measure(plan, chains: int, sweeps: int, n_boot: int, rng, progress=None) -> Fluctuations:
+def measure(plan, chains: int, sweeps: int, n_boot: int, rng, progress=None, checkpoints=None,
+            mine=None) -> Fluctuations:
     """Run the chains of a scene (and, without an exact baseline, of its reference) and bootstrap its profiles.
 
-    ``progress``: as for :func:`scene_chains`."""
-    P, stats, convergence = scene_chains(plan, chains, sweeps, progress=progress)
+    ``progress``, ``checkpoints``, ``mine``: as for :func:`scene_chains`."""
+    P, stats, convergence = scene_chains(plan, chains, sweeps, progress=progress, checkpoints=checkpoints, mine=mine)
     background = P.exact_baseline()
     if background is None:
-        R, ref_stats, _ = scene_chains(plan, chains, sweeps, reference=True, progress=progress)
+        R, ref_stats, _ = scene_chains(plan, chains, sweeps, reference=True, progress=progress,
+                                       checkpoints=checkpoints, mine=mine)
         _, ref_mean, _ = merge_many(np.array([s[0] for s in ref_stats]), np.array([s[1] for s in ref_stats]),
                                     np.array([s[2] for s in ref_stats]))
         background = ref_mean[:P.layers * P.width].reshape(P.layers, P.width)

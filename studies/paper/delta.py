@@ -2,6 +2,13 @@
 
 Usage: .venv/bin/python studies/paper/delta.py SCENE.toml [SCENE.toml ...]
        [--chains 4] [--sweeps 20000] [--bootstrap 200] [--out studies/paper/figures] [--name delta]
+       [--checkpoints DIR [--chain-ids FIRST-LAST]]
+
+``--checkpoints DIR`` saves every chain as it runs (every 5 minutes) and
+resumes it from there when the same command runs again, bit for bit.  With
+``--chain-ids 0-3`` a process runs only those chains, so that two processes
+(one a core) share a scene's chains in one ``DIR``; the one that finishes
+last, or the same command run again without ``--chain-ids``, writes the tables.
 
 ``delta`` is "the typical size of fluctuations in the horizontal forces on
 the grains" (Ostojic and Panja 2006, discussion); its definition, ``z_x``
@@ -24,7 +31,7 @@ import numpy as np
 
 from mpiforce import load_scene
 from mpiforce.harness import pyplot, save_figure, write_table
-from mpiforce.harness.fluctuations import DELTA_READINGS, measure
+from mpiforce.harness.fluctuations import DELTA_READINGS, ChainsPending, measure
 
 
 class Progress:
@@ -49,7 +56,20 @@ def main():
     ap.add_argument("--bootstrap", type=int, default=200)
     ap.add_argument("--out", default=str(Path(__file__).parent / "figures"))
     ap.add_argument("--name", default="delta")
+    ap.add_argument("--checkpoints", help="directory: save every chain as it runs, resume from it")
+    ap.add_argument("--chain-ids", help="FIRST-LAST: run only these chains (needs --checkpoints)")
     args = ap.parse_args()
+    mine = None
+    if args.chain_ids is not None:
+        if args.checkpoints is None:
+            ap.error("--chain-ids needs --checkpoints (the other chains are read from there)")
+        try:
+            first, last = (int(v) for v in args.chain_ids.split("-"))
+        except ValueError:
+            ap.error(f"--chain-ids {args.chain_ids!r}: expected FIRST-LAST, e.g. 0-3")
+        if not 0 <= first <= last < args.chains:
+            ap.error(f"--chain-ids {args.chain_ids}: chains are 0-{args.chains - 1}")
+        mine = range(first, last + 1)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(2006)
@@ -64,8 +84,14 @@ def main():
     cpu = 0.0
     for path in args.scenes:
         t0 = time.process_time()
-        m = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng,
-                    progress=Progress(Path(path).stem, args.chains))
+        checkpoints = None if args.checkpoints is None else Path(args.checkpoints) / Path(path).stem
+        try:
+            m = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng,
+                        progress=Progress(Path(path).stem, args.chains), checkpoints=checkpoints, mine=mine)
+        except ChainsPending as exc:
+            print(f"delta.py: this process's chains are done; {exc}: run the same command again when it is",
+                  file=sys.stderr)
+            return
         P, value, err, zx, zx_err = m.polytope, m.value, m.err, m.z_x, m.z_x_err
         cpu += time.process_time() - t0
         name = Path(path).stem
