@@ -126,6 +126,29 @@ def test_split_kernel_makes_the_same_moves_as_the_plain_one():
         assert np.all(col[:cut] > 0) and np.all(col[cut:] < 0)
 
 
+@pytest.mark.parametrize("build", [lambda: rectangular_packing(6, mu=0.5, overload=3.0),
+                                   lambda: hexagonal_packing(6, overload=10.0)])
+def test_compiled_split_kernel_is_bit_for_bit_its_source_run_by_the_interpreter(build):
+    """The compiled kernel (its move written out for speed, studies/bench_chord_reduction.py) and its own source
+    run step by step in Python take the same steps exactly, reflections and degenerate chords included."""
+    from mpiforce.chains.samplers import CoordinateHitAndRun
+    from mpiforce.kernels.coordinate import coordinate_hit_and_run_split
+    P = build()
+    s = CoordinateHitAndRun(P)
+    rng = np.random.default_rng(5)
+    coords, u = np.tile(np.arange(P.dim), 20), rng.random(20 * P.dim)
+    runs = []
+    for kernel in (coordinate_hit_and_run_split, coordinate_hit_and_run_split.py_func):
+        t = P.t0.copy()
+        slack = P.slack(t)
+        degenerate = kernel(t, slack, s.indptr, s.split, s.c_indices, s.c_data, s.neg_inv, coords, u, 0.95)
+        runs.append((t, slack, degenerate))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][2] == runs[1][2]
+    assert not np.array_equal(runs[0][0], P.t0)
+
+
 def test_overrelaxed_step_reflects_through_the_chord_midpoint_and_is_its_own_inverse():
     A, b = box()
     t = np.array([0.3, 0.5])

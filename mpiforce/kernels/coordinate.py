@@ -119,5 +119,13 @@ def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv
         for p in range(split[k], indptr[k + 1]):
             v = slack[indices[p]] * neg_inv[p]
             hi = min(hi, v)
-        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s], q)
+        # _move, written out: LLVM compiles this loop about 1.2x faster than with the call inlined
+        # (studies/results/bench_chord_reduction.md); the moves are the same, bit for bit.
+        if not hi > lo:
+            degenerate += 1
+            continue
+        lam = chord_step(lo, hi, uniforms[s], q)
+        t[k] += lam
+        for p in range(indptr[k], indptr[k + 1]):
+            slack[indices[p]] += lam * data[p]
     return degenerate
