@@ -1,7 +1,7 @@
 """Beyond the paper: how the crossover depends on the lateral stress ``k``.
 
 Usage: .venv/bin/python studies/paper/beyond/lateral.py [--sweeps 100000] [--chains 4]
-       [--delta-sweeps 20000] [--bootstrap 200] [--rerun]
+       [--delta-sweeps 20000|run] [--bootstrap 200] [--rerun] [--checkpoints DIR [--chain-ids FIRST-LAST]]
 
 The question.  The paper says the overload leaves the lattice lines where
 ``W ~ delta``, the size of the horizontal-force fluctuations, and that
@@ -25,7 +25,12 @@ reused unless ``--rerun``.
 ``z*``, the peak at ``z = 15`` and the ``dx`` slope come from those runs with
 the definitions and chain bootstrap of ``studies/paper/figures.py``;
 ``delta`` and ``z_x`` from ``studies/paper/delta.py`` (its own chains,
-on random streams independent of the runs').
+on random streams independent of the runs').  ``--delta-sweeps run`` gives each
+scene's delta chains as many sweeps as its run's chains did.  ``--checkpoints DIR``
+saves the delta chains as they run and resumes them; with ``--chain-ids 0-1``
+a process runs only those delta chains of every scene, so that two
+processes share them (as ``delta.py``); the last to finish, or the same
+command again without ``--chain-ids``, writes the tables.
 
 Writes ``studies/paper/beyond/lateral.{md,png,pdf}``.
 """
@@ -45,7 +50,7 @@ from mpiforce import load_scene
 from mpiforce.analysis.profile import crossover, dx_slope, mirror
 from mpiforce.harness import RunFile as Run
 from mpiforce.harness import pyplot, save_figure, write_table
-from mpiforce.harness.fluctuations import measure
+from mpiforce.harness.fluctuations import ChainsPending, measure
 
 HERE = Path(__file__).resolve().parent
 PAPER = HERE.parent
@@ -91,10 +96,22 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sweeps", type=int, default=100000)
     ap.add_argument("--chains", type=int, default=4)
-    ap.add_argument("--delta-sweeps", type=int, default=20000)
+    ap.add_argument("--delta-sweeps", default="20000", help="sweeps of the delta chains, or 'run': the run's own")
     ap.add_argument("--bootstrap", type=int, default=200)
     ap.add_argument("--rerun", action="store_true")
+    ap.add_argument("--checkpoints", help="directory: save the delta chains as they run, resume from it")
+    ap.add_argument("--chain-ids", help="FIRST-LAST: run only these delta chains (needs --checkpoints)")
     args = ap.parse_args()
+    if args.delta_sweeps != "run" and not args.delta_sweeps.isdigit():
+        ap.error(f"--delta-sweeps {args.delta_sweeps!r}: a number of sweeps, or 'run'")
+    mine = None
+    if args.chain_ids is not None:
+        first, _, last = args.chain_ids.partition("-")
+        if args.checkpoints is None or not (first.isdigit() and last.isdigit()) \
+                or not 0 <= int(first) <= int(last) < args.chains:
+            ap.error(f"--chain-ids {args.chain_ids!r}: FIRST-LAST within 0-{args.chains - 1}, with --checkpoints")
+        mine = range(int(first), int(last) + 1)
+    pending = []
     rng = np.random.default_rng(2006)
     runs_dir = ROOT / "runs" / "paper" / "beyond"
     runs_dir.mkdir(parents=True, exist_ok=True)
@@ -111,19 +128,32 @@ def main():
         centre, centre_err = r.bootstrap(lambda G: mirror(G, r.x, 14)[1][0], args.bootstrap, rng)
         line = int(np.argmin(np.abs(keys - 7.0)))
         at_line, at_line_err = r.bootstrap(lambda G: mirror(G, r.x, 14)[1][line], args.bootstrap, rng)
-        m = measure(load_scene(path), args.chains, args.delta_sweeps, args.bootstrap, rng)
+        delta_sweeps = r.recorded_sweeps if args.delta_sweeps == "run" else int(args.delta_sweeps)
+        try:
+            m = measure(load_scene(path), args.chains, delta_sweeps, args.bootstrap, rng, mine=mine,
+                        checkpoints=None if args.checkpoints is None else Path(args.checkpoints) / path.stem)
+        except ChainsPending as exc:
+            pending.append(f"{path.stem}: {exc}")
+            continue
         value, err, zx, zx_err = m.value, m.err, m.z_x, m.z_x_err
         table.append(dict(k=k, F=F, zstar=zstar, zstar_err=zstar_err, slope=slope, slope_err=slope_err,
                           centre=centre, centre_err=centre_err, line=at_line, line_err=at_line_err,
                           delta15=value[1, 14], delta15_err=err[1, 14], zx=zx, zx_err=zx_err,
                           rhat=r.rhat, min_ess=r.min_ess, precision=r.precision,
-                          delta_rhat=m.convergence[0], delta_ess=m.convergence[1]))
+                          delta_rhat=m.convergence[0], delta_ess=m.convergence[1], delta_sweeps=delta_sweeps))
         profiles_at_15.append((k, F, keys, gm))
         print(f"k = {k:g}, F = {F:g}: z* = {zstar:.3g}, z_x = {zx:.3g}, R-hat {r.rhat:.3f}", flush=True)
+    if pending:
+        print("lateral.py: this process's delta chains are done; not yet the others:\n  " + "\n  ".join(pending)
+              + "\nrun the same command again when they are", file=sys.stderr)
+        return
+    delta_text = (f"delta from {args.chains} chains x each run's own sweeps" if args.delta_sweeps == "run"
+                  else f"delta from {args.chains} x {args.delta_sweeps}")
     lines = [f"# z* against the lateral stress k and the overload F (hexagonal L = 20; {args.chains} chains x "
-             f"at least {args.sweeps} sweeps per run; delta from {args.chains} x {args.delta_sweeps})",
+             f"at least {args.sweeps} sweeps per run; {delta_text})",
              "", "| k | F | z* | G(0, 15) | G(7, 15), lattice line | width slope (clipped, z > L/2) "
-             "| delta(15) on the line | z_x | chains x sweeps | worst R-hat | min ESS | delta chains: R-hat / ESS |",
+             "| delta(15) on the line | z_x | chains x sweeps | worst R-hat | min ESS "
+             "| delta chains: sweeps, R-hat / ESS |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def fmt(v, e, digits=3):
@@ -133,7 +163,7 @@ def main():
                      f" | {fmt(row['line'], row['line_err'])} | {fmt(row['slope'], row['slope_err'])}"
                      f" | {fmt(row['delta15'], row['delta15_err'])} | {fmt(row['zx'], row['zx_err'])}"
                      f" | {row['precision']} | {row['rhat']:.3f} | {row['min_ess']:.0f}"
-                     f" | {row['delta_rhat']:.3f} / {row['delta_ess']:.0f} |")
+                     f" | {row['delta_sweeps']}, {row['delta_rhat']:.3f} / {row['delta_ess']:.0f} |")
     lines += ["", f"Wall time of this script: {time.time() - t_start:.0f} s."]
     write_table(HERE / "lateral", lines)
     print("\n".join(lines))
