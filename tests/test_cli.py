@@ -286,6 +286,28 @@ def test_a_refused_resume_prints_the_command_that_resumes(tmp_path, comm, capsys
     assert read_result(out).loaded.chains.sweeps_done.tolist() == [3050, 3050]
 
 
+def test_a_refused_resume_that_also_extends_keeps_the_extension_in_its_command(tmp_path, comm, capsys, scene_file):
+    """Resumed with more sampler.sweeps and another seed: the command sets back the seed only, and extends."""
+    import shlex
+
+    from mpiforce.cli import cmd_run, _parser
+    scene, out = scene_file(sampler={"checkpoint_every": 50})
+    args = _parser().parse_args(["run", str(scene), "-o", str(out), "--set", "sampler.seed=9"])
+    calls = iter(range(10 ** 6))
+    assert cmd_run(args, comm, should_stop=lambda: next(calls) >= 20) == 3
+    capsys.readouterr()
+    assert run(["run", str(scene), "-o", str(out), "--resume", "--set", "sampler.sweeps=800"], comm) == 2
+    err = last_lines(capsys)
+    assert len(err) == 1
+    assert "sampler.sweeps = 400 there, 800 here" in err[0] and "(sampler.sweeps = 800 then extends it)" in err[0]
+    assert "not an extension" not in err[0], err[0]
+    command = err[0].split("to resume it: ", 1)[1].split(" (sampler.sweeps", 1)[0]
+    argv = shlex.split(command)
+    assert "sampler.seed=9" in argv and "sampler.sweeps=400" not in argv and "sampler.sweeps=800" in argv, argv
+    assert run(argv[1:], comm) == 0
+    assert read_result(out).loaded.chains.sweeps_done.tolist() == [850, 850]
+
+
 def test_a_checkpoint_from_before_a_later_key_resumes_with_that_keys_earlier_value(tmp_path, comm, capsys, scene_file):
     """A run that did not record sampler.start (it started at t0) is refused under today's default with the
     command that resumes it: ``--set sampler.start="interior"``, not "unset" (which no scene can say)."""

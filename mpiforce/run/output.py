@@ -56,11 +56,17 @@ def mismatch_message(what: str, differ: dict, resume_command=None, verb="resume 
     from ..scene import LATER_KEYS
     differ = {k: (LATER_KEYS[k] if old is None and k in LATER_KEYS else old, new) for k, (old, new) in differ.items()}
     listed = ", ".join(f"{k} = {_value(old)} there, {_value(new)} here" for k, (old, new) in differ.items())
+    # Changes that alone would extend the run (more sweeps) are kept: only the others are set back.
+    extending = {k: v for k, v in differ.items() if k in EXTENDING}
+    kept = extending if extending and len(extending) < len(differ) and extension_refused(extending) is None else {}
+    restore = {k: v for k, v in differ.items() if k not in kept}
     if resume_command is not None:
-        how = resume_command(differ)
+        how = resume_command(restore)
     else:
-        how = "set " + ", ".join(f"{k} = {_value(old)}" for k, (old, _) in differ.items()) + " and --resume"
-    why = extension_refused(differ) if set(differ) & set(EXTENDING) else None
+        how = "set " + ", ".join(f"{k} = {_value(old)}" for k, (old, _) in restore.items()) + " and --resume"
+    if kept:
+        how += " (" + ", ".join(f"{k} = {_value(new)}" for k, (_, new) in kept.items()) + " then extends it)"
+    why = extension_refused(differ) if set(differ) & set(EXTENDING) and not kept else None
     note = (f" (not an extension: {why}; only a larger sampler.sweeps, a smaller sampler.target_G_err or a larger "
             "sampler.max_sweeps continue the same chains)") if why else ""
     return (f"{what} belongs to another scene: it differs in {listed}{note}; to {verb}: {how}; "
