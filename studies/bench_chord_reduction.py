@@ -6,7 +6,7 @@ The package's split coordinate kernel
 (:func:`mpiforce.kernels.coordinate.coordinate_hit_and_run_split`) used to
 end each step with a call of the inlined helper ``_move``; it now writes that
 move out in its own loop (the same operations in the same order).  Here
-the former source (below, verbatim but for its name), the current one, and
+the former source (rebuilt from the current one by putting the call back), the current one, and
 the current one compiled with ``fastmath={"nnan"}`` (which lets the
 compiler vectorise the chord's max/min reductions) run the same sweeps of
 the chains' default ``q`` from the same point, alternating in rounds of 50
@@ -17,6 +17,8 @@ on these times.
 """
 
 import argparse
+import inspect
+import textwrap
 import time
 from pathlib import Path
 
@@ -26,28 +28,27 @@ from numba import njit
 from mpiforce import hexagonal_packing, rectangular_packing
 from mpiforce.chains import ChainSettings, make_sampler
 from mpiforce.harness import markdown_table, write_table
-from mpiforce.kernels.coordinate import _move, coordinate_hit_and_run_split
+from mpiforce.kernels import coordinate
+from mpiforce.kernels.coordinate import coordinate_hit_and_run_split
 
 
-@njit(nogil=True)
-def former(t, slack, indptr, split, indices, data, neg_inv, coords, uniforms, q=0.0):
-    """The kernel before this change: the step ends in ``_move``."""
-    degenerate = 0
-    for s in range(coords.shape[0]):
-        k = coords[s]
-        lo = -np.inf
-        hi = np.inf
-        for p in range(indptr[k], split[k]):
-            v = slack[indices[p]] * neg_inv[p]
-            lo = max(lo, v)
-        for p in range(split[k], indptr[k + 1]):
-            v = slack[indices[p]] * neg_inv[p]
-            hi = min(hi, v)
-        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s], q)
-    return degenerate
+MARK, END = "        # _move, written out", "    return degenerate"
 
 
-KERNELS = {"former (_move)": former, "current": coordinate_hit_and_run_split,
+def former_kernel():
+    """The kernel before this change, rebuilt from today's source: its step ends in a call of ``_move``."""
+    src = textwrap.dedent(inspect.getsource(coordinate.coordinate_hit_and_run_split.py_func))
+    if MARK not in src or END not in src:
+        raise SystemExit("coordinate_hit_and_run_split no longer has the written-out move this benchmark undoes")
+    call = "        degenerate += _move(t, slack, indptr, indices, data, k, lo, hi, uniforms[s], q)\n"
+    src = src[:src.index(MARK)] + call + src[src.index(END):]
+    src = src[src.index("def "):]  # without the decorator
+    namespace = dict(vars(coordinate))
+    exec(src, namespace)
+    return njit(nogil=True)(namespace["coordinate_hit_and_run_split"])
+
+
+KERNELS = {"former (_move)": former_kernel(), "current": coordinate_hit_and_run_split,
            "current, nnan": njit(nogil=True, fastmath={"nnan"})(coordinate_hit_and_run_split.py_func)}
 
 

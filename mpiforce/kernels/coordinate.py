@@ -119,7 +119,7 @@ def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv
         for p in range(split[k], indptr[k + 1]):
             v = slack[indices[p]] * neg_inv[p]
             hi = min(hi, v)
-        # _move, written out: LLVM compiles this loop about 1.2x faster than with the call inlined
+        # _move, written out: LLVM compiles this loop up to 1.35x faster than with the call inlined
         # (studies/results/bench_chord_reduction.md); the moves are the same, bit for bit.
         if not hi > lo:
             degenerate += 1
