@@ -153,8 +153,8 @@ def main():
              "per sweep, relative to the first row (lower is better); tau about 10-20% error.", "",
              *markdown_table(["variant", "CPU ms per sweep", "tau slowest W (sweeps)", "worst var_W x tau",
                               "cost / first row's", "smallest bulk ESS"], out)]
-    write_table(Path(__file__).parent / "results" / f"speed_rectangular_levers_L{L}{'_' + args.tag if args.tag else ''}",
-                lines)
+    tag = f"_{args.tag}" if args.tag else ""
+    write_table(Path(__file__).parent / "results" / f"speed_rectangular_levers_L{L}{tag}", lines)
 
 
 if __name__ == "__main__":

@@ -299,13 +299,27 @@ def test_a_refused_resume_that_also_extends_keeps_the_extension_in_its_command(t
     assert run(["run", str(scene), "-o", str(out), "--resume", "--set", "sampler.sweeps=800"], comm) == 2
     err = last_lines(capsys)
     assert len(err) == 1
-    assert "sampler.sweeps = 400 there, 800 here" in err[0] and "(sampler.sweeps = 800 then extends it)" in err[0]
+    assert "sampler.sweeps = 400 there, 800 here" in err[0]
+    assert "(with sampler.sweeps = 800, which extends it)" in err[0]
     assert "not an extension" not in err[0], err[0]
-    command = err[0].split("to resume it: ", 1)[1].split(" (sampler.sweeps", 1)[0]
+    command = err[0].split("to resume it: ", 1)[1].split(" (with sampler.sweeps", 1)[0]
     argv = shlex.split(command)
     assert "sampler.seed=9" in argv and "sampler.sweeps=400" not in argv and "sampler.sweeps=800" in argv, argv
     assert run(argv[1:], comm) == 0
     assert read_result(out).loaded.chains.sweeps_done.tolist() == [850, 850]
+
+
+def test_a_finished_output_without_its_checkpoint_is_not_offered_an_extension(tmp_path, comm, capsys, scene_file):
+    """Its checkpoint gone, a finished run cannot be extended: the command that keeps it sets the sweeps back too."""
+    import shutil
+
+    scene, out = scene_file()
+    assert run(["run", str(scene), "-o", str(out), "--set", "sampler.seed=9"], comm) == 0
+    shutil.rmtree(str(out) + ".ckpt")
+    capsys.readouterr()
+    assert run(["run", str(scene), "-o", str(out), "--resume", "--set", "sampler.sweeps=800"], comm) == 2
+    err = last_lines(capsys)[0]
+    assert "which extends it" not in err and "--set sampler.sweeps=400" in err and "sampler.seed=9" in err, err
 
 
 def test_a_checkpoint_from_before_a_later_key_resumes_with_that_keys_earlier_value(tmp_path, comm, capsys, scene_file):

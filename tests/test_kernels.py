@@ -130,7 +130,7 @@ def test_split_kernel_makes_the_same_moves_as_the_plain_one():
                                    lambda: hexagonal_packing(6, overload=10.0)])
 def test_compiled_split_kernel_is_bit_for_bit_its_source_run_by_the_interpreter(build):
     """The compiled kernel (its move written out for speed, studies/bench_chord_reduction.py) and its own source
-    run step by step in Python take the same steps exactly, reflections and degenerate chords included."""
+    run step by step in Python take the same steps exactly, reflections included."""
     from mpiforce.chains.samplers import CoordinateHitAndRun
     from mpiforce.kernels.coordinate import coordinate_hit_and_run_split
     P = build()
@@ -147,6 +147,25 @@ def test_compiled_split_kernel_is_bit_for_bit_its_source_run_by_the_interpreter(
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     assert runs[0][2] == runs[1][2]
     assert not np.array_equal(runs[0][0], P.t0)
+
+
+def test_split_kernel_counts_a_degenerate_chord_and_leaves_the_point_as_the_plain_kernel_does():
+    """A point pinned between two faces (t >= 0 and t <= 0) has an empty chord: counted, the point stays."""
+    from mpiforce.kernels.coordinate import coordinate_hit_and_run_split
+    indptr, split, indices = np.array([0, 2, 4]), np.array([1, 3]), np.array([0, 1, 2, 3])
+    data = np.array([1.0, -1.0, 1.0, -1.0])                   # t0 >= 0, t0 <= 0; 0 <= t1 <= 1
+    coords, u = np.array([0, 1, 0, 1]), np.array([0.3, 0.7, 0.9, 0.2])
+    out = []
+    for kernel in (coordinate_hit_and_run_split, coordinate_hit_and_run_split.py_func):
+        t, slack = np.array([0.0, 0.5]), np.array([0.0, 0.0, 0.5, 0.5])
+        out.append((kernel(t, slack, indptr, split, indices, data, -1.0 / data, coords, u, 0.5), t, slack))
+    t, slack = np.array([0.0, 0.5]), np.array([0.0, 0.0, 0.5, 0.5])
+    plain = coordinate_hit_and_run(t, slack, indptr, indices, data, coords, u, 0.5)
+    for degenerate, t_k, slack_k in out:
+        assert degenerate == plain == 2
+        np.testing.assert_array_equal(t_k, t)
+        np.testing.assert_array_equal(slack_k, slack)
+    assert t[0] == 0.0 and t[1] != 0.5
 
 
 def test_overrelaxed_step_reflects_through_the_chord_midpoint_and_is_its_own_inverse():

@@ -131,5 +131,9 @@ def test_checkpointed_chains_shared_by_two_processes_are_the_uninterrupted_ones(
         assert a[0] == b[0]
         np.testing.assert_array_equal(a[1], b[1])
         np.testing.assert_array_equal(a[2], b[2])
-    with pytest.raises(SceneError, match="checkpoints of other chains"):
+    with pytest.raises(SceneError, match="checkpoints of other chains .*differ in sweeps"):
         fluctuations.scene_chains(plan, 3, 400, checkpoints=box)
+    with pytest.raises(ValueError, match="needs checkpoints"):              # the others would be nowhere
+        fluctuations.scene_chains(plan, 3, 300, mine=[0])
+    with pytest.raises(ValueError, match="not within the chains"):
+        fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=[5])

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import time
 import warnings
 from pathlib import Path
@@ -48,7 +49,7 @@ from ..analysis.profile import centre, crossing, first_sign_change, lattice_line
 from ..chains import Chain, ChainRunner, merge_many
 from ..errors import SceneError
 from ..model import ForcePolytope, horizontal_fluctuation
-from ..store.files import write_replacing
+from ..store.files import create_exclusive, write_replacing
 
 # Spawn key of these chains, apart from the loaded (0) and reference (1) chains of ``mpiforce run``;
 # the reference chains of a walled scene use ANALYSIS_STREAM + 1.
@@ -87,10 +88,17 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     :data:`CHECKPOINT_EVERY` seconds and at its end) and resumed from, bit for
     bit, by a later call with the same scene, ``chains`` and ``sweeps`` (a
     directory of another raises :class:`~mpiforce.errors.SceneError`).
-    ``mine``: the chain ids this process runs (default all); the others are
-    read from ``checkpoints`` once finished, and :class:`ChainsPending` is
-    raised while any is not, so that processes can share the chains.
+    ``mine``: the chain ids this process runs (default all; fewer need
+    ``checkpoints``).  They all run first; then the others are read from
+    ``checkpoints``, and :class:`ChainsPending` is raised if any is not
+    finished there, so that processes can share the chains.  Two calls
+    should not run the same chain at once (each would write its file).
     """
+    mine = range(chains) if mine is None else sorted(set(mine))
+    if len(mine) < chains and checkpoints is None:
+        raise ValueError("scene_chains: running some of the chains (mine) needs checkpoints, where the others are")
+    if any(not 0 <= c < chains for c in mine):
+        raise ValueError(f"scene_chains: mine = {list(mine)} is not within the chains 0..{chains - 1}")
     P = plan.polytope(reference=reference)
     h = horizontal_forces(P)
     fluctuation = horizontal_fluctuation(P)
@@ -104,8 +112,7 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     total = settings.sweeps + settings.burn_in
     report = None if progress is None else (lambda chain: progress(chain.index, chain.done, total))
     done = _run(ChainRunner(both, settings, ANALYSIS_STREAM + int(reference), rows), chains, report,
-                None if checkpoints is None else _checkpoint_dir(checkpoints, plan, chains, sweeps, reference),
-                range(chains) if mine is None else mine)
+                None if checkpoints is None else _checkpoint_dir(checkpoints, plan, chains, sweeps, reference), mine)
     summary, traces = summarize_chains(done), trace_diagnostics(done, len(rows))
     ours = rows < 2 * P.layers * P.width  # W and the fluctuation, not h
     with warnings.catch_warnings():
@@ -125,33 +132,53 @@ def _checkpoint_dir(root, plan, chains: int, sweeps: int, reference: bool) -> Pa
     """``root``'s folder for these chains, made if new; refuses one written for another scene or length."""
     folder = Path(root) / ("reference" if reference else "loaded")
     folder.mkdir(parents=True, exist_ok=True)
-    key = json.dumps({"identity": plan.identity(), "chains": chains, "sweeps": sweeps}, sort_keys=True, default=str)
+    wanted = {"identity": plan.identity(), "chains": chains, "sweeps": sweeps}
+    key = json.dumps(wanted, sort_keys=True, default=str)
     marker = folder / "chains.json"
-    if not marker.exists():
-        write_replacing(marker, lambda fh: fh.write(key.encode()))
-    elif marker.read_text() != key:
-        raise SceneError(f"{folder}: checkpoints of other chains (another scene, --chains or --sweeps); "
-                         "use another directory")
+    try:  # exclusively: of two processes started at once, one writes it and the other compares
+        with os.fdopen(create_exclusive(marker), "w") as fh:
+            fh.write(key)
+    except FileExistsError:
+        pass
+    text = marker.read_text()
+    if text != key:
+        try:
+            found = json.loads(text)
+            differ = [k for k in wanted if json.dumps(found.get(k), sort_keys=True, default=str)
+                      != json.dumps(wanted[k], sort_keys=True, default=str)]
+        except ValueError:
+            differ = ["(unreadable)"]
+        raise SceneError(f"{folder}: checkpoints of other chains (they differ in {', '.join(differ)}: the "
+                         "scene or the package's model version, --chains or --sweeps); use another directory")
     return folder
 
 
 def _run(runner, chains: int, report, folder, mine) -> list:
-    """Chains ``0 .. chains - 1``: those in ``mine`` run here (resumed from ``folder`` if saved), the rest read."""
+    """Chains ``0 .. chains - 1``: those in ``mine`` run here (resumed from ``folder`` if saved), then the rest read."""
     total = runner.total()
 
     def save(chain):
         write_replacing(folder / f"chain-{chain.index}.npz", lambda fh: np.savez(fh, **chain.to_arrays()))
 
     def load(c):
-        if folder is None or not (folder / f"chain-{c}.npz").exists():
+        path = None if folder is None else folder / f"chain-{c}.npz"
+        if path is None or not path.exists():
             return None
-        path = folder / f"chain-{c}.npz"
-        with np.load(path) as arrays:
-            return Chain.from_arrays(dict(arrays))
+        try:
+            with np.load(path) as arrays:
+                chain = Chain.from_arrays(dict(arrays))
+        except (OSError, ValueError, KeyError) as exc:
+            raise SceneError(f"{path}: not a chain's checkpoint ({exc}); delete it to run the chain again") from None
+        if chain.index != c or chain.done > total:
+            raise SceneError(f"{path}: holds chain {chain.index} at {chain.done} of {total} sweeps, not chain {c}; "
+                             "use another directory")
+        return chain
 
     done = {}
     for c in mine:
-        chain = load(c) or runner.new_chain(c)
+        chain = load(c)
+        finished = chain is not None and chain.done == total
+        chain = chain or runner.new_chain(c)
         last = [time.monotonic()]
 
         def on_block(ch, last=last):
@@ -162,7 +189,7 @@ def _run(runner, chains: int, report, folder, mine) -> list:
                 last[0] = time.monotonic()
 
         runner.advance(chain, on_block=on_block)
-        if folder is not None:
+        if folder is not None and not finished:
             save(chain)
         done[c] = chain
     for c in sorted(set(range(chains)) - set(done)):
@@ -255,7 +282,13 @@ def measure(plan, chains: int, sweeps: int, n_boot: int, rng, progress=None, che
     """Run the chains of a scene (and, without an exact baseline, of its reference) and bootstrap its profiles.
 
     ``progress``, ``checkpoints``, ``mine``: as for :func:`scene_chains`."""
-    P, stats, convergence = scene_chains(plan, chains, sweeps, progress=progress, checkpoints=checkpoints, mine=mine)
+    try:
+        P, stats, convergence = scene_chains(plan, chains, sweeps, progress=progress, checkpoints=checkpoints,
+                                             mine=mine)
+    except ChainsPending:
+        if plan.polytope().exact_baseline() is None:  # this process's reference chains still run now
+            scene_chains(plan, chains, sweeps, reference=True, progress=progress, checkpoints=checkpoints, mine=mine)
+        raise
     background = P.exact_baseline()
     if background is None:
         R, ref_stats, _ = scene_chains(plan, chains, sweeps, reference=True, progress=progress,

@@ -45,27 +45,32 @@ def _value(v) -> str:
     return "unset" if v is None else toml_value(v)
 
 
-def mismatch_message(what: str, differ: dict, resume_command=None, verb="resume it") -> str:
+def mismatch_message(what: str, differ: dict, resume_command=None, verb="resume it", extendable: bool = True) -> str:
     """``what`` belongs to another scene: every key that differs, old against new, and the command that resumes.
 
-    ``resume_command(differ)`` (from the command line) gives that command
-    with the old values; ``--force`` is named only as the way to discard.
-    A key added later (:data:`~mpiforce.scene.LATER_KEYS`) that the older
-    run did not record had that key's earlier value, and is named with it.
+    ``resume_command(restore)`` (from the command line) gives that command
+    with the old values of the keys in ``restore``: every key that differs,
+    except, where the run can still be extended (``extendable``: its chains'
+    checkpoint is there), changes that alone would extend it (more
+    ``sampler.sweeps``), which the command keeps and the message names.
+    ``--force`` is named only as the way to discard.  A key added later
+    (:data:`~mpiforce.scene.LATER_KEYS`) that the older run did not record
+    had that key's earlier value, and is named with it.
     """
     from ..scene import LATER_KEYS
     differ = {k: (LATER_KEYS[k] if old is None and k in LATER_KEYS else old, new) for k, (old, new) in differ.items()}
     listed = ", ".join(f"{k} = {_value(old)} there, {_value(new)} here" for k, (old, new) in differ.items())
     # Changes that alone would extend the run (more sweeps) are kept: only the others are set back.
     extending = {k: v for k, v in differ.items() if k in EXTENDING}
-    kept = extending if extending and len(extending) < len(differ) and extension_refused(extending) is None else {}
+    kept = extending if (extendable and extending and len(extending) < len(differ)
+                         and extension_refused(extending) is None) else {}
     restore = {k: v for k, v in differ.items() if k not in kept}
     if resume_command is not None:
         how = resume_command(restore)
     else:
         how = "set " + ", ".join(f"{k} = {_value(old)}" for k, (old, _) in restore.items()) + " and --resume"
     if kept:
-        how += " (" + ", ".join(f"{k} = {_value(new)}" for k, (_, new) in kept.items()) + " then extends it)"
+        how += " (with " + ", ".join(f"{k} = {_value(new)}" for k, (_, new) in kept.items()) + ", which extends it)"
     why = extension_refused(differ) if set(differ) & set(EXTENDING) and not kept else None
     note = (f" (not an extension: {why}; only a larger sampler.sweeps, a smaller sampler.target_G_err or a larger "
             "sampler.max_sweeps continue the same chains)") if why else ""
@@ -191,7 +196,8 @@ def _foreign_output(out_path, existing, plan, ckpt, resume_command) -> str:
                 + "; it cannot be extended to " + ", ".join(f"{k} = {_value(n)}" for k, (_, n) in differ.items())
                 + f": the chains' checkpoint {ckpt.directory.name} is gone (deleted, or written by a version that "
                   "removed it); pass --force to discard the output and start over")
-    return mismatch_message(f"{out_path}: output exists and", differ, resume_command, verb="keep it")
+    return mismatch_message(f"{out_path}: output exists and", differ, resume_command, verb="keep it",
+                            extendable=ckpt.exists())
 
 
 def create_checkpoint(plan) -> None:

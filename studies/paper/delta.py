@@ -81,7 +81,7 @@ def main():
     rows = []
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    cpu = 0.0
+    cpu, pending = 0.0, []
     for path in args.scenes:
         t0 = time.process_time()
         checkpoints = None if args.checkpoints is None else Path(args.checkpoints) / Path(path).stem
@@ -89,9 +89,8 @@ def main():
             m = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng,
                         progress=Progress(Path(path).stem, args.chains), checkpoints=checkpoints, mine=mine)
         except ChainsPending as exc:
-            print(f"delta.py: this process's chains are done; {exc}: run the same command again when it is",
-                  file=sys.stderr)
-            return
+            pending.append(f"{Path(path).stem}: {exc}")
+            continue
         P, value, err, zx, zx_err = m.polytope, m.value, m.err, m.z_x, m.z_x_err
         cpu += time.process_time() - t0
         name = Path(path).stem
@@ -122,7 +121,12 @@ def main():
         zs = np.arange(2, P.layers + 1)
         ax.errorbar(zs, value[4, 1:], yerr=err[4, 1:], marker="o", ms=3, capsize=2, label=name)
         print(f"{name}: done ({time.process_time() - t0:.0f} CPU s)", flush=True)
-    lines.append(f"Sampling: {cpu:.0f} CPU s in all, one core.")
+    if pending:
+        print("delta.py: this process's chains are done; not yet the others:\n  " + "\n  ".join(pending)
+              + "\nrun the same command again when they are", file=sys.stderr)
+        return
+    lines.append(f"Sampling: {cpu:.0f} CPU s in all, one core, in this process (with --checkpoints: since the "
+                 "last resume, and not the other processes' chains).")
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ax.set_yscale("log")
     ax.set_xlabel("z")

@@ -111,6 +111,8 @@ def main():
                 or not 0 <= int(first) <= int(last) < args.chains:
             ap.error(f"--chain-ids {args.chain_ids!r}: FIRST-LAST within 0-{args.chains - 1}, with --checkpoints")
         mine = range(int(first), int(last) + 1)
+        if args.rerun:
+            ap.error("--chain-ids shares the delta chains only: make or redo the runs first, without it")
     pending = []
     rng = np.random.default_rng(2006)
     runs_dir = ROOT / "runs" / "paper" / "beyond"
@@ -120,6 +122,9 @@ def main():
     for k, F, path in scenes():
         out = runs_dir / f"{path.stem}.h5"
         if args.rerun or not same_precision(out, path, args.sweeps, args.chains):
+            if mine is not None:  # two sharing processes must not both make (and overwrite) a run
+                sys.exit(f"lateral.py: {out} is missing or not of this precision; make the runs first, without "
+                         "--chain-ids")
             run(path, out, args.sweeps, args.chains)
         r = Run(out)
         zstar, zstar_err = r.bootstrap(lambda G: crossover(G, r.x, r.G_err), args.bootstrap, rng)
