@@ -436,3 +436,24 @@ def test_a_finished_run_without_its_checkpoint_says_it_cannot_be_extended(tmp_pa
     shutil.rmtree(checkpoint_dir(out))
     with pytest.raises(SceneError, match="cannot be extended.*checkpoint o.h5.ckpt is gone.*--force"):
         run_scene(scene_at(**{"sampler.sweeps": 900}), comm, out_path=out, resume=True)
+
+
+def test_shared_checkpoint_is_joined_not_replaced_and_refuses_another_identity(tmp_path):
+    """Processes that share a checkpoint join it: nothing of another's is removed; another identity is refused."""
+    from mpiforce.store import CheckpointError
+    from mpiforce.store.shared_checkpoint import SharedCheckpoint
+    identity = {"format": 1, "model_version": "m", "scene": {"name": "s", "sweeps": 10}}
+    first = SharedCheckpoint(tmp_path / "ck", identity)
+    first.join()
+    first.save(0, 3, {"t": np.arange(3.0)})
+    second = SharedCheckpoint(tmp_path / "ck", identity)
+    second.join()                                              # joins: chain 3 of the first is still there
+    np.testing.assert_array_equal(second.load(0, 3)["t"], np.arange(3.0))
+    assert sorted(p.name for p in (tmp_path / "ck").iterdir()) == ["0-000003.npz", "meta.json"]  # no temporaries
+    with pytest.raises(CheckpointError, match=r"another scene \(differs in sweeps\)"):
+        SharedCheckpoint(tmp_path / "ck", {**identity, "scene": {"name": "s", "sweeps": 20}}).join()
+    with pytest.raises(CheckpointError, match="written with model_version 'm', this is 'n'"):
+        SharedCheckpoint(tmp_path / "ck", {**identity, "model_version": "n"}).join()
+    (tmp_path / "ck" / "notes.txt").write_text("x")
+    with pytest.raises(CheckpointError, match="holds 'notes.txt'"):
+        SharedCheckpoint(tmp_path / "ck", identity).join()

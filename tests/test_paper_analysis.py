@@ -1,5 +1,7 @@
 """The paper analysis' definitions: the delta variables, and the crossover."""
 
+import shutil
+
 import numpy as np
 import pytest
 from conftest import interior_points
@@ -118,21 +120,34 @@ def test_checkpointed_chains_shared_by_two_processes_are_the_uninterrupted_ones(
             raise Killed
     with pytest.raises(Killed):
         fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=[2], progress=kill)
-    saved = fluctuations.Chain.from_arrays(dict(np.load(box / "loaded" / "chain-2.npz"))).done
+    saved = fluctuations.Chain.from_arrays(dict(np.load(box / "0-000002.npz"))).done
     assert 0 < saved < 100      # the block before the kill
     # ... and is resumed from there; chains 0 and 1 are read, not rerun.
-    before = (box / "loaded" / "chain-0.npz").stat().st_mtime_ns
+    before = (box / "0-000000.npz").stat().st_mtime_ns
     seen = []
     _, shared, _ = fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=[2],
                                              progress=lambda chain, done, total: seen.append(done))
     assert seen[0] > saved                                          # it went on from the checkpoint
-    assert (box / "loaded" / "chain-0.npz").stat().st_mtime_ns == before
+    assert (box / "0-000000.npz").stat().st_mtime_ns == before
     for a, b in zip(whole, shared, strict=True):
         assert a[0] == b[0]
         np.testing.assert_array_equal(a[1], b[1])
         np.testing.assert_array_equal(a[2], b[2])
-    with pytest.raises(SceneError, match="checkpoints of other chains .*differ in sweeps"):
+    with pytest.raises(SceneError, match="another scene .differs in fluctuations.sweeps."):
         fluctuations.scene_chains(plan, 3, 400, checkpoints=box)
+    other = load_scene(write_scene("other.toml", packing={"kind": "rectangular", "mu": 0.4},
+                                   sampler={"chains": 2, "sweeps": 300}))
+    with pytest.raises(SceneError, match="differs in name, packing.mu"):
+        fluctuations.scene_chains(other, 3, 300, checkpoints=box)
+    # A chain file copied over another's, or damaged in one byte, is refused in one line, never resumed.
+    shutil.copy(box / "0-000000.npz", box / "0-000001.npz")
+    with pytest.raises(SceneError, match="belongs to chain 0 .*not to chain 1"):
+        fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=[1])
+    blob = bytearray((box / "0-000000.npz").read_bytes())
+    blob[len(blob) // 2] ^= 0xFF
+    (box / "0-000000.npz").write_bytes(bytes(blob))
+    with pytest.raises(SceneError, match="0-000000.npz: checkpoint file is damaged"):
+        fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=[0])
     with pytest.raises(ValueError, match="needs checkpoints"):              # the others would be nowhere
         fluctuations.scene_chains(plan, 3, 300, mine=[0])
     with pytest.raises(ValueError, match="not within the chains"):

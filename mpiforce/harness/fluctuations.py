@@ -34,8 +34,6 @@ a chain-level bootstrap of the per-chain Welford sums.
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
 import time
 import warnings
 from pathlib import Path
@@ -47,9 +45,11 @@ from ..analysis.convergence import trace_diagnostics
 from ..analysis.diagnostics import summarize_chains
 from ..analysis.profile import centre, crossing, first_sign_change, lattice_line
 from ..chains import Chain, ChainRunner, merge_many
+from ..ensembles import LOADED, REFERENCE
 from ..errors import SceneError
 from ..model import ForcePolytope, horizontal_fluctuation
-from ..store.files import create_exclusive, write_replacing
+from ..store.checkpoint import CheckpointError
+from ..store.shared_checkpoint import SharedCheckpoint
 
 # Spawn key of these chains, apart from the loaded (0) and reference (1) chains of ``mpiforce run``;
 # the reference chains of a walled scene use ANALYSIS_STREAM + 1.
@@ -86,8 +86,10 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
 
     ``checkpoints``: a directory where every chain is saved as it runs (every
     :data:`CHECKPOINT_EVERY` seconds and at its end) and resumed from, bit for
-    bit, by a later call with the same scene, ``chains`` and ``sweeps`` (a
-    directory of another raises :class:`~mpiforce.errors.SceneError`).
+    bit, by a later call with the same scene, ``chains`` and ``sweeps``: a
+    :class:`~mpiforce.store.shared_checkpoint.SharedCheckpoint`, whose chain
+    files are checked as a run's are (a directory of another scene or length,
+    or a damaged file, raises :class:`~mpiforce.store.CheckpointError`).
     ``mine``: the chain ids this process runs (default all; fewer need
     ``checkpoints``).  They all run first; then the others are read from
     ``checkpoints``, and :class:`ChainsPending` is raised if any is not
@@ -111,8 +113,9 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     rows = np.flatnonzero(np.isfinite(both.w0))
     total = settings.sweeps + settings.burn_in
     report = None if progress is None else (lambda chain: progress(chain.index, chain.done, total))
-    done = _run(ChainRunner(both, settings, ANALYSIS_STREAM + int(reference), rows), chains, report,
-                None if checkpoints is None else _checkpoint_dir(checkpoints, plan, chains, sweeps, reference), mine)
+    ckpt = None if checkpoints is None else _checkpoint(checkpoints, plan, chains, sweeps)
+    done = _run(ChainRunner(both, settings, ANALYSIS_STREAM + int(reference), rows), chains, report, ckpt,
+                REFERENCE if reference else LOADED, mine)
     summary, traces = summarize_chains(done), trace_diagnostics(done, len(rows))
     ours = rows < 2 * P.layers * P.width  # W and the fluctuation, not h
     with warnings.catch_warnings():
@@ -128,50 +131,39 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     return P, stats, convergence
 
 
-def _checkpoint_dir(root, plan, chains: int, sweeps: int, reference: bool) -> Path:
-    """``root``'s folder for these chains, made if new; refuses one written for another scene or length."""
-    folder = Path(root) / ("reference" if reference else "loaded")
-    folder.mkdir(parents=True, exist_ok=True)
-    wanted = {"identity": plan.identity(), "chains": chains, "sweeps": sweeps}
-    key = json.dumps(wanted, sort_keys=True, default=str)
-    marker = folder / "chains.json"
-    try:  # exclusively: of two processes started at once, one writes it and the other compares
-        with os.fdopen(create_exclusive(marker), "w") as fh:
-            fh.write(key)
-    except FileExistsError:
-        pass
-    text = marker.read_text()
-    if text != key:
-        try:
-            found = json.loads(text)
-            differ = [k for k in wanted if json.dumps(found.get(k), sort_keys=True, default=str)
-                      != json.dumps(wanted[k], sort_keys=True, default=str)]
-        except ValueError:
-            differ = ["(unreadable)"]
-        raise SceneError(f"{folder}: checkpoints of other chains (they differ in {', '.join(differ)}: the "
-                         "scene or the package's model version, --chains or --sweeps); use another directory")
-    return folder
+def _checkpoint(root, plan, chains: int, sweeps: int) -> SharedCheckpoint:
+    """``root``'s checkpoint of these chains (loaded and reference), started if new, else checked against them."""
+    identity = plan.identity()
+    scene = {**identity["scene"], "fluctuations.chains": chains, "fluctuations.sweeps": sweeps}
+    ckpt = SharedCheckpoint(Path(root), {**identity, "scene": scene})
+    ckpt.join()
+    return ckpt
 
 
-def _run(runner, chains: int, report, folder, mine) -> list:
-    """Chains ``0 .. chains - 1``: those in ``mine`` run here (resumed from ``folder`` if saved), then the rest read."""
+def _run(runner, chains: int, report, ckpt, ensemble: int, mine) -> list:
+    """Chains ``0 .. chains - 1``: those in ``mine`` run here (resumed from ``ckpt`` if saved), then the rest read.
+
+    ``ensemble``: the chains' name in ``ckpt`` (:data:`~mpiforce.ensembles.LOADED` or ``REFERENCE``).
+    """
     total = runner.total()
+    shapes = None if ckpt is None else {k: np.shape(v) for k, v in runner.new_chain(0, at=runner.polytope.t0)
+                                        .to_arrays().items() if k not in ("meta", "directions", "A_directions")}
 
     def save(chain):
-        write_replacing(folder / f"chain-{chain.index}.npz", lambda fh: np.savez(fh, **chain.to_arrays()))
+        ckpt.save(ensemble, chain.index, chain.to_arrays())
 
     def load(c):
-        path = None if folder is None else folder / f"chain-{c}.npz"
-        if path is None or not path.exists():
+        arrays = None if ckpt is None else ckpt.load(ensemble, c, shapes)
+        if arrays is None:
             return None
+        path = ckpt.chain_path(ensemble, c)
         try:
-            with np.load(path) as arrays:
-                chain = Chain.from_arrays(dict(arrays))
-        except (OSError, ValueError, KeyError) as exc:
-            raise SceneError(f"{path}: not a chain's checkpoint ({exc}); delete it to run the chain again") from None
-        if chain.index != c or chain.done > total:
-            raise SceneError(f"{path}: holds chain {chain.index} at {chain.done} of {total} sweeps, not chain {c}; "
-                             "use another directory")
+            chain = Chain.from_arrays(arrays)
+        except (KeyError, ValueError, TypeError) as exc:
+            raise CheckpointError(f"{path}: checkpoint file is damaged ({exc.__class__.__name__})") from None
+        if chain.index != c or not 0 <= chain.done <= total:
+            raise CheckpointError(f"{path}: checkpoint file is damaged (its counters say chain {chain.index}, "
+                                  f"{chain.done} of {total} sweeps)")
         return chain
 
     done = {}
@@ -184,18 +176,18 @@ def _run(runner, chains: int, report, folder, mine) -> list:
         def on_block(ch, last=last):
             if report is not None:
                 report(ch)
-            if folder is not None and time.monotonic() - last[0] >= CHECKPOINT_EVERY:
+            if ckpt is not None and time.monotonic() - last[0] >= CHECKPOINT_EVERY:
                 save(ch)
                 last[0] = time.monotonic()
 
         runner.advance(chain, on_block=on_block)
-        if folder is not None and not finished:
+        if ckpt is not None and not finished:
             save(chain)
         done[c] = chain
     for c in sorted(set(range(chains)) - set(done)):
         chain = load(c)
         if chain is None or chain.done < total:
-            raise ChainsPending(f"chain {c} of {chains} is not finished in {folder}")
+            raise ChainsPending(f"chain {c} of {chains} is not finished in {ckpt.directory}")
         done[c] = chain
     return [done[c] for c in range(chains)]
 

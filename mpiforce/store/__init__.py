@@ -5,7 +5,8 @@ Dependency rule: h5py, numpy and the modules under every layer
 knows the layouts: the run file (:mod:`~mpiforce.store.result`: its
 records, its per-grain statistics, its layout, the only code that spells its
 dataset and attribute names, its writers as backends, its digest and its
-reader) and the checkpoint directory (:mod:`~mpiforce.store.checkpoint`).  Every file is written to
+reader) and the checkpoint directory (:mod:`~mpiforce.store.checkpoint`; shared by processes:
+:mod:`~mpiforce.store.shared_checkpoint`).  Every file is written to
 ``PATH.partial`` (or a temporary name) and renamed over ``PATH`` only when
 complete, so a crash never leaves a half-written result where a good one
 was.  The communicator, where one is needed, is passed in.
