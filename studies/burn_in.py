@@ -115,8 +115,9 @@ def main():
             reps[v["label"]].append(run_replica(P, rows, v, args.sweeps, 1000 + r, args.trace_draws))
         print(f"replica {r} done", flush=True)
     noise = 1 + np.sqrt(2 / (args.replicas - 1))
-    lines = [f"Command: `nice -n 10 .venv/bin/python studies/burn_in.py --packing {args.packing} --layers {L} "
-             f"--replicas {args.replicas} --sweeps {args.sweeps} --variants {' '.join(args.variants)}`", "",
+    tag = f" --tag {args.tag}" if args.tag else ""
+    lines = [f"Command: `.venv/bin/python studies/burn_in.py --packing {args.packing} --layers {L} "
+             f"--replicas {args.replicas} --sweeps {args.sweeps} --variants {' '.join(args.variants)}{tag}`", "",
              f"Scene: {label}; {args.replicas} replicas x 2 chains x {args.sweeps} recorded sweeps, q = 0.95, "
              "dispersed starts, variants interleaved replica by replica in one process (CPU = process time). "
              f"Each replica variance is uncertain by a factor of about {noise:.2f}.", "",
