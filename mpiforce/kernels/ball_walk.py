@@ -19,7 +19,7 @@ from numba import njit
 from .linalg import csc_matvec
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def ball_walk(t, slack, indptr, indices, data, directions, radial, delta, Av):
     """Run ``len(radial)`` ball-walk proposals in place.
 

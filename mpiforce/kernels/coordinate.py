@@ -93,7 +93,7 @@ def coordinate_hit_and_run(t, slack, indptr, indices, data, coords, uniforms, q=
     return degenerate
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def coordinate_hit_and_run_split(t, slack, indptr, split, indices, data, neg_inv, coords, uniforms, q=0.0):
     """The same moves as :func:`coordinate_hit_and_run`, faster, on a column-split ``A``.
 

@@ -20,7 +20,7 @@ from numba import njit
 from .linalg import chord, chord_step
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def direction_chords(t, slack, U, AU, uniforms, q):
     """One chord along each row of ``U``, in order; returns the number of degenerate chords.
 
@@ -53,7 +53,7 @@ def direction_chords(t, slack, U, AU, uniforms, q):
     return degenerate
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def sparse_chords(t, slack, t_ptr, t_idx, t_val, a_ptr, a_idx, a_val, a_neg_inv, uniforms, q):
     """One chord along each of ``n`` sparse fixed directions, in order; returns the number of degenerate chords.
 

@@ -17,7 +17,7 @@ from numba import njit
 from .linalg import chord, csc_matvec
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def hit_and_run(t, slack, indptr, indices, data, directions, uniforms, Au):
     """Run ``len(uniforms)`` hit-and-run steps in place.
 

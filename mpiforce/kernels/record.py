@@ -61,7 +61,7 @@ def idle_recorder() -> Recorder:
                     np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 0)), 1, 0, False)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def record_welford(x, rec, k):
     """Add ``W = R x + w0`` to the recorder's Welford batch, and to its trace.
 

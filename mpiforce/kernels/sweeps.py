@@ -8,6 +8,14 @@ space, its parameters) is a :class:`Move` and the random numbers a
 (unused fields are empty), so that the driver compiles once and is cached.
 After each sweep of ``d`` steps it records ``W`` into a
 :class:`~mpiforce.kernels.record.Recorder`.
+
+The kernels it calls are compiled with ``inline="always"``: numba then
+inlines them into this driver in its own IR, before LLVM sees it.  Left to
+LLVM's inlining, the driver as loaded from numba's cache (what every
+process of a user runs) took about 1.1x the CPU of the same source
+compiled afresh, or of the coordinate kernel called alone
+(``studies/results/bench_kernel_inlining.md``).  The steps are the same, bit
+for bit.
 """
 
 from typing import NamedTuple
