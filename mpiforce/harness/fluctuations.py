@@ -72,13 +72,17 @@ class ChainsPending(Exception):
 
 
 def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progress=None, checkpoints=None,
-                 mine=None):
+                 mine=None, trace_draws: int | None = None):
     """The polytope, per-chain ``(n, mean, m2)`` of ``[W, fluctuation, h]`` of every grain, and the chains'
     convergence ``(worst R-hat, smallest bulk ESS)`` over ``W`` and the fluctuation of every grain that varies
     (R-hat: the larger of split R-hat over batch halves and arviz's rank-normalised one; bulk ESS from the
     thinned traces; NaN without traces).
 
-    Burn-in is a tenth of ``sweeps``; the scene's sampler settings otherwise.
+    Burn-in is a tenth of ``sweeps``; the scene's sampler settings otherwise
+    (``trace_draws``, if given, replaces the scene's ``sampler.trace_draws``: the
+    thinned trace's length, from which R-hat and ESS come; with thousands of
+    grains, the worst rank R-hat of a short trace is about 1.01 from noise alone,
+    ``studies/paper/boundaries/delta-boundaries-150k.md``).
     ``reference``: the same scene at ``F = 0``, on its own streams.  Slots
     without a grain (walls) are NaN; ``h`` (:func:`horizontal_forces`) only
     where the packing has it.  ``progress``, if given, is called after every
@@ -110,10 +114,12 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     blocks = [(P.C, P.w0), fluctuation] + ([h] if h is not None else [])
     both = P.with_observables(sp.vstack([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]))
     settings = dataclasses.replace(plan.sampler.chain_settings(), sweeps=sweeps, burn_in=max(1, sweeps // 10))
+    if trace_draws is not None:
+        settings = dataclasses.replace(settings, trace_draws=int(trace_draws))
     rows = np.flatnonzero(np.isfinite(both.w0))
     total = settings.sweeps + settings.burn_in
     report = None if progress is None else (lambda chain: progress(chain.index, chain.done, total))
-    ckpt = None if checkpoints is None else _checkpoint(checkpoints, plan, chains, sweeps)
+    ckpt = None if checkpoints is None else _checkpoint(checkpoints, plan, chains, sweeps, settings.trace_draws)
     done = _run(ChainRunner(both, settings, ANALYSIS_STREAM + int(reference), rows), chains, report, ckpt,
                 REFERENCE if reference else LOADED, mine)
     summary, traces = summarize_chains(done), trace_diagnostics(done, len(rows))
@@ -131,10 +137,11 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
     return P, stats, convergence
 
 
-def _checkpoint(root, plan, chains: int, sweeps: int) -> SharedCheckpoint:
+def _checkpoint(root, plan, chains: int, sweeps: int, trace_draws: int) -> SharedCheckpoint:
     """``root``'s checkpoint of these chains (loaded and reference), started if new, else checked against them."""
     identity = plan.identity()
-    scene = {**identity["scene"], "fluctuations.chains": chains, "fluctuations.sweeps": sweeps}
+    scene = {**identity["scene"], "fluctuations.chains": chains, "fluctuations.sweeps": sweeps,
+             "fluctuations.trace_draws": trace_draws}
     ckpt = SharedCheckpoint(Path(root), {**identity, "scene": scene})
     ckpt.join()
     return ckpt
@@ -270,21 +277,20 @@ def _spread(samples):
 
 
 def measure(plan, chains: int, sweeps: int, n_boot: int, rng, progress=None, checkpoints=None,
-            mine=None) -> Fluctuations:
+            mine=None, trace_draws: int | None = None) -> Fluctuations:
     """Run the chains of a scene (and, without an exact baseline, of its reference) and bootstrap its profiles.
 
-    ``progress``, ``checkpoints``, ``mine``: as for :func:`scene_chains`."""
+    ``progress``, ``checkpoints``, ``mine``, ``trace_draws``: as for :func:`scene_chains`."""
+    same = dict(progress=progress, checkpoints=checkpoints, mine=mine, trace_draws=trace_draws)
     try:
-        P, stats, convergence = scene_chains(plan, chains, sweeps, progress=progress, checkpoints=checkpoints,
-                                             mine=mine)
+        P, stats, convergence = scene_chains(plan, chains, sweeps, **same)
     except ChainsPending:
         if plan.polytope().exact_baseline() is None:  # this process's reference chains still run now
-            scene_chains(plan, chains, sweeps, reference=True, progress=progress, checkpoints=checkpoints, mine=mine)
+            scene_chains(plan, chains, sweeps, reference=True, **same)
         raise
     background = P.exact_baseline()
     if background is None:
-        R, ref_stats, _ = scene_chains(plan, chains, sweeps, reference=True, progress=progress,
-                                       checkpoints=checkpoints, mine=mine)
+        R, ref_stats, _ = scene_chains(plan, chains, sweeps, reference=True, **same)
         _, ref_mean, _ = merge_many(np.array([s[0] for s in ref_stats]), np.array([s[1] for s in ref_stats]),
                                     np.array([s[2] for s in ref_stats]))
         background = ref_mean[:P.layers * P.width].reshape(P.layers, P.width)

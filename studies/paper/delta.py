@@ -58,6 +58,8 @@ def main():
     ap.add_argument("--name", default="delta")
     ap.add_argument("--checkpoints", help="directory: save every chain as it runs, resume from it")
     ap.add_argument("--chain-ids", help="FIRST-LAST: run only these chains (needs --checkpoints)")
+    ap.add_argument("--trace-draws", type=int, help="the thinned trace's length, whence R-hat and ESS (default: "
+                    "the scene's sampler.trace_draws)")
     args = ap.parse_args()
     mine = None
     if args.chain_ids is not None:
@@ -87,7 +89,8 @@ def main():
         checkpoints = None if args.checkpoints is None else Path(args.checkpoints) / Path(path).stem
         try:
             m = measure(load_scene(path), args.chains, args.sweeps, args.bootstrap, rng,
-                        progress=Progress(Path(path).stem, args.chains), checkpoints=checkpoints, mine=mine)
+                        progress=Progress(Path(path).stem, args.chains), checkpoints=checkpoints, mine=mine,
+                        trace_draws=args.trace_draws)
         except ChainsPending as exc:
             pending.append(f"{Path(path).stem}: {exc}")
             continue
