@@ -101,6 +101,7 @@ def test_measure_records_the_mean_horizontal_force_and_its_sum_rule(write_scene,
 
 def test_checkpointed_chains_shared_by_two_processes_are_the_uninterrupted_ones(write_scene, tmp_path, monkeypatch):
     """Chains split between two callers and resumed from a mid-run checkpoint give the one-call stats bit for bit."""
+    from mpiforce.chains import Chain
     from mpiforce.errors import SceneError
     from mpiforce.harness import fluctuations
     from mpiforce.run import load_scene
@@ -120,7 +121,7 @@ def test_checkpointed_chains_shared_by_two_processes_are_the_uninterrupted_ones(
             raise Killed
     with pytest.raises(Killed):
         fluctuations.scene_chains(plan, 3, 300, checkpoints=box, mine=[2], progress=kill)
-    saved = fluctuations.Chain.from_arrays(dict(np.load(box / "0-000002.npz"))).done
+    saved = Chain.from_arrays(dict(np.load(box / "0-000002.npz"))).done
     assert 0 < saved < 100      # the block before the kill
     # ... and is resumed from there; chains 0 and 1 are read, not rerun.
     before = (box / "0-000000.npz").stat().st_mtime_ns

@@ -44,11 +44,11 @@ import scipy.sparse as sp
 from ..analysis.convergence import trace_diagnostics
 from ..analysis.diagnostics import summarize_chains
 from ..analysis.profile import centre, crossing, first_sign_change, lattice_line
-from ..chains import Chain, ChainRunner, merge_many
+from ..chains import ChainRunner, merge_many
 from ..ensembles import LOADED, REFERENCE
 from ..errors import SceneError
 from ..model import ForcePolytope, horizontal_fluctuation
-from ..store.checkpoint import CheckpointError
+from ..run.ensemble import checkpointed_chain
 from ..store.shared_checkpoint import SharedCheckpoint
 
 # Spawn key of these chains, apart from the loaded (0) and reference (1) chains of ``mpiforce run``;
@@ -80,9 +80,9 @@ def scene_chains(plan, chains: int, sweeps: int, reference: bool = False, progre
 
     Burn-in is a tenth of ``sweeps``; the scene's sampler settings otherwise
     (``trace_draws``, if given, replaces the scene's ``sampler.trace_draws``: the
-    thinned trace's length, from which R-hat and ESS come; with thousands of
-    grains, the worst rank R-hat of a short trace is about 1.01 from noise alone,
-    ``studies/paper/boundaries/delta-boundaries-150k.md``).
+    thinned trace's length, from which R-hat and ESS come; over thousands of
+    grains the worst R-hat of a short trace is high from noise alone,
+    ``studies/results/rhat_noise_floor.md``).
     ``reference``: the same scene at ``F = 0``, on its own streams.  Slots
     without a grain (walls) are NaN; ``h`` (:func:`horizontal_forces`) only
     where the packing has it.  ``progress``, if given, is called after every
@@ -153,25 +153,12 @@ def _run(runner, chains: int, report, ckpt, ensemble: int, mine) -> list:
     ``ensemble``: the chains' name in ``ckpt`` (:data:`~mpiforce.ensembles.LOADED` or ``REFERENCE``).
     """
     total = runner.total()
-    shapes = None if ckpt is None else {k: np.shape(v) for k, v in runner.new_chain(0, at=runner.polytope.t0)
-                                        .to_arrays().items() if k not in ("meta", "directions", "A_directions")}
 
     def save(chain):
         ckpt.save(ensemble, chain.index, chain.to_arrays())
 
     def load(c):
-        arrays = None if ckpt is None else ckpt.load(ensemble, c, shapes)
-        if arrays is None:
-            return None
-        path = ckpt.chain_path(ensemble, c)
-        try:
-            chain = Chain.from_arrays(arrays)
-        except (KeyError, ValueError, TypeError) as exc:
-            raise CheckpointError(f"{path}: checkpoint file is damaged ({exc.__class__.__name__})") from None
-        if chain.index != c or not 0 <= chain.done <= total:
-            raise CheckpointError(f"{path}: checkpoint file is damaged (its counters say chain {chain.index}, "
-                                  f"{chain.done} of {total} sweeps)")
-        return chain
+        return None if ckpt is None else checkpointed_chain(runner, ckpt, ensemble, c)
 
     done = {}
     for c in mine:

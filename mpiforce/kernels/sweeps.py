@@ -12,8 +12,8 @@ After each sweep of ``d`` steps it records ``W`` into a
 The kernels it calls are compiled with ``inline="always"``: numba then
 inlines them into this driver in its own IR, before LLVM sees it.  Left to
 LLVM's inlining, the driver as loaded from numba's cache (what every
-process of a user runs) took about 1.1x the CPU of the same source
-compiled afresh, or of the coordinate kernel called alone
+process of a user runs) was measurably slower than the same source
+compiled afresh, or than the coordinate kernel called alone
 (``studies/results/bench_kernel_inlining.md``).  The steps are the same, bit
 for bit.
 """

@@ -42,28 +42,8 @@ class RankChains:
 
     def _restore(self, index):
         """Chain ``index`` from its checkpoint (checked against this run), or from its seed if it has none."""
-        fresh = self.runner.new_chain(index, at=self.polytope.t0)  # its shapes; no start's linear programme
-        # The slow directions are learned at the end of burn-in: their number is checked below, not their shape.
-        shapes = {k: np.shape(v) for k, v in fresh.to_arrays().items()
-                  if k not in ("meta", "directions", "A_directions")}
-        arrays = self.ckpt.load(self.ensemble, index, shapes)
-        if arrays is None:
-            return self.runner.new_chain(index)
-        path = self.ckpt.chain_path(self.ensemble, index)
-        try:
-            chain = Chain.from_arrays(arrays)
-        except (KeyError, ValueError, TypeError) as exc:
-            raise CheckpointError(f"{path}: checkpoint file is damaged ({exc.__class__.__name__})") from None
-        if (chain.index, chain.ensemble) != (index, self.ensemble) or not 0 <= chain.done <= self.runner.total():
-            raise CheckpointError(f"{path}: checkpoint file is damaged (its counters say chain {chain.index}, "
-                                  f"{chain.done} sweeps)")
-        U, AU = chain.state.directions, chain.state.A_directions
-        K = self.runner.settings.n_directions
-        if U.ndim != 2 or U.shape[1] != self.polytope.dim or AU.shape != (len(U), self.polytope.n_constraints) \
-                or len(U) > K or (len(U) and chain.pilot is not None):
-            raise CheckpointError(f"{path}: its slow directions have shape {U.shape}, this run's chains learn up to "
-                                  f"{K} of dimension {self.polytope.dim}; it cannot be resumed")
-        return chain
+        chain = checkpointed_chain(self.runner, self.ckpt, self.ensemble, index)
+        return self.runner.new_chain(index) if chain is None else chain
 
     @property
     def sampled(self) -> bool:
@@ -170,3 +150,39 @@ def grid(values, rows, shape, fill=np.nan) -> np.ndarray:
     out = np.full(shape[0] * shape[1], fill)
     out[rows] = values
     return out.reshape(shape)
+
+
+def checkpointed_chain(runner: ChainRunner, ckpt, name: int, index: int) -> Chain | None:
+    """Chain ``index`` of ``runner`` from its file ``name``-``index`` in ``ckpt``, checked; None if it has none.
+
+    The file must hold a chain of ``runner``'s shapes, its own ensemble and
+    index, at most its total sweeps, and no more slow directions than it
+    learns (of the polytope's dimension).  ``name`` is the ensemble the file
+    is named after (a run's loaded or reference one).
+
+    Raises
+    ------
+    CheckpointError
+        If the file is damaged or belongs to another chain, scene or shape.
+    """
+    fresh = runner.new_chain(index, at=runner.polytope.t0)  # its shapes; no start's linear programme
+    # The slow directions are learned at the end of burn-in: their number is checked below, not their shape.
+    shapes = {k: np.shape(v) for k, v in fresh.to_arrays().items() if k not in ("meta", "directions", "A_directions")}
+    arrays = ckpt.load(name, index, shapes)
+    if arrays is None:
+        return None
+    path = ckpt.chain_path(name, index)
+    try:
+        chain = Chain.from_arrays(arrays)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise CheckpointError(f"{path}: checkpoint file is damaged ({exc.__class__.__name__})") from None
+    if (chain.index, chain.ensemble) != (index, runner.ensemble) or not 0 <= chain.done <= runner.total():
+        raise CheckpointError(f"{path}: checkpoint file is damaged (its counters say chain {chain.index}, "
+                              f"{chain.done} sweeps)")
+    U, AU = chain.state.directions, chain.state.A_directions
+    K, P = runner.settings.n_directions, runner.polytope
+    if U.ndim != 2 or U.shape[1] != P.dim or AU.shape != (len(U), P.n_constraints) \
+            or len(U) > K or (len(U) and chain.pilot is not None):
+        raise CheckpointError(f"{path}: its slow directions have shape {U.shape}, this run's chains learn up to "
+                              f"{K} of dimension {P.dim}; it cannot be resumed")
+    return chain
