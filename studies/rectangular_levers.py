@@ -5,8 +5,8 @@ Usage: .venv/bin/python studies/rectangular_levers.py [--layers 10] [--sweeps 40
 
 Rectangular, F = 3, mu = 0.5, the package's chains (:class:`~mpiforce.chains.ChainRunner`), burn-in 2000
 sweeps from the dispersed starts, no slow directions, interleaved chain by chain in one process.  Each
-variant changes one thing from the default (q = 0.95, systematic scan 0 .. d-1, free variable
-``(Ta - Tb)/2``):
+variant changes one thing from ``default``, the chains before the rectangular wheels (q = 0.95, systematic
+scan 0 .. d-1, free variable ``(Ta - Tb)/2``, ``sampler.wheels = 0``):
 
 - ``q=Q``: the overrelaxation probability;
 - ``scan=random``, ``scan=backward`` (d-1 .. 0 every sweep), ``scan=forward-backward`` (0 .. d-1, then
@@ -15,6 +15,9 @@ variant changes one thing from the default (q = 0.95, systematic scan 0 .. d-1, 
   down; 0.5 is the default half-difference, 0 is ``Ta``), a triangular reparametrisation of the same polytope;
 - ``dikin=K``: one chord after every sweep along each of the ``K`` longest axes of the Dikin ellipsoid at the
   analytic centre (the eigenvectors of ``(A^T S^-2 A)^-1``), fixed from the geometry, no pilot;
+- ``wheels=K``: ``sampler.wheels = K``, one overrelaxed chord after every sweep along each wheel (the smallest
+  self-stress, 20 forces in four layers, ``mpiforce.model.rectangular_wheels``) with its top grain in the top
+  ``K`` layers; ``K = L``: all of them;
 - ``gauss-seidel=K``: the same along the ``K`` generalised eigenvectors of ``H v = lam diag(H) v`` with the
   smallest ``lam`` (``H = A^T S^-2 A``), the modes a coordinate sweep of a Gaussian of precision ``H`` is
   slowest on.
@@ -85,7 +88,7 @@ def scan_order(d: int, kind: str, n: int) -> np.ndarray:
 def build(L: int, spec: str, sweeps: int, base):
     """``(polytope, settings, directions or None, order or None)`` of one variant."""
     name, _, value = spec.partition("=")
-    q, scan, P, U, order = 0.95, "systematic", base, None, None
+    q, scan, P, U, order, wheels = 0.95, "systematic", base, None, None, 0
     if name == "q":
         q = float(value)
     elif name == "scan":
@@ -93,12 +96,14 @@ def build(L: int, spec: str, sweeps: int, base):
         order = None if value == "random" else value
     elif name == "alpha":
         P = packing_with_alpha(L, float(value))
+    elif name == "wheels":
+        wheels = int(value)
     elif name in ("dikin", "gauss-seidel"):
         U = geometry_directions(base, name, int(value))
     elif name != "default":
         raise SystemExit(f"unknown variant {spec!r}")
     settings = ChainSettings("coordinate-hit-and-run", sweeps, BURN_IN, 7, n_batches=64, trace_draws=16384,
-                             overrelaxation=q, slow_directions=0, scan=scan)
+                             overrelaxation=q, slow_directions=0, scan=scan, wheels=wheels)
     return P, settings, U, order
 
 

@@ -42,7 +42,10 @@ package before overrelaxation), ``overrelaxed`` (the package's default
 slow directions learned from each replica's burn-in: the rectangular default), ``random`` (random scan, plain), ``hopsy`` (hopsy's
 UniformCoordinateHitAndRunProposal on the polytope of ``mpiforce export``;
 benchmark only), ``dense`` (dense numpy hit-and-run), ``har``, ``ballwalk``.
-Rectangular only: ``overrelaxed_Ta``, ``slow_Ta``, ``hopsy_Ta`` run the same
+The coordinate methods take the packing's default ``sampler.wheels`` (every wheel, since the rectangular
+wheels; tables written before ran without them).
+Rectangular only: ``slow_no_wheels`` is ``slow`` without wheels (0.3.0's rectangular default);
+``overrelaxed_Ta``, ``slow_Ta``, ``hopsy_Ta`` run the same
 methods in the former coordinates (``packing.free_variable = "Ta"``; the
 default is the half-difference ``(Ta - Tb)/2``).  Ratios are taken within this one interleaved run.  Writes
 ``studies/results/speed_vs_error_{packing}_L{L}[_{tag}].{md,json,png}``.
@@ -125,11 +128,12 @@ def counted_turns(targets, per_sweep, draw, reached):
     return cpu
 
 
-def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0, slow_directions=0):
+def mpiforce_runner(P, method, scan="systematic", overrelaxation=0.0, slow_directions=0, wheels=None):
+    """``wheels``: ``sampler.wheels`` (None: the packing's default)."""
     rows = observables(P)
 
     def run(seed, seconds):
-        kw = dict(scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions) \
+        kw = dict(scan=scan, overrelaxation=overrelaxation, slow_directions=slow_directions, wheels=wheels) \
             if method == "coordinate-hit-and-run" else {}
         per_sweep = chain_seconds_per_sweep(ChainRunner(P, ChainSettings(method, 10**9, 0, 0, **kw), 0, rows[:1]))
         total = sweeps_for(seconds, per_sweep)
@@ -317,7 +321,11 @@ def main():
                  "ballwalk": ("mpiforce ball walk", lambda: mpiforce_runner(P, "ball-walk"))}
     if args.packing == "rectangular":  # the same methods in the former coordinates (packing.free_variable = "Ta")
         P_Ta = rectangular_packing(L, overload=3.0, mu=0.5, free_variable="Ta")
+        factories["slow"] = (f"mpiforce CHRR (q = {q}, {K} slow directions, every wheel: the default)",
+                             factories["slow"][1])
         factories.update({
+            "slow_no_wheels": (f"mpiforce CHRR (q = {q}, {K} slow directions, no wheels; 0.3.0's default)",
+                               lambda: mpiforce_runner(P, chrr, overrelaxation=q, slow_directions=K, wheels=0)),
             "overrelaxed_Ta": (f"mpiforce CHRR in Ta (q = {q})",
                                lambda: mpiforce_runner(P_Ta, chrr, overrelaxation=q)),
             "slow_Ta": (f"mpiforce CHRR in Ta (q = {q}, {K} slow directions; 0.2.0's default)",

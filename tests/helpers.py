@@ -96,3 +96,28 @@ class StopAfter:
     def __call__(self):
         self.n -= 1
         return self.n < 0
+
+
+def mean_W(P, seed, sweeps=6000, chains=4, **options):
+    """Pooled mean and batch-means standard error of every non-constant W, from ``chains`` chains of the
+    coordinate sampler with sampler ``options``: shapes (n_obs,), (n_obs,).
+
+    Batch means over 16 batches per chain give the standard error without assuming independent draws.
+    """
+    import numpy as np
+
+    from mpiforce.analysis.diagnostics import varies
+    from mpiforce.chains import ChainRunner, ChainSettings
+    rows = np.arange(P.width, P.layers * P.width)
+    rows = rows[varies(P, rows)]
+    settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, seed, trace_draws=2048, **options)
+    runner = ChainRunner(P, settings, 0, rows)
+    runner.warm_up()
+    traces = []
+    for k in range(chains):
+        chain = runner.new_chain(k)
+        runner.advance(chain)
+        traces.append(chain.trace.used().copy())
+    x = np.concatenate(traces)
+    batches = np.array([b.mean(axis=0) for t in traces for b in np.array_split(t, 16)])
+    return x.mean(axis=0), batches.std(axis=0, ddof=1) / np.sqrt(len(batches))

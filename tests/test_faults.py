@@ -656,9 +656,10 @@ def test_rectangular_mu_just_below_tan_angle_is_warned(tmp_path, comm, write_sce
     import math
     angle = 80.0
     mu = math.tan(math.radians(angle)) * (1 - 1e-14)
-    # From t0 in Ta's coordinates (0.2.0's chains), where the rounding shows; elsewhere it may not.
+    # From t0 in Ta's coordinates without wheels (0.2.0's chains), where the rounding shows; elsewhere it may not.
     p = write_scene(packing={"kind": "rectangular", "layers": 6, "mu": mu, "angle": angle, "free_variable": "Ta"},
-                    sampler={"chains": 2, "sweeps": 100, "burn_in": 20, "trace_draws": 16, "start": "interior"})
+                    sampler={"chains": 2, "sweeps": 100, "burn_in": 20, "trace_draws": 16, "start": "interior",
+                             "wheels": 0})
     r = run_scene(load_scene(p), comm, out_path=tmp_path / "o.h5").result
     assert r.loaded.info.max_violation > 1e-3
     assert any("left the polytope" in w for w in r.warnings), r.warnings

@@ -9,41 +9,21 @@ import numpy as np
 import pytest
 
 from mpiforce import SceneError, load_scene, rectangular_packing, run_scene
-from mpiforce.chains import ChainRunner, ChainSettings
-from helpers import StopAfter
+from helpers import StopAfter, mean_W
 
 RECT = {"kind": "rectangular", "layers": 3, "mu": 0.5}
-
-
-def mean_W(P, seed, sweeps=6000, chains=4):
-    """Pooled mean and batch-means standard error of every non-constant W, from ``chains`` chains."""
-    rows = np.arange(P.width, P.layers * P.width)
-    rows = rows[np.diff(P.C.indptr)[rows] > 0]
-    settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, seed, trace_draws=2048,
-                             slow_directions=0)
-    runner = ChainRunner(P, settings, 0, rows)
-    runner.warm_up()
-    traces = []
-    for k in range(chains):
-        chain = runner.new_chain(k)
-        runner.advance(chain)
-        traces.append(chain.trace.used().copy())
-    x = np.concatenate(traces)
-    # Batch means over 16 batches per chain give the standard error without assuming independence.
-    batches = np.array([b.mean(axis=0) for t in traces for b in np.array_split(t, 16)])
-    return x.mean(axis=0), batches.std(axis=0, ddof=1) / np.sqrt(len(batches))
 
 
 def test_both_free_variables_sample_the_same_means():
     """Mean W in ``u = (Ta - Tb)/2`` and in ``Ta`` agree within 4 sigma; a wrong ensemble (mu = 0.4) does not."""
     new = rectangular_packing(4, mu=0.5, overload=3.0)
     old = rectangular_packing(4, mu=0.5, overload=3.0, free_variable="Ta")
-    m1, e1 = mean_W(new, 11)
-    m2, e2 = mean_W(old, 12)
+    m1, e1 = mean_W(new, 11, slow_directions=0)
+    m2, e2 = mean_W(old, 12, slow_directions=0)
     z = (m1 - m2) / np.hypot(e1, e2)
     assert z.size >= 18 and np.all(np.abs(z) < 4), z
     # Negative control: the same comparison against another ensemble must fail somewhere.
-    m3, e3 = mean_W(rectangular_packing(4, mu=0.3, overload=3.0, free_variable="Ta"), 13)
+    m3, e3 = mean_W(rectangular_packing(4, mu=0.3, overload=3.0, free_variable="Ta"), 13, slow_directions=0)
     assert np.max(np.abs((m1 - m3) / np.hypot(e1, e3))) > 4
 
 

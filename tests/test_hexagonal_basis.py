@@ -11,11 +11,9 @@ import numpy as np
 import pytest
 
 from mpiforce import SceneError, hexagonal_packing, load_scene, read_result, run_scene
-from mpiforce.analysis.diagnostics import varies
-from mpiforce.chains import ChainRunner, ChainSettings
 from mpiforce.chains.wheels import LAYER_MODES, default_layer_modes
 from mpiforce.model.hexagonal_periodic import mode_moves, seam_moves
-from helpers import StopAfter
+from helpers import StopAfter, mean_W
 
 HEX = {"kind": "hexagonal", "layers": 3}
 
@@ -47,23 +45,6 @@ def test_the_two_bases_are_one_polytope():
     h_rows = np.arange(L * P.width) * 3  # the rows of D that are h
     col = P.D[h_rows][:, [(P.width - 1) + 2]].toarray().ravel()  # layer 1, u[1, 2]
     assert sorted(np.flatnonzero(col)) == [P.width + 2, P.width + 3] and col[P.width + 2] == -col[P.width + 3] == 1
-
-
-def mean_W(P, seed, sweeps=6000, chains=4, **options):
-    """Pooled mean and batch-means standard error of every non-constant W, from ``chains`` chains."""
-    rows = np.arange(P.width, P.layers * P.width)
-    rows = rows[varies(P, rows)]
-    settings = ChainSettings("coordinate-hit-and-run", sweeps, sweeps // 10, seed, trace_draws=2048, **options)
-    runner = ChainRunner(P, settings, 0, rows)
-    runner.warm_up()
-    traces = []
-    for k in range(chains):
-        chain = runner.new_chain(k)
-        runner.advance(chain)
-        traces.append(chain.trace.used().copy())
-    x = np.concatenate(traces)
-    batches = np.array([b.mean(axis=0) for t in traces for b in np.array_split(t, 16)])
-    return x.mean(axis=0), batches.std(axis=0, ddof=1) / np.sqrt(len(batches))
 
 
 def test_both_bases_sample_the_same_means():
@@ -196,9 +177,12 @@ def test_the_default_is_the_cut_sums_with_seam_and_wheels_on_pegs_only(write_sce
         assert "sampler.layer_modes" not in plan.identity()["scene"]
 
 
-@pytest.mark.parametrize("packing", [{"kind": "rectangular", "layers": 3}, {**HEX, "sides": "walls", "lateral": 2.0},
-                                     {**HEX, "lateral_sum": "global"}, {**HEX, "floor": "flat"}])
-@pytest.mark.parametrize("key", ["wheels", "layer_modes"])
+ELSEWHERE = [{**HEX, "sides": "walls", "lateral": 2.0}, {**HEX, "lateral_sum": "global"}, {**HEX, "floor": "flat"}]
+
+
+# The rectangular packing has wheels of its own (tests/test_rectangular_wheels.py), but no layer waves.
+@pytest.mark.parametrize("packing,key", [(p, k) for p in ELSEWHERE for k in ("wheels", "layer_modes")]
+                         + [({"kind": "rectangular", "layers": 3}, "layer_modes")])
 def test_wheels_elsewhere_are_one_line(write_scene, packing, key):
     with pytest.raises(SceneError, match=rf"^sampler.{key} = 2 applies to the hexagonal packing with periodic sides"):
         load_scene(write_scene("w.toml", packing=packing, sampler={key: 2}))

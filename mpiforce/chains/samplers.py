@@ -163,11 +163,13 @@ class CoordinateHitAndRun(_Sampler):
                            "(mpiforce.run.plan.SLOW_DIRECTIONS)", low=0),
         Option[int | None]("slow_lag", (int,), None, "the slow directions' lag in sweeps; by default "
                            "burn_in // 400", low=1),
-        # Measured: studies/results/speed_hexagonal_seam_wheels.md (hexagonal L = 20, F = 1-30: 4-11x).
-        Option[int | None]("wheels", (int,), None, "hexagonal, periodic sides, layer sums and pegs: after every "
-                           "sweep one chord along each wheel move (the self-stress of one loop) with its corner "
-                           "in this many top layers, and in the cut sums along every layer's seam pair; 0: none; "
-                           "by default every layer in the cut sums, else 0 (mpiforce.chains.wheels.default_wheels)",
+        # Measured: studies/results/speed_hexagonal_seam_wheels.md (hexagonal L = 20, F = 1-30: 4-11x) and
+        # studies/results/speed_rectangular_wheels.md.
+        Option[int | None]("wheels", (int,), None, "hexagonal (periodic sides, layer sums, pegs) and rectangular: "
+                           "after every sweep one chord along each wheel move (a self-stress of a few contacts: "
+                           "one loop of the hexagonal packing, a 3 x 3 block of the rectangular one) with its top "
+                           "in this many top layers, and in the hexagonal cut sums along every layer's seam pair; "
+                           "0: none; by default by packing (mpiforce.chains.wheels.default_wheels)",
                            low=0, later=True, earlier=0),
         Option[int | None]("layer_modes", (int,), None, "hexagonal, periodic sides, layer sums and pegs: after "
                            "every sweep one chord along each of every layer's this many longest waves of its "

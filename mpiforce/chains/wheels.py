@@ -1,13 +1,15 @@
-"""Seam, wheel and layer-wave moves as sparse fixed directions for the coordinate kernel (hexagonal, periodic,
-layer sums).
+"""Seam, wheel and layer-wave moves as sparse fixed directions for the coordinate kernel.
 
-A wheel changes six contacts in three consecutive layers around one loop of grains and leaves every other
-force as it is (a self-stress of that loop), so its chord is cut only by the constraints of those few forces
-instead of a light cone down the packing.  A seam move is the one neighbour pair of a layer that the cut
-sums leave without a coordinate.  A layer wave moves every contact of one layer at once along one of the
+A wheel is a self-stress of a few contacts: in the hexagonal packing (periodic sides, layer sums, pegs) it
+changes six contacts in three consecutive layers around one loop of grains; in the rectangular packing the
+twelve contacts of a 3 x 3 block of grains (``mpiforce.model.rectangular_wheels``).  It leaves every other
+force as it is, so its chord is cut only by the constraints of those few forces instead of a light cone
+down the packing.  A seam move is the one neighbour pair of a hexagonal layer that the cut sums leave
+without a coordinate.  A layer wave moves every contact of one hexagonal layer at once along one of the
 layer's longest waves, which the local moves relax only by diffusion.  The packing says which moves exist
-(``sparse_moves``); this module says how many a sampler uses by default (:func:`default_wheels`,
-:func:`default_layer_modes`).  Layer: chains (reads the model's polytope, feeds the kernels' arrays).
+(``sparse_moves``, ``has_wheel_moves``, ``has_layer_modes``); this module says how many a sampler uses by
+default (:func:`default_wheels`, :func:`default_layer_modes`).  Layer: chains (reads the model's polytope,
+feeds the kernels' arrays).
 """
 
 from __future__ import annotations
@@ -24,19 +26,22 @@ GRAINS_PER_MODE = 20
 
 
 def default_wheels(packing) -> int:
-    """``sampler.wheels`` when a scene leaves it unset: every layer's wheels where the packing has them in the
-    cut sums (``basis = "pairs"``), else 0.
+    """``sampler.wheels`` when a scene leaves it unset: every layer's wheels where the packing has them, except
+    in the hexagonal contacts basis (``basis = "closing"``); else 0.
 
     Measured: hexagonal L = 20, F = 1-30, the cut sums with the seam and every layer's wheels against the
     contacts alone; in the contacts the wheels did not pay (studies/results/speed_hexagonal_seam_wheels.md).
-    So a scene in ``basis = "closing"`` samples as before the wheels.
+    So a hexagonal scene in ``basis = "closing"`` samples as before the wheels.  Rectangular L = 10, 14 and
+    20: every layer's wheels against none, and against the top few layers' only
+    (studies/results/speed_rectangular_wheels.md).
     """
-    return int(packing.layers) if _cut_sums_with_wheels(packing) else 0
+    has = bool(getattr(packing, "has_wheel_moves", False)) and getattr(packing, "basis", None) != "closing"
+    return int(packing.layers) if has else 0
 
 
 def default_layer_modes(packing) -> int:
     """``sampler.layer_modes`` when a scene leaves it unset: ``max(LAYER_MODES, M // GRAINS_PER_MODE)`` waves
-    where the packing has wheel moves in the cut sums, else 0.
+    where the packing has layer waves, in the cut sums; else 0.
 
     Under local moves alone (neighbour pairs, wheels) a wave of wavelength ``M / m`` along a layer relaxes by
     diffusion, in a time growing as ``(M / m)^2``, so a wider layer needs more of its longest waves chorded.
@@ -45,8 +50,8 @@ def default_layer_modes(packing) -> int:
 
 
 def _cut_sums_with_wheels(packing) -> bool:
-    """Where the defaults turn the sparse moves on: a packing with wheel moves, in the cut sums."""
-    return bool(getattr(packing, "has_wheel_moves", False)) and getattr(packing, "basis", None) == "pairs"
+    """Where the defaults turn the layer waves on: a packing with them, in the cut sums."""
+    return bool(getattr(packing, "has_layer_modes", False)) and getattr(packing, "basis", None) == "pairs"
 
 
 def wheel_arrays(polytope, depth: int, modes: int = 0) -> dict:
@@ -60,7 +65,7 @@ def wheel_arrays(polytope, depth: int, modes: int = 0) -> dict:
         return {}
     make = getattr(polytope.packing, "sparse_moves", None)
     if make is None:
-        raise ValueError("sampler.wheels applies to the hexagonal packing only")
+        raise ValueError("sampler.wheels applies to the hexagonal and rectangular packings only")
     V = sp.csc_array(make(depth, modes))
     if V.shape[1] == 0:
         return {}

@@ -280,6 +280,11 @@ class HexagonalPacking(LatticeMembers):
         """True where :meth:`wheel_moves` is built: periodic sides, one lateral sum per layer, pegs."""
         return not self.walls and self.lateral_sum == "layer" and not self.flat
 
+    @property
+    def has_layer_modes(self) -> bool:
+        """True where :meth:`sparse_moves` builds layer waves: where it builds wheels."""
+        return self.has_wheel_moves
+
     def wheel_moves(self, depth: int):
         """Sparse directions in ``t`` that change three layers' forces only, shape (d, n)
         (:func:`~mpiforce.model.hexagonal_periodic.wheel_moves`)."""

@@ -64,6 +64,9 @@ class RectangularPacking(LatticeMembers):
     kind: ClassVar[str] = "rectangular"
     force_names: ClassVar[tuple] = ("Na", "Ta", "Nb", "Tb")
     FREE_VARIABLES: ClassVar[tuple] = ("half-difference", "Ta")
+    # Its wheels (mpiforce.model.rectangular_wheels) exist for every parameter; it has no layer waves.
+    has_wheel_moves: ClassVar[bool] = True
+    has_layer_modes: ClassVar[bool] = False
 
     def __post_init__(self):
         object.__setattr__(self, "width", lattice_width(self.layers, self.width))
@@ -104,6 +107,15 @@ class RectangularPacking(LatticeMembers):
     def contacts(self) -> np.ndarray:
         """Every grain has its four forces ``(Na, Ta, Nb, Tb)``, shape (L, M, 4)."""
         return np.ones((self.layers, self.width, len(self.force_names)), bool)
+
+    def sparse_moves(self, wheels: int, modes: int = 0) -> sp.csc_array:
+        """The fixed moves a coordinate sweep ends with: the wheels with a top grain in the top ``wheels`` layers,
+        sparse directions in ``t``, shape (d, n) (:func:`~mpiforce.model.rectangular_wheels.wheel_moves`).
+        ``ValueError`` for ``modes > 0``: the layer waves are the hexagonal packing's."""
+        if modes:
+            raise ValueError("layer waves (sampler.layer_modes) are built for the hexagonal packing only")
+        from .rectangular_wheels import wheel_moves
+        return wheel_moves(self, wheels)
 
     def horizontal_fluctuation(self, polytope) -> tuple:
         """``Ta[i, j]``, the tangential force of every grain's lower-left contact (the paper's ``T_4``)."""

@@ -267,6 +267,12 @@ def plan_scene(scene: Scene) -> RunPlan:
     return _resolved(scene, packing, load, filled)
 
 
+# The sampler's sparse fixed moves: option, its default by packing, the packing's member that says it has them.
+_HEXAGONAL_RING = "the hexagonal packing with periodic sides, one lateral sum per layer and pegs"
+_SPARSE_MOVES = (("wheels", default_wheels, "has_wheel_moves", f"{_HEXAGONAL_RING}, and the rectangular packing,"),
+                 ("layer_modes", default_layer_modes, "has_layer_modes", _HEXAGONAL_RING))
+
+
 def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
     """The plan of a scene whose packing and load are built: the sampler's and the output's defaults."""
     scene = scene.with_values(**filled)
@@ -278,13 +284,12 @@ def _resolved(scene: Scene, packing, load, filled: dict) -> RunPlan:
     if s["slow_directions"] is None:  # by packing, for a method that has them (the scene's text holds 0 otherwise)
         s["slow_directions"] = SLOW_DIRECTIONS.get(packing.kind, 0) if "slow_directions" in declared else 0
         scene = scene.with_values(**{"sampler.slow_directions": s["slow_directions"]})
-    for key, default in (("wheels", default_wheels), ("layer_modes", default_layer_modes)):
+    for key, default, has, where in _SPARSE_MOVES:
         if key in declared and s[key] is None:  # by packing (the scene's text holds the number)
             s[key] = default(packing)
             scene = scene.with_values(**{f"sampler.{key}": s[key]})
-        if s.get(key) and not getattr(packing, "has_wheel_moves", False):
-            raise SceneError(f"sampler.{key} = {s[key]} applies to the hexagonal packing with periodic sides, one "
-                             "lateral sum per layer and pegs only (set it to 0)")
+        if s.get(key) and not getattr(packing, has, False):
+            raise SceneError(f"sampler.{key} = {s[key]} applies to {where} only (set it to 0)")
     depths = tuple(range(1, packing.layers + 1)) if s.get("layers") is None else tuple(s["layers"])
     sampler = SamplerPlan(method=s["method"], chains=s["chains"], sweeps=s["sweeps"], burn_in=s["burn_in"],
                           seed=s["seed"], baseline=baseline, depths=depths, batches=s["batches"],

@@ -1,0 +1,81 @@
+"""The rectangular packing's wheels (``mpiforce.model.rectangular_wheels``): local self-stresses, sampled right.
+
+docs/model.md, "Wheel moves".  A wheel must change the forces of its window only (checked on the packing's
+own ``D``, which the stencil is not built from), the window must be the smallest that holds one, and chains
+with the wheels must sample the same ensemble as chains without.
+"""
+
+import numpy as np
+import pytest
+
+from mpiforce import SceneError, load_scene, rectangular_packing
+from mpiforce.model.rectangular_wheels import WHEEL_LAYERS, WHEEL_SLOTS, wheel_moves, wheel_stencil
+from helpers import mean_W
+
+
+def outside_window(P, V):
+    """Per wheel (column of V): the number of forces it changes outside its own 4 x 3 window, and inside."""
+    L, M, nf = P.layers, P.width, len(P.force_names)
+    F = np.abs((P.D @ V).toarray()).reshape(L, M, nf, -1) > 1e-12
+    out, inside = [], []
+    for n in range(V.shape[1]):
+        i0, j0 = divmod(n, M)  # the wheels of layer i0, top grain j0
+        window = np.zeros((L, M), bool)
+        window[np.ix_(range(i0, i0 + WHEEL_LAYERS), (j0 - np.arange(WHEEL_SLOTS)) % M)] = True
+        out.append(int(F[..., n][~window].sum()))
+        inside.append(int(F[..., n][window].sum()))
+    return np.array(out), np.array(inside)
+
+
+@pytest.mark.parametrize("angle,free_variable", [(45.0, "half-difference"), (45.0, "Ta"), (30.0, "half-difference"),
+                                                 (60.0, "Ta")])
+def test_every_wheel_changes_its_window_only(angle, free_variable):
+    P = rectangular_packing(8, overload=3.0, mu=0.3, angle=angle, free_variable=free_variable)
+    V = wheel_moves(P.packing, 8)
+    assert V.shape == (P.dim, (8 - WHEEL_LAYERS + 1) * P.width)
+    out, inside = outside_window(P, V)
+    assert np.all(out == 0) and np.all(inside == 20), (out, inside)
+    rows = (np.abs((P.A @ V).toarray()) > 1e-12).sum(axis=0)  # above the rounding of exact cancellations
+    assert set(rows) == {24}  # 12 contacts, two Coulomb rows each
+    assert np.linalg.matrix_rank(V.toarray()) == V.shape[1]
+    # The control: the same stencil without one grain's entry is not a self-stress; it spreads down a cone.
+    W = V.tolil()
+    r = V[:, [P.width]].nonzero()[0][0]
+    W[r, P.width] = 0.0
+    out_bad, _ = outside_window(P, W.tocsc())
+    assert out_bad[P.width] > 20
+
+
+def test_the_window_is_the_smallest():
+    for angle in (30.0, 45.0, 60.0):
+        assert wheel_stencil(angle).shape == (WHEEL_LAYERS, WHEEL_SLOTS, 4)
+        for layers, slots in ((WHEEL_LAYERS - 1, 6), (8, WHEEL_SLOTS - 1)):
+            with pytest.raises(ValueError, match="holds 0 self-stresses"):
+                wheel_stencil(angle, layers, slots)
+
+
+def test_depth_counts_top_layers_and_a_short_packing_has_none():
+    P = rectangular_packing(6, overload=3.0)
+    assert wheel_moves(P.packing, 2).shape[1] == 2 * P.width
+    assert wheel_moves(P.packing, 99).shape[1] == 3 * P.width
+    assert wheel_moves(rectangular_packing(3, overload=3.0).packing, 5).shape[1] == 0
+    with pytest.raises(ValueError, match="layer waves"):
+        P.packing.sparse_moves(2, 1)
+
+
+def test_wheels_sample_the_same_means():
+    """With every wheel the mean W agree with the coordinate steps alone within 4 sigma; another mu does not."""
+    m1, e1 = mean_W(rectangular_packing(5, overload=3.0), 31, slow_directions=0, wheels=5)
+    m2, e2 = mean_W(rectangular_packing(5, overload=3.0), 32, slow_directions=0, wheels=0)
+    z = (m1 - m2) / np.hypot(e1, e2)
+    assert z.size >= 30 and np.all(np.abs(z) < 4), z
+    m3, e3 = mean_W(rectangular_packing(5, overload=3.0, mu=0.4), 33, slow_directions=0, wheels=0)
+    assert np.max(np.abs((m1 - m3) / np.hypot(e1, e3))) > 4
+
+
+def test_a_rectangular_scene_takes_wheels_and_refuses_layer_waves(write_scene):
+    packing = {"kind": "rectangular", "layers": 5}
+    plan = load_scene(write_scene("w.toml", packing=packing, sampler={"wheels": 2}))
+    assert plan.sampler.options["wheels"] == 2
+    with pytest.raises(SceneError, match=r"^sampler.layer_modes = 2 applies to the hexagonal packing"):
+        load_scene(write_scene("m.toml", packing=packing, sampler={"layer_modes": 2}))
