@@ -8,9 +8,9 @@ with the wheels must sample the same ensemble as chains without.
 import numpy as np
 import pytest
 
-from mpiforce import SceneError, load_scene, rectangular_packing
+from mpiforce import SceneError, load_scene, read_result, rectangular_packing, run_scene
 from mpiforce.model.rectangular_wheels import WHEEL_LAYERS, WHEEL_SLOTS, wheel_moves, wheel_stencil
-from helpers import mean_W
+from helpers import StopAfter, mean_W
 
 
 def outside_window(P, V):
@@ -79,3 +79,28 @@ def test_a_rectangular_scene_takes_wheels_and_refuses_layer_waves(write_scene):
     assert plan.sampler.options["wheels"] == 2
     with pytest.raises(SceneError, match=r"^sampler.layer_modes = 2 applies to the hexagonal packing"):
         load_scene(write_scene("m.toml", packing=packing, sampler={"layer_modes": 2}))
+
+
+def test_a_checkpoint_from_before_the_wheels_resumes_with_wheels_0_and_a_stopped_run_resumes_bit_identical(
+        write_scene, tmp_path, comm):
+    """A rectangular run written before the wheels (``wheels = 0``, which leaves the identity as it was) is
+    refused by the default, naming the key, and resumes with ``wheels = 0``; a default run stopped and resumed
+    gives the uninterrupted run's G bit for bit."""
+    packing = {"kind": "rectangular", "layers": 5, "mu": 0.5}
+    sampler = {"chains": 2, "sweeps": 300, "burn_in": 20, "checkpoint_every": 40}
+    old = load_scene(write_scene("old.toml", name="rw", packing=packing, sampler={**sampler, "wheels": 0}))
+    new = load_scene(write_scene("new.toml", name="rw", packing=packing, sampler=sampler))
+    assert "sampler.wheels" not in old.identity()["scene"] and new.identity()["scene"]["sampler.wheels"] == 5
+    out = tmp_path / "o.h5"
+    assert run_scene(old, comm, out_path=out, should_stop=StopAfter(2)).status == "stopped"
+    with pytest.raises(SceneError, match="sampler.wheels"):
+        run_scene(new, comm, out_path=out, resume=True)
+    assert run_scene(old, comm, out_path=out, resume=True).status == "complete"
+
+    run_scene(new, comm, out_path=tmp_path / "ref.h5")
+    ref, before = read_result(tmp_path / "ref.h5"), read_result(out)
+    assert not np.array_equal(ref.G, before.G)  # the control: the wheels change the chains
+    out = tmp_path / "n.h5"
+    assert run_scene(new, comm, out_path=out, should_stop=StopAfter(3)).status == "stopped"
+    assert run_scene(new, comm, out_path=out, resume=True).status == "complete"
+    np.testing.assert_array_equal(read_result(out).G, ref.G)
