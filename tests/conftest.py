@@ -22,6 +22,16 @@ def pytest_collection_modifyitems(items):
             item.add_marker(pytest.mark.slow)
 
 
+@pytest.fixture(autouse=True)
+def close_figures():
+    """The figures a test draws (``report_figures``, the studies' plots) are its own: closed after it, so that
+    they do not pile up in the process (matplotlib warns beyond 20 open figures)."""
+    yield
+    import sys
+    if "matplotlib.pyplot" in sys.modules:  # only where a test drew: importing pyplot costs
+        sys.modules["matplotlib.pyplot"].close("all")
+
+
 @pytest.fixture(scope="session")
 def comm():
     """A communicator for in-process runs: COMM_SELF, so the same tests work under mpirun."""

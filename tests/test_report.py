@@ -145,8 +145,6 @@ def test_an_unconverged_run_says_so_in_the_summary_the_banner_and_every_figure(r
     limits = sorted(round(line.get_ydata()[0], 6) for ax in bars for line in ax.lines)
     assert limits == [1.01, 1.01, 100.0, 400.0]
     scales = sorted({tuple(round(v, 6) for v in ax.get_ylim()) for ax in bars})
-    import matplotlib.pyplot as plt
-    plt.close("all")
     assert scales == sorted({RHAT_SCALE, ESS_SCALE})
 
 
@@ -169,6 +167,4 @@ def test_a_converged_run_has_no_mark(tmp_path):
     assert np.count_nonzero(r.G[1] == 0.5) == 2
     figures, _ = report_figures(r)
     marked = any("NOT CONVERGED" in [t.get_text() for t in fig.texts] for _, _, fig in figures)
-    import matplotlib.pyplot as plt
-    plt.close("all")
     assert not marked
