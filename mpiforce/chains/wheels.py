@@ -46,10 +46,10 @@ def default_layer_modes(packing) -> int:
     Under local moves alone (neighbour pairs, wheels) a wave of wavelength ``M / m`` along a layer relaxes by
     diffusion, in a time growing as ``(M / m)^2``, so a wider layer needs more of its longest waves chorded.
     """
-    return max(LAYER_MODES, int(packing.width) // GRAINS_PER_MODE) if _cut_sums_with_wheels(packing) else 0
+    return max(LAYER_MODES, int(packing.width) // GRAINS_PER_MODE) if _cut_sums_with_layer_modes(packing) else 0
 
 
-def _cut_sums_with_wheels(packing) -> bool:
+def _cut_sums_with_layer_modes(packing) -> bool:
     """Where the defaults turn the layer waves on: a packing with them, in the cut sums."""
     return bool(getattr(packing, "has_layer_modes", False)) and getattr(packing, "basis", None) == "pairs"
 
