@@ -76,16 +76,17 @@ def max_rhat(P, sweeps, burn_in, start="dispersed"):
 
 
 def test_rhat_flags_chains_too_short_for_their_dispersed_starts():
-    """Rectangular L = 5, F = 3, mu = 0.5, the default moves without slow directions:
-    4 chains of 50 sweeps without burn-in measured max R-hat 1.8, of 20,000 sweeps after 1,000: 1.007."""
+    """Rectangular L = 5, F = 3, mu = 0.5, the default moves (with the wheels):
+    4 chains of 20 sweeps without burn-in measured max R-hat 1.31, of 100 sweeps 1.05, of 20,000 sweeps after
+    1,000: 1.009.  (Before the wheels 50 sweeps gave 1.8 and 20,000 1.007.)"""
     P = polytopes()["rectangular"]
-    short = max_rhat(P, 50, 0)
+    short = max_rhat(P, 20, 0)
     assert short > 1.1 > RHAT_LIMIT
-    # Negative control: the same starts, chains of about 200 tau, are not flagged.
+    # Negative control: the same starts, chains of hundreds of tau, are not flagged.
     long = max_rhat(P, 20000, 1000)
     assert long < 1.02
     # Between the two, R-hat falls as the chains grow.
-    assert short > max_rhat(P, 400, 0) > long
+    assert short > max_rhat(P, 100, 0) > long
 
 
 LIFTED = {"rectangular": lambda: rectangular_packing(5, overload=3.0, mu=0.5),
