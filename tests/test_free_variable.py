@@ -2,7 +2,8 @@
 
 docs/model.md, "The free variable".  The map between the two systems is
 checked in ``tests/test_model.py``; here: the same means from both, the
-scene key's identity and refusals, and a checkpoint that belongs to one choice.
+scene key's identity and refusals, and a checkpoint that belongs to one choice.  The chains take the
+packing's default wheels (``sampler.wheels``), which exist in both coordinates.
 """
 
 import numpy as np

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mpiforce import SceneError, load_scene, read_result, rectangular_packing, run_scene
+from mpiforce.chains import ChainRunner, ChainSettings
 from mpiforce.model.rectangular_wheels import WHEEL_LAYERS, WHEEL_SLOTS, wheel_moves, wheel_stencil
 from helpers import StopAfter, mean_W
 
@@ -27,12 +28,17 @@ def outside_window(P, V):
     return np.array(out), np.array(inside)
 
 
-@pytest.mark.parametrize("angle,free_variable", [(45.0, "half-difference"), (45.0, "Ta"), (30.0, "half-difference"),
-                                                 (60.0, "Ta")])
-def test_every_wheel_changes_its_window_only(angle, free_variable):
-    P = rectangular_packing(8, overload=3.0, mu=0.3, angle=angle, free_variable=free_variable)
-    V = wheel_moves(P.packing, 8)
-    assert V.shape == (P.dim, (8 - WHEEL_LAYERS + 1) * P.width)
+@pytest.mark.parametrize("layers,width,angle,free_variable", [
+    (8, None, 45.0, "half-difference"), (8, None, 45.0, "Ta"), (8, None, 30.0, "half-difference"),
+    (8, None, 60.0, "Ta"), (4, 3, 45.0, "half-difference"), (6, 5, 0.1, "Ta"), (6, 5, 89.9, "half-difference")])
+def test_every_wheel_changes_its_window_only(layers, width, angle, free_variable):
+    """On the packing's own D, which the stencil is not built from; a window as wide as the packing (M = 3), one
+    layer of tops (L = 4) and angles within a tenth of a degree of 0 and 90 included."""
+    P = rectangular_packing(layers, width, overload=3.0, mu=min(0.3, 0.5 * np.tan(np.radians(angle))), angle=angle,
+                            free_variable=free_variable)
+    V = wheel_moves(P.packing, layers)
+    assert V.shape == (P.dim, (layers - WHEEL_LAYERS + 1) * P.width)
+    assert set(np.diff(V.indptr)) == ({4} if free_variable == "Ta" else {7})  # the grains whose variable moves
     out, inside = outside_window(P, V)
     assert np.all(out == 0) and np.all(inside == 20), (out, inside)
     rows = (np.abs((P.A @ V).toarray()) > 1e-12).sum(axis=0)  # above the rounding of exact cancellations
@@ -40,10 +46,10 @@ def test_every_wheel_changes_its_window_only(angle, free_variable):
     assert np.linalg.matrix_rank(V.toarray()) == V.shape[1]
     # The control: the same stencil without one grain's entry is not a self-stress; it spreads down a cone.
     W = V.tolil()
-    r = V[:, [P.width]].nonzero()[0][0]
-    W[r, P.width] = 0.0
-    out_bad, _ = outside_window(P, W.tocsc())
-    assert out_bad[P.width] > 20
+    r = V[:, [0]].nonzero()[0][-1]
+    W[r, 0] = 0.0
+    out_bad, inside_bad = outside_window(P, W.tocsc())
+    assert out_bad[0] + inside_bad[0] > 20 and np.all(out_bad[1:] == 0)
 
 
 def test_the_window_is_the_smallest():
@@ -65,7 +71,10 @@ def test_depth_counts_top_layers_and_a_short_packing_has_none():
 
 def test_wheels_sample_the_same_means():
     """With every wheel the mean W agree with the coordinate steps alone within 4 sigma; another mu does not."""
-    m1, e1 = mean_W(rectangular_packing(5, overload=3.0), 31, slow_directions=0, wheels=5)
+    P = rectangular_packing(5, overload=3.0)
+    runner = ChainRunner(P, ChainSettings("coordinate-hit-and-run", 10, 0, 0, wheels=5), 0, np.arange(P.width))
+    assert runner.sampler.n_wheels == 2 * P.width  # the chains below do take the wheels' chords
+    m1, e1 = mean_W(P, 31, slow_directions=0, wheels=5)
     m2, e2 = mean_W(rectangular_packing(5, overload=3.0), 32, slow_directions=0, wheels=0)
     z = (m1 - m2) / np.hypot(e1, e2)
     assert z.size >= 30 and np.all(np.abs(z) < 4), z
@@ -79,6 +88,12 @@ def test_a_rectangular_scene_takes_wheels_and_refuses_layer_waves(write_scene):
     assert plan.sampler.options["wheels"] == 2
     with pytest.raises(SceneError, match=r"^sampler.layer_modes = 2 applies to the hexagonal packing"):
         load_scene(write_scene("m.toml", packing=packing, sampler={"layer_modes": 2}))
+    # Below 4 layers no wheel fits: the default is none (the identity as before the wheels), and asking is refused.
+    short = {"kind": "rectangular", "layers": 3}
+    plan = load_scene(write_scene("s.toml", packing=short))
+    assert plan.sampler.options["wheels"] == 0 and "sampler.wheels" not in plan.identity()["scene"]
+    with pytest.raises(SceneError, match=r"^sampler.wheels = 2 applies to .* the rectangular packing of 4 layers"):
+        load_scene(write_scene("t.toml", packing=short, sampler={"wheels": 2}))
 
 
 def test_a_checkpoint_from_before_the_wheels_resumes_with_wheels_0_and_a_stopped_run_resumes_bit_identical(

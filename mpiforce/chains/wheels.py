@@ -70,7 +70,8 @@ def wheel_arrays(polytope, depth: int, modes: int = 0) -> dict:
     if V.shape[1] == 0:
         return {}
     AV = sp.csc_array(polytope.A @ V)
-    # Rounding left by exact cancellations (a wheel changes 18 forces; A V holds them and residues near 1e-16).
+    # Rounding left by exact cancellations (a wheel changes 18 forces, 20 in the rectangular packing; A V holds
+    # their rows and residues near 1e-16).
     AV.data[np.abs(AV.data) <= 1e-13 * np.abs(AV.data).max(initial=0.0)] = 0.0
     AV.eliminate_zeros()
     V.sort_indices(), AV.sort_indices()

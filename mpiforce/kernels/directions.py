@@ -60,7 +60,8 @@ def sparse_chords(t, slack, t_ptr, t_idx, t_val, a_ptr, a_idx, a_val, a_neg_inv,
     The same move as :func:`direction_chords` for directions with a few nonzeros: direction ``k`` is
     column ``k`` of ``V`` (CSC ``t_ptr, t_idx, t_val``, shape (d, n)), and ``A V`` its rows of ``A``
     (CSC ``a_ptr, a_idx, a_val``, shape (m, n)), so a chord costs O(nonzeros), not O(m + d).  The wheel
-    moves of the hexagonal packing (:meth:`~mpiforce.model.HexagonalPacking.wheel_moves`) are such.
+    moves of both lattices (``sparse_moves`` of :class:`~mpiforce.model.HexagonalPacking` and
+    :class:`~mpiforce.model.RectangularPacking`) are such.
 
     Parameters
     ----------

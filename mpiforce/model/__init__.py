@@ -1,7 +1,8 @@
 """Model layer: a packing under a load, as a sparse H-polytope.
 
 Dependency rule: numpy, scipy.sparse (and scipy.optimize for the walled box's
-and a network's interior point, scipy.linalg and scipy.sparse.linalg for a network's null space) and
+and a network's interior point, scipy.linalg and scipy.sparse.linalg for a network's null space and the
+rectangular wheels' stencil) and
 ``mpiforce.errors`` only.  A network's arrays are read by ``mpiforce.store``
 and checked here (:class:`~mpiforce.model.Network`).  Nothing
 here knows about sampling, MPI, files, scene keys or the command line.  Each

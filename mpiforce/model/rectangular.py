@@ -64,8 +64,7 @@ class RectangularPacking(LatticeMembers):
     kind: ClassVar[str] = "rectangular"
     force_names: ClassVar[tuple] = ("Na", "Ta", "Nb", "Tb")
     FREE_VARIABLES: ClassVar[tuple] = ("half-difference", "Ta")
-    # Its wheels (mpiforce.model.rectangular_wheels) exist for every parameter; it has no layer waves.
-    has_wheel_moves: ClassVar[bool] = True
+    # It has no layer waves (its wheels: has_wheel_moves).
     has_layer_modes: ClassVar[bool] = False
 
     def __post_init__(self):
@@ -107,6 +106,13 @@ class RectangularPacking(LatticeMembers):
     def contacts(self) -> np.ndarray:
         """Every grain has its four forces ``(Na, Ta, Nb, Tb)``, shape (L, M, 4)."""
         return np.ones((self.layers, self.width, len(self.force_names)), bool)
+
+    @property
+    def has_wheel_moves(self) -> bool:
+        """True where a wheel fits (:mod:`~mpiforce.model.rectangular_wheels`): 4 layers or more, any other
+        parameter."""
+        from .rectangular_wheels import WHEEL_LAYERS
+        return self.layers >= WHEEL_LAYERS
 
     def sparse_moves(self, wheels: int, modes: int = 0) -> sp.csc_array:
         """The fixed moves a coordinate sweep ends with: the wheels with a top grain in the top ``wheels`` layers,

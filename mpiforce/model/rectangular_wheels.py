@@ -6,10 +6,10 @@ nonzeros of ``A``, which grow as ``L^2``).  A *wheel* is a change of the forces 
 balanced and leaves every force outside a window of four layers and three neighbouring grain slots as it
 is: the smallest self-stress of this lattice (as the hexagonal packing's wheel is the self-stress of one
 loop).  The balance of forces and torque is homogeneous in the forces, so a wheel is a direction of the
-polytope's affine hull.  It changes 20 forces of 12 contacts and the free variables of 7 grains, so a
-chord along it is cut by 24 rows, whatever ``L``.
+polytope's affine hull.  It changes 20 forces of 12 contacts and the free variables of 7 grains (4 with
+``Ta``), so a chord along it is cut by 24 rows, whatever ``L``.
 
-The stencil is found once per angle, as the null space of the balance equations of a window's grains with
+The stencil is found for the packing's angle, as the null space of the balance equations of a window's grains with
 every force outside it zero (:func:`wheel_stencil`), and placed at every top grain (:func:`wheel_moves`).
 Layer: model (numpy and scipy only).
 """
@@ -67,8 +67,10 @@ def wheel_stencil(angle: float, layers: int = WHEEL_LAYERS, slots: int = WHEEL_S
     if null.shape[1] != 1:
         raise ValueError(f"a window of {H} x {S} grains holds {null.shape[1]} self-stresses, not one")
     v = null[:, 0].reshape(H, S, 4)
-    top = v[0, S - 1, 1]
-    return np.where(np.abs(v) > 1e-12, v, 0.0) * np.sign(top) / np.linalg.norm(v)
+    # The SVD's rounding, ~1e-12 of the largest entry within a hundredth of a degree of 0 or 90, off the
+    # stencil's structural zeros (its true entries there are ~1e-8 of the largest; at 45 degrees, half of it).
+    v = np.where(np.abs(v) > 1e-10 * np.abs(v).max(), v, 0.0)
+    return v * np.sign(v[0, S - 1, 1]) / np.linalg.norm(v)
 
 
 def _balance(i, j, c, s):

@@ -269,7 +269,8 @@ def plan_scene(scene: Scene) -> RunPlan:
 
 # The sampler's sparse fixed moves: option, its default by packing, the packing's member that says it has them.
 _HEXAGONAL_RING = "the hexagonal packing with periodic sides, one lateral sum per layer and pegs"
-_SPARSE_MOVES = (("wheels", default_wheels, "has_wheel_moves", f"{_HEXAGONAL_RING}, and the rectangular packing,"),
+_SPARSE_MOVES = (("wheels", default_wheels, "has_wheel_moves",
+                  f"{_HEXAGONAL_RING}, and the rectangular packing of 4 layers or more,"),
                  ("layer_modes", default_layer_modes, "has_layer_modes", _HEXAGONAL_RING))
 
 
