@@ -55,6 +55,11 @@ def test_every_wheel_changes_its_window_only(layers, width, angle, free_variable
 def test_the_window_is_the_smallest():
     for angle in (30.0, 45.0, 60.0):
         assert wheel_stencil(angle).shape == (WHEEL_LAYERS, WHEEL_SLOTS, 4)
+        assert np.count_nonzero(wheel_stencil(angle)) == 20
+    # Near 0 and 90 degrees the SVD's rounding (1e-12 of the largest entry) is not taken for the stencil's true
+    # small entries (1e-8 of it at 0.01 degrees); with an absolute cut it was (23 and 26 forces).
+    for angle in (0.01, 89.999):
+        assert np.count_nonzero(wheel_stencil(angle)) == 20, angle
         for layers, slots in ((WHEEL_LAYERS - 1, 6), (8, WHEEL_SLOTS - 1)):
             with pytest.raises(ValueError, match="holds 0 self-stresses"):
                 wheel_stencil(angle, layers, slots)
