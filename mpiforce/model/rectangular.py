@@ -24,6 +24,7 @@ from .load import Load
 from .observables import force_rows
 from .packing import LatticeMembers
 from .polytope import AffineLayer, ForcePolytope, LiftedForm, PolytopeSize, assemble, slack_map, split_affine
+from .rectangular_wheels import WHEEL_LAYERS, wheel_moves
 
 
 @dataclass(frozen=True)
@@ -111,7 +112,6 @@ class RectangularPacking(LatticeMembers):
     def has_wheel_moves(self) -> bool:
         """True where a wheel fits (:mod:`~mpiforce.model.rectangular_wheels`): 4 layers or more, any other
         parameter."""
-        from .rectangular_wheels import WHEEL_LAYERS
         return self.layers >= WHEEL_LAYERS
 
     def sparse_moves(self, wheels: int, modes: int = 0) -> sp.csc_array:
@@ -120,7 +120,6 @@ class RectangularPacking(LatticeMembers):
         ``ValueError`` for ``modes > 0``: the layer waves are the hexagonal packing's."""
         if modes:
             raise ValueError("layer waves (sampler.layer_modes) are built for the hexagonal packing only")
-        from .rectangular_wheels import wheel_moves
         return wheel_moves(self, wheels)
 
     def horizontal_fluctuation(self, polytope) -> tuple:
